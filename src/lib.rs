@@ -1,0 +1,20 @@
+//! pathspace: a CPU renderer for light transport through surfaces and participating media.
+//!
+//! The data path runs scene file → [`loader`] (Mitsuba 3 XML) → [`scene::Scene`] (geometry, BSDFs,
+//! emitters, camera) → an integrator from [`integrators`] → [`film::Film`] → EXR/PNG. See
+//! ARCHITECTURE.md for the module map and the rules of dependency between modules.
+
+pub mod bsdfs;
+pub mod camera;
+pub mod emitters;
+pub mod film;
+pub mod geometry;
+pub mod integrators;
+pub mod loader;
+pub mod math;
+#[path = "../mutations/mod.rs"]
+pub mod mutations;
+pub mod render;
+pub mod scene;
+pub mod spectrum;
+pub mod textures;
