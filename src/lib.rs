@@ -15,6 +15,7 @@ pub mod math;
 #[path = "../mutations/mod.rs"]
 pub mod mutations;
 pub mod render;
+pub mod samplers;
 pub mod scene;
 pub mod spectrum;
 pub mod textures;

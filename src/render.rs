@@ -1,1 +1,233 @@
-//! (to be written)
+//! The render driver for pixel estimators: splits the (cropped) film into 32×32 tiles, renders
+//! them in passes on a rayon pool, and stops at a sample budget, a time budget, or a cancel
+//! request (Ctrl-C), keeping every sample already taken.
+//!
+//! Determinism: sample `k` of pixel `(x, y)` draws from the stream derived from
+//! (seed, pixel index, k); a tile owns its pixels; tiles of a pass are merged in index order.
+//! So a fixed seed and sample count give bit-identical images for any thread count.
+//!
+//! Non-finite or negative estimates never reach the film: they are counted (and reported in the
+//! statistics) and the sample is recorded as zero radiance.
+
+use crate::film::Film;
+use crate::integrators::path::tracer::{trace_path, PathCounters};
+use crate::integrators::Integrator;
+use crate::math::Rgb;
+use crate::samplers::IndependentSampler;
+use crate::scene::Scene;
+use glam::Vec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Tile edge in pixels.
+pub const TILE: u32 = 32;
+
+/// When to stop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// Exactly this many samples per pixel.
+    Spp(u32),
+    /// Render in whole passes until this many seconds have been spent (at least one sample
+    /// per pixel).
+    Time(f64),
+}
+
+/// Options of one render.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub budget: Budget,
+    pub seed: u64,
+    /// Worker threads (0 = all cores).
+    pub threads: usize,
+}
+
+/// Progress reports: called with (samples per pixel completed, target spp if known, elapsed s).
+pub type ProgressFn<'a> = dyn Fn(u64, u64, f64) + Sync + 'a;
+
+/// Figures of a finished (or interrupted) render.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RenderStats {
+    pub seconds: f64,
+    pub spp_min: u32,
+    pub spp_max: u32,
+    pub samples: u64,
+    pub rays: u64,
+    pub shadow_rays: u64,
+    pub samples_per_second: f64,
+    pub rays_per_second: f64,
+    /// Estimates that were NaN, infinite or negative (recorded as zero).
+    pub invalid_samples: u64,
+    /// True if the render stopped before its budget (Ctrl-C).
+    pub partial: bool,
+    pub threads: usize,
+}
+
+struct Tile {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    h: u32,
+}
+
+fn tiles(x0: u32, y0: u32, w: u32, h: u32) -> Vec<Tile> {
+    let mut out = Vec::new();
+    let mut y = 0;
+    while y < h {
+        let mut x = 0;
+        while x < w {
+            out.push(Tile { x0: x0 + x, y0: y0 + y, w: TILE.min(w - x), h: TILE.min(h - y) });
+            x += TILE;
+        }
+        y += TILE;
+    }
+    out
+}
+
+#[derive(Default)]
+struct Counters {
+    rays: AtomicU64,
+    shadow_rays: AtomicU64,
+    invalid: AtomicU64,
+}
+
+/// Renders samples `[s0, s1)` of every pixel of `tile` into a tile-sized film.
+fn render_tile(scene: &Scene, integrator: &Integrator, tile: &Tile, s0: u32, s1: u32, seed: u64, cancel: &AtomicBool, counters: &Counters) -> Film {
+    let mut film = Film::new(tile.w, tile.h);
+    let mut pc = PathCounters::default();
+    let mut invalid = 0u64;
+    let full_w = scene.film.width as u64;
+    'rows: for ty in 0..tile.h {
+        if cancel.load(Ordering::Relaxed) {
+            break 'rows;
+        }
+        for tx in 0..tile.w {
+            let (px, py) = (tile.x0 + tx, tile.y0 + ty);
+            let pixel_index = py as u64 * full_w + px as u64;
+            for s in s0..s1 {
+                let mut sampler = IndependentSampler::for_pixel(seed, pixel_index, s as u64);
+                let l = sample_pixel(scene, integrator, px, py, &mut sampler, &mut pc);
+                let ok = l.is_finite() && l.min_element() >= 0.0;
+                if !ok {
+                    invalid += 1;
+                }
+                film.add(tx, ty, if ok { l } else { Rgb::ZERO });
+            }
+        }
+    }
+    counters.rays.fetch_add(pc.rays, Ordering::Relaxed);
+    counters.shadow_rays.fetch_add(pc.shadow_rays, Ordering::Relaxed);
+    counters.invalid.fetch_add(invalid, Ordering::Relaxed);
+    film
+}
+
+/// One estimate for pixel (px, py): a film position drawn from the reconstruction filter, a
+/// camera ray through it, and the integrator's radiance along it.
+#[inline]
+fn sample_pixel(scene: &Scene, integrator: &Integrator, px: u32, py: u32, sampler: &mut IndependentSampler, pc: &mut PathCounters) -> Rgb {
+    use crate::samplers::Sampler;
+    let u = sampler.next_2d();
+    let f = &scene.film.filter;
+    let pos = Vec2::new(px as f32 + 0.5 + f.sample_1d(u.x), py as f32 + 0.5 + f.sample_1d(u.y));
+    let ray = scene.camera.generate_ray(pos);
+    match integrator {
+        Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
+    }
+}
+
+/// Renders `scene` with `integrator`. Returns the film (full size; pixels outside the crop
+/// window stay empty) and the statistics.
+pub fn render(scene: &Scene, integrator: &Integrator, opts: &RenderOptions, cancel: &AtomicBool, progress: &ProgressFn) -> (Film, RenderStats) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build();
+    let pool = match pool {
+        Ok(p) => p,
+        Err(_) => rayon::ThreadPoolBuilder::new().build().expect("rayon pool with default settings"),
+    };
+    let threads = pool.current_num_threads();
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let tile_list = tiles(cx, cy, cw, ch);
+    let mut film = Film::new(scene.film.width, scene.film.height);
+    let counters = Counters::default();
+    let start = Instant::now();
+    let mut done: u32 = 0;
+    let mut partial = false;
+    let target = match opts.budget {
+        Budget::Spp(n) => n as u64,
+        Budget::Time(_) => 0,
+    };
+    loop {
+        let elapsed = start.elapsed().as_secs_f64();
+        // Plan the next pass: about 1/16 of the sample budget, or, under a time budget, as many
+        // samples as fit in a quarter of the remaining time at the measured rate.
+        let pass = match opts.budget {
+            Budget::Spp(n) => {
+                if done >= n {
+                    break;
+                }
+                (n / 16).max(1).min(n - done)
+            }
+            Budget::Time(t) => {
+                if done > 0 && elapsed >= t {
+                    break;
+                }
+                if done == 0 {
+                    1
+                } else {
+                    let per_spp = elapsed / done as f64;
+                    let remaining = t - elapsed;
+                    let fit = (remaining / per_spp).floor();
+                    if fit < 1.0 {
+                        break;
+                    }
+                    ((fit * 0.5).max(1.0) as u32).min(1 << 16).min(done.max(1) * 4)
+                }
+            }
+        };
+        let (s0, s1) = (done, done + pass);
+        let results: Vec<Film> = pool.install(|| {
+            tile_list
+                .par_iter()
+                .map(|t| render_tile(scene, integrator, t, s0, s1, opts.seed, cancel, &counters))
+                .collect()
+        });
+        for (t, f) in tile_list.iter().zip(&results) {
+            film.merge_tile(t.x0, t.y0, f);
+        }
+        if cancel.load(Ordering::Relaxed) {
+            partial = true;
+            break;
+        }
+        done = s1;
+        progress(done as u64, target, start.elapsed().as_secs_f64());
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let (lo, hi) = {
+        let mut lo = u32::MAX;
+        let mut hi = 0;
+        for y in cy..cy + ch {
+            for x in cx..cx + cw {
+                let c = film.count[(y * film.width + x) as usize];
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+        }
+        (if lo == u32::MAX { 0 } else { lo }, hi)
+    };
+    let samples: u64 = film.count.iter().map(|&c| c as u64).sum();
+    let rays = counters.rays.load(Ordering::Relaxed);
+    let shadow_rays = counters.shadow_rays.load(Ordering::Relaxed);
+    let stats = RenderStats {
+        seconds,
+        spp_min: lo,
+        spp_max: hi,
+        samples,
+        rays,
+        shadow_rays,
+        samples_per_second: samples as f64 / seconds.max(1e-9),
+        rays_per_second: (rays + shadow_rays) as f64 / seconds.max(1e-9),
+        invalid_samples: counters.invalid.load(Ordering::Relaxed),
+        partial,
+        threads,
+    };
+    (film, stats)
+}

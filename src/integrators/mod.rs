@@ -1,1 +1,69 @@
-//! (to be written)
+//! Estimators of the measurement integral I_j = ∫ f_j dµ. Closed set: each integrator is a
+//! variant of [`Integrator`], split into driver (in [`crate::render`]), per-path tracer and
+//! settings, in a folder named after it.
+
+pub mod path;
+
+use crate::loader::LoadError;
+use std::collections::BTreeMap;
+
+/// The integrator a scene file asks for: plugin name and its raw parameters, interpreted when
+/// the integrator is constructed (so the CLI can override the name and parameters).
+#[derive(Clone, Debug, Default)]
+pub struct IntegratorSpec {
+    pub name: String,
+    /// Parameters as strings (numbers printed in full precision).
+    pub params: BTreeMap<String, String>,
+    /// Where the `<integrator>` was declared, for error messages ("file:line:col").
+    pub location: String,
+}
+
+/// A configured estimator.
+#[derive(Clone, Debug)]
+pub enum Integrator {
+    Path(path::settings::PathSettings),
+}
+
+impl Integrator {
+    /// Builds the integrator named `name` from parameters, rejecting unknown parameters.
+    pub fn from_spec(spec: &IntegratorSpec) -> Result<Integrator, LoadError> {
+        match spec.name.as_str() {
+            "path" => Ok(Integrator::Path(path::settings::PathSettings::from_spec(spec)?)),
+            other => Err(LoadError::msg(format!(
+                "{}: unknown integrator '{other}' (supported: path)",
+                spec.location
+            ))),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Integrator::Path(_) => "path",
+        }
+    }
+}
+
+/// Reads a parameter from a spec, failing with the spec's location on a malformed value.
+pub(crate) fn spec_param<T: std::str::FromStr>(spec: &IntegratorSpec, name: &str, default: T) -> Result<T, LoadError> {
+    match spec.params.get(name) {
+        None => Ok(default),
+        Some(v) => v.parse::<T>().map_err(|_| {
+            LoadError::msg(format!("{}: integrator '{}': bad value '{v}' for '{name}'", spec.location, spec.name))
+        }),
+    }
+}
+
+/// Fails on any parameter not in `known`.
+pub(crate) fn spec_check_known(spec: &IntegratorSpec, known: &[&str]) -> Result<(), LoadError> {
+    for k in spec.params.keys() {
+        if !known.contains(&k.as_str()) {
+            return Err(LoadError::msg(format!(
+                "{}: unknown parameter '{k}' for integrator '{}' (known: {})",
+                spec.location,
+                spec.name,
+                known.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}

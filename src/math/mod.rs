@@ -12,3 +12,17 @@ pub type Rgb = glam::Vec3;
 pub fn luminance(c: Rgb) -> f32 {
     0.212_671 * c.x + 0.715_160 * c.y + 0.072_169 * c.z
 }
+
+/// Power heuristic (β = 2) weight of a strategy with density `a` against one with density `b`
+/// (Veach 1997, §9.2.4). Zero when `a` is zero; robust to overflowing squares.
+#[inline]
+pub fn power_heuristic(a: f32, b: f32) -> f32 {
+    if !(a > 0.0) {
+        return 0.0;
+    }
+    if a.is_infinite() {
+        return 1.0;
+    }
+    let r = b / a;
+    1.0 / (1.0 + r * r)
+}

@@ -1,1 +1,84 @@
-//! (to be written)
+//! The renderable scene: shapes with their BSDFs and emitters, the acceleration structure, the
+//! camera, film settings and the integrator requested by the file. Built from Mitsuba 3 XML by
+//! [`builder`]; estimators only ever see this struct.
+
+pub mod builder;
+
+use crate::bsdfs::Bsdf;
+use crate::camera::PerspectiveCamera;
+use crate::emitters::Emitter;
+use crate::film::filter::Filter;
+use crate::geometry::bvh::Accel;
+use crate::geometry::offset::spawn_origin;
+use crate::geometry::shape::Shape;
+use crate::geometry::{Ray, SurfaceInteraction};
+use crate::integrators::IntegratorSpec;
+use glam::Vec3;
+use std::path::PathBuf;
+
+/// Fraction of a shadow segment left out at the light end, so a shadow ray never hits the light
+/// it was aimed at (both ends are also offset off their surfaces).
+pub const SHADOW_EPSILON: f32 = 1e-4;
+
+/// Film settings from the scene file (Mitsuba 3 `hdrfilm`).
+#[derive(Clone, Debug)]
+pub struct FilmSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Crop window (offset x, offset y, width, height) within the full film.
+    pub crop: (u32, u32, u32, u32),
+    pub filter: Filter,
+}
+
+pub struct Scene {
+    pub shapes: Vec<Shape>,
+    pub bsdfs: Vec<Bsdf>,
+    pub emitters: Vec<Emitter>,
+    pub accel: Accel,
+    pub camera: PerspectiveCamera,
+    pub film: FilmSettings,
+    /// `sample_count` of the scene's sampler (Mitsuba default 4).
+    pub spp: u32,
+    /// The integrator the scene file asks for.
+    pub integrator: IntegratorSpec,
+    /// The scene file.
+    pub source: PathBuf,
+    /// Non-fatal remarks from loading (each printed once).
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Closest surface hit along `ray`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<SurfaceInteraction> {
+        let hit = self.accel.intersect(ray)?;
+        Some(self.shapes[hit.shape as usize].interaction(ray, &hit))
+    }
+
+    /// A ray leaving surface point `si` in direction `d` (robustly offset off the surface).
+    #[inline]
+    pub fn spawn_ray(si: &SurfaceInteraction, d: Vec3) -> Ray {
+        Ray::new(spawn_origin(si.p, si.ng, d), d)
+    }
+
+    /// True if the segment from surface point `si` to the point `p` (with geometric normal
+    /// `ng_p`, zero for a point light) is blocked.
+    #[inline]
+    pub fn occluded(&self, si: &SurfaceInteraction, p: Vec3, ng_p: Vec3) -> bool {
+        let d0 = p - si.p;
+        let o = spawn_origin(si.p, si.ng, d0);
+        let target = if ng_p == Vec3::ZERO { p } else { spawn_origin(p, ng_p, -d0) };
+        let ray = Ray { o, d: target - o, tmin: 0.0, tmax: 1.0 - SHADOW_EPSILON };
+        self.accel.occluded(&ray)
+    }
+
+    /// Probability of choosing any one emitter for next-event estimation (uniform selection).
+    #[inline]
+    pub fn emitter_select_pdf(&self) -> f32 {
+        if self.emitters.is_empty() {
+            0.0
+        } else {
+            1.0 / self.emitters.len() as f32
+        }
+    }
+}

@@ -1,0 +1,2 @@
+//! Sub-commands of the binary.
+pub mod render;

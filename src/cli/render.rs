@@ -1,0 +1,206 @@
+//! `pathspace render`: load a scene, apply command-line overrides, render with a progress bar,
+//! write EXR + PNG + optional stats JSON. Ctrl-C stops the render and still writes what exists
+//! (marked `partial` in the statistics).
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use pathspace::film::output::{write_exr, write_png};
+use pathspace::integrators::Integrator;
+use pathspace::render::{render, Budget, RenderOptions, RenderStats};
+use pathspace::scene::builder::{load_scene, LoadOptions};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Scene file (Mitsuba 3 XML).
+    pub scene: PathBuf,
+    /// Output EXR (default: the scene's name with .exr, in the current folder). A PNG preview is
+    /// written beside it.
+    #[arg(short = 'o', long)]
+    pub output: Option<PathBuf>,
+    /// Samples per pixel (overrides the scene's sampler).
+    #[arg(long, conflicts_with = "time")]
+    pub spp: Option<u32>,
+    /// Render for this many seconds instead of a sample count.
+    #[arg(long)]
+    pub time: Option<f64>,
+    /// Integrator (overrides the scene's): path.
+    #[arg(long)]
+    pub integrator: Option<String>,
+    /// Define a scene parameter, as Mitsuba's -D name=value (repeatable).
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    pub define: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Exposure of the PNG preview, in stops.
+    #[arg(long, default_value_t = 0.0)]
+    pub exposure: f32,
+    /// Write statistics and resolved settings as JSON here.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+    /// Also write the variance of each pixel's mean as <output>.var.exr.
+    #[arg(long)]
+    pub variance: bool,
+    /// No progress output.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
+    defs.iter()
+        .map(|d| match d.split_once('=') {
+            Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
+            _ => Err(format!("-D expects NAME=VALUE, got '{d}'")),
+        })
+        .collect()
+}
+
+pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
+    let defines = parse_defines(&args.define)?;
+    let t_load = Instant::now();
+    let scene = load_scene(&args.scene, &LoadOptions { defines: defines.clone() }).map_err(|e| e.to_string())?;
+    let load_seconds = t_load.elapsed().as_secs_f64();
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut spec = scene.integrator.clone();
+    if let Some(name) = &args.integrator {
+        if *name != spec.name {
+            // A different integrator does not inherit the scene's parameters that it does not know.
+            spec.name = name.clone();
+            spec.params.retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
+        }
+    }
+    let integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
+    let budget = match (args.spp, args.time) {
+        (_, Some(t)) if !(t > 0.0 && t.is_finite()) => return Err(format!("--time must be a positive number of seconds, got {t}")),
+        (_, Some(t)) => Budget::Time(t),
+        (Some(0), _) => return Err("--spp must be at least 1".into()),
+        (Some(n), _) => Budget::Spp(n),
+        (None, None) => Budget::Spp(scene.spp),
+    };
+    let output = args.output.clone().unwrap_or_else(|| {
+        let stem = args.scene.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "out".into());
+        PathBuf::from(stem).with_extension("exr")
+    });
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        // Best effort: if a handler is already installed (e.g. in tests) we simply go on.
+        let _ = ctrlc::set_handler(move || {
+            if c.swap(true, Ordering::SeqCst) {
+                // A second Ctrl-C: give up at once.
+                std::process::exit(130);
+            }
+        });
+    }
+
+    let opts = RenderOptions { budget, seed: args.seed, threads: args.threads };
+    if !args.quiet {
+        eprintln!(
+            "pathspace: {} ({}x{}, {} shapes, {} emitters) with '{}', {}, loaded in {:.2} s",
+            args.scene.display(),
+            scene.film.width,
+            scene.film.height,
+            scene.shapes.len(),
+            scene.emitters.len(),
+            integrator.name(),
+            match budget {
+                Budget::Spp(n) => format!("{n} spp"),
+                Budget::Time(t) => format!("{t} s"),
+            },
+            load_seconds
+        );
+    }
+    let tty = std::io::stderr().is_terminal();
+    let bar = if args.quiet || !tty {
+        None
+    } else {
+        let pb = match budget {
+            Budget::Spp(n) => ProgressBar::new(n as u64),
+            Budget::Time(t) => ProgressBar::new((t * 1000.0) as u64),
+        };
+        let style = match budget {
+            Budget::Spp(_) => "{bar:40} {pos}/{len} spp  {elapsed_precise} eta {eta}",
+            Budget::Time(_) => "{bar:40} {msg}  {elapsed_precise}",
+        };
+        pb.set_style(ProgressStyle::with_template(style).unwrap_or_else(|_| ProgressStyle::default_bar()));
+        Some(pb)
+    };
+    let last_line = Mutex::new(Instant::now());
+    let quiet = args.quiet;
+    let progress = |spp: u64, target: u64, elapsed: f64| {
+        if let Some(pb) = &bar {
+            match budget {
+                Budget::Spp(_) => pb.set_position(spp),
+                Budget::Time(_) => {
+                    pb.set_position((elapsed * 1000.0) as u64);
+                    pb.set_message(format!("{spp} spp"));
+                }
+            }
+        } else if !quiet {
+            let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
+            if last.elapsed().as_secs_f64() > 5.0 || (target > 0 && spp == target) {
+                *last = Instant::now();
+                eprintln!("progress: {spp}{} spp, {elapsed:.1} s", if target > 0 { format!("/{target}") } else { String::new() });
+            }
+        }
+    };
+    let (film, stats) = render(&scene, &integrator, &opts, &cancel, &progress);
+    if let Some(pb) = &bar {
+        pb.finish_and_clear();
+    }
+    let image = film.image();
+    write_exr(&output, film.width, film.height, &image).map_err(|e| e.to_string())?;
+    let png = output.with_extension("png");
+    write_png(&png, film.width, film.height, &image, args.exposure).map_err(|e| e.to_string())?;
+    if args.variance {
+        let var_path = output.with_extension("var.exr");
+        write_exr(&var_path, film.width, film.height, &film.variance_of_mean()).map_err(|e| e.to_string())?;
+    }
+    if !args.quiet {
+        print_summary(&stats, &output);
+    }
+    if let Some(path) = &args.stats {
+        let json = serde_json::json!({
+            "scene": args.scene.display().to_string(),
+            "output": output.display().to_string(),
+            "integrator": integrator.name(),
+            "settings": format!("{integrator:?}"),
+            "budget": format!("{budget:?}"),
+            "seed": args.seed,
+            "defines": defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+            "width": film.width,
+            "height": film.height,
+            "load_seconds": load_seconds,
+            "bvh_build_seconds": scene.accel.build_seconds,
+            "stats": stats,
+        });
+        let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(if stats.partial { ExitCode::from(130) } else { ExitCode::SUCCESS })
+}
+
+fn print_summary(s: &RenderStats, output: &std::path::Path) {
+    eprintln!(
+        "{}: {:.2} s, {} spp, {:.3} M samples/s, {:.2} M rays/s{}{}",
+        output.display(),
+        s.seconds,
+        if s.spp_min == s.spp_max { s.spp_min.to_string() } else { format!("{}–{}", s.spp_min, s.spp_max) },
+        s.samples_per_second / 1e6,
+        s.rays_per_second / 1e6,
+        if s.invalid_samples > 0 { format!(", {} invalid samples dropped", s.invalid_samples) } else { String::new() },
+        if s.partial { " (partial: interrupted)" } else { "" }
+    );
+}

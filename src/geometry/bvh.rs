@@ -1,0 +1,171 @@
+//! The scene's acceleration structure: one obvhs compressed wide BVH (CWBVH, Ylitie et al. 2017)
+//! over every triangle and analytic shape, built in parallel with PLOC. obvhs only sees bounding
+//! boxes; the primitive tests are ours: the watertight triangle test of [`super::triangle`] and
+//! the analytic sphere and disk tests. obvhs's box test is not conservative, so leaf bounds are
+//! padded by a few ULPs of their coordinates, and rays fired from inside closed meshes stay in.
+//!
+//! Closest-hit queries use `ray_traverse`; shadow rays use the early-out `ray_traverse_miss`
+//! (the any-hit traversal visits every hit and is not used).
+
+use super::shape::{Geometry, Shape};
+use super::triangle::{intersect_triangle, WatertightRay};
+use super::{Hit, Ray};
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::aabb::Aabb;
+use obvhs::cwbvh::CwBvh;
+use obvhs::{BvhBuildParams, Boundable};
+use std::time::Duration;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Triangle,
+    Sphere,
+    Disk,
+}
+
+/// One BVH primitive. Triangles store their vertices inline so the hot loop touches one cache
+/// line; spheres store (center, radius) in `p0` and `p1.x`.
+#[derive(Clone, Copy, Debug)]
+struct Prim {
+    p0: Vec3,
+    p1: Vec3,
+    p2: Vec3,
+    shape: u32,
+    index: u32,
+    kind: Kind,
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl Boundable for Prim {
+    fn aabb(&self) -> Aabb {
+        Aabb::new(Vec3A::from(self.lo), Vec3A::from(self.hi))
+    }
+}
+
+/// Pads a box by a relative margin so that obvhs's non-conservative slab test cannot cull a ray
+/// that grazes the primitive.
+fn padded(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+    let mag = lo.abs().max(hi.abs()).max_element();
+    let eps = (hi - lo).max_element() * 1e-5 + mag * 4.0 * f32::EPSILON + 1e-30;
+    (lo - Vec3::splat(eps), hi + Vec3::splat(eps))
+}
+
+/// Bounding volume hierarchy over all shapes of a scene.
+pub struct Accel {
+    bvh: CwBvh,
+    /// Primitives in BVH order (reordered after the build, so `primitive_id` indexes directly).
+    prims: Vec<Prim>,
+    /// Disk shapes, indexed by `Prim::index` for `Kind::Disk`.
+    disks: Vec<super::disk::Disk>,
+    /// Wall time of the build, seconds.
+    pub build_seconds: f64,
+}
+
+impl Accel {
+    pub fn build(shapes: &[Shape]) -> Accel {
+        let start = std::time::Instant::now();
+        let mut prims = Vec::new();
+        let mut disks = Vec::new();
+        for (si, shape) in shapes.iter().enumerate() {
+            let si = si as u32;
+            match &shape.geometry {
+                Geometry::Mesh(m) => {
+                    prims.reserve(m.indices.len());
+                    for t in 0..m.indices.len() {
+                        let (a, b, c) = m.vertices(t);
+                        let (lo, hi) = padded(a.min(b).min(c), a.max(b).max(c));
+                        prims.push(Prim { p0: a, p1: b, p2: c, shape: si, index: t as u32, kind: Kind::Triangle, lo, hi });
+                    }
+                }
+                Geometry::Sphere(s) => {
+                    let r = Vec3::splat(s.radius);
+                    let (lo, hi) = padded(s.center - r, s.center + r);
+                    let p1 = Vec3::new(s.radius, 0.0, 0.0);
+                    prims.push(Prim { p0: s.center, p1, p2: Vec3::ZERO, shape: si, index: 0, kind: Kind::Sphere, lo, hi });
+                }
+                Geometry::Disk(d) => {
+                    let (lo, hi) = d.bounds();
+                    let (lo, hi) = padded(lo, hi);
+                    let index = disks.len() as u32;
+                    disks.push(*d);
+                    prims.push(Prim { p0: Vec3::ZERO, p1: Vec3::ZERO, p2: Vec3::ZERO, shape: si, index, kind: Kind::Disk, lo, hi });
+                }
+            }
+        }
+        // Drop primitives with non-finite bounds (NaN vertices): they can never be hit.
+        prims.retain(|p| p.lo.is_finite() && p.hi.is_finite());
+        let bvh = if prims.is_empty() {
+            CwBvh::default()
+        } else {
+            obvhs::cwbvh::builder::build_cwbvh(&prims, BvhBuildParams::medium_build(), &mut Duration::default())
+        };
+        let ordered = if prims.is_empty() {
+            Vec::new()
+        } else {
+            bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect()
+        };
+        Accel { bvh, prims: ordered, disks, build_seconds: start.elapsed().as_secs_f64() }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.prims.is_empty()
+    }
+
+    #[inline]
+    fn obvhs_ray(ray: &Ray) -> obvhs::ray::Ray {
+        obvhs::ray::Ray::new(Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax)
+    }
+
+    #[inline]
+    fn intersect_prim(&self, p: &Prim, wr: &WatertightRay, ray: &Ray, tmax: f32) -> Option<(f32, Vec2)> {
+        match p.kind {
+            Kind::Triangle => intersect_triangle(wr, ray.tmin, tmax, p.p0, p.p1, p.p2),
+            Kind::Sphere => {
+                let s = super::sphere::Sphere { center: p.p0, radius: p.p1.x, flip_normals: false };
+                s.intersect(ray.o, ray.d, ray.tmin, tmax).map(|t| (t, Vec2::ZERO))
+            }
+            Kind::Disk => self.disks[p.index as usize].intersect(ray.o, ray.d, ray.tmin, tmax).map(|t| (t, Vec2::ZERO)),
+        }
+    }
+
+    /// Closest hit with `t ∈ (tmin, tmax)`.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        if self.prims.is_empty() {
+            return None;
+        }
+        let wr = WatertightRay::new(ray);
+        let mut hit = obvhs::ray::RayHit::none();
+        let mut bary = Vec2::ZERO;
+        let found = self.bvh.ray_traverse(Self::obvhs_ray(ray), &mut hit, |r, id| {
+            let p = &self.prims[id];
+            match self.intersect_prim(p, &wr, ray, r.tmax) {
+                Some((t, b)) => {
+                    bary = b;
+                    t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        if !found {
+            return None;
+        }
+        let p = &self.prims[hit.primitive_id as usize];
+        let index = if p.kind == Kind::Triangle { p.index } else { 0 };
+        Some(Hit { t: hit.t, shape: p.shape, index, bary })
+    }
+
+    /// True if anything blocks the ray within `(tmin, tmax)`.
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.prims.is_empty() {
+            return false;
+        }
+        let wr = WatertightRay::new(ray);
+        !self.bvh.ray_traverse_miss(Self::obvhs_ray(ray), |r, id| {
+            match self.intersect_prim(&self.prims[id], &wr, ray, r.tmax) {
+                Some((t, _)) => t,
+                None => f32::INFINITY,
+            }
+        })
+    }
+}

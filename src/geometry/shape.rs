@@ -1,0 +1,76 @@
+//! Shapes of the scene: a closed set (triangle mesh, sphere, disk) with the material and emitter
+//! attached to each, and the operations estimators need: intersection geometry, area, and
+//! uniform-by-area point sampling (density `1/area` in the area measure).
+
+use super::{disk::Disk, mesh::Mesh, sphere::Sphere, Hit, Ray, SurfaceInteraction};
+use glam::{Vec2, Vec3};
+
+/// The geometric part of a shape.
+#[derive(Clone, Debug)]
+pub enum Geometry {
+    Mesh(Mesh),
+    Sphere(Sphere),
+    Disk(Disk),
+}
+
+/// A shape with its BSDF and optional area emitter (indices into the scene's tables).
+#[derive(Clone, Debug)]
+pub struct Shape {
+    pub geometry: Geometry,
+    pub bsdf: u32,
+    pub emitter: Option<u32>,
+}
+
+/// A point sampled on a shape.
+#[derive(Clone, Copy, Debug)]
+pub struct AreaSample {
+    pub p: Vec3,
+    /// Geometric normal, (shading-side) oriented like the shape's normals.
+    pub ng: Vec3,
+    /// Shading normal.
+    pub ns: Vec3,
+    pub uv: Vec2,
+    /// Density in the area measure (1/m² of surface).
+    pub pdf_area: f32,
+}
+
+impl Shape {
+    pub fn area(&self) -> f32 {
+        match &self.geometry {
+            Geometry::Mesh(m) => m.area(),
+            Geometry::Sphere(s) => s.area(),
+            Geometry::Disk(d) => d.area,
+        }
+    }
+
+    /// Full differential geometry for a hit found along `ray` on
+    /// this shape.
+    pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
+        let (p, ng, frame, uv) = match &self.geometry {
+            Geometry::Mesh(m) => m.interaction(hit.index as usize, hit.bary),
+            Geometry::Sphere(s) => s.interaction(ray.at(hit.t)),
+            Geometry::Disk(d) => d.interaction(ray.at(hit.t)),
+        };
+        SurfaceInteraction { p, ng, frame, uv, shape: hit.shape, t: hit.t }
+    }
+
+    /// Uniform point on the surface by area. Uses `u1` to choose a triangle on meshes.
+    pub fn sample_area(&self, u1: f32, u: Vec2) -> AreaSample {
+        let pdf_area = 1.0 / self.area();
+        match &self.geometry {
+            Geometry::Mesh(m) => {
+                let (tri, b) = m.sample_area(u1, u);
+                let (p, ng, frame, uv) = m.interaction(tri, b);
+                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+            }
+            Geometry::Sphere(s) => {
+                let (p, ng, frame, uv) = s.interaction(s.sample_area(u));
+                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+            }
+            Geometry::Disk(d) => {
+                let (p, ng, frame, uv) = d.interaction(d.sample_area(u));
+                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+            }
+        }
+    }
+}

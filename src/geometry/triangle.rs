@@ -1,0 +1,128 @@
+//! Watertight ray/triangle intersection after Woop, Benthin and Wald, "Watertight Ray/Triangle
+//! Intersection" (JCGT 2013). The ray is sheared so that it runs along +z from the origin; the
+//! triangle's 2D edge functions then decide the hit exactly consistently for triangles that share
+//! an edge or vertex, so rays cannot slip between neighbours. Edge functions that evaluate to
+//! exactly zero in single precision are recomputed in double precision, as the paper prescribes.
+
+use super::Ray;
+use glam::{Vec2, Vec3};
+
+/// Per-ray precomputation: the axis permutation and shear of the watertight test.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay {
+    pub o: Vec3,
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl WatertightRay {
+    #[inline]
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.d;
+        let ad = d.abs();
+        let mut kz = if ad.x > ad.y { if ad.x > ad.z { 0 } else { 2 } } else if ad.y > ad.z { 1 } else { 2 };
+        if !(ad[kz] > 0.0) {
+            kz = 2;
+        }
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        // Keep the winding: swap when the dominant component is negative.
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let inv = 1.0 / d[kz];
+        WatertightRay { o: ray.o, kx, ky, kz, sx: d[kx] * inv, sy: d[ky] * inv, sz: inv }
+    }
+}
+
+/// Intersects the triangle (p0, p1, p2) with the ray. Returns the distance `t ∈ (tmin, tmax)` and
+/// barycentrics (b1, b2) of p1 and p2 (so the hit point is `(1-b1-b2) p0 + b1 p1 + b2 p2`).
+#[inline]
+pub fn intersect_triangle(
+    wr: &WatertightRay,
+    tmin: f32,
+    tmax: f32,
+    p0: Vec3,
+    p1: Vec3,
+    p2: Vec3,
+) -> Option<(f32, Vec2)> {
+    let a = p0 - wr.o;
+    let b = p1 - wr.o;
+    let c = p2 - wr.o;
+    let (kx, ky, kz) = (wr.kx, wr.ky, wr.kz);
+    let ax = a[kx] - wr.sx * a[kz];
+    let ay = a[ky] - wr.sy * a[kz];
+    let bx = b[kx] - wr.sx * b[kz];
+    let by = b[ky] - wr.sy * b[kz];
+    let cx = c[kx] - wr.sx * c[kz];
+    let cy = c[ky] - wr.sy * c[kz];
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        u = (cx as f64 * by as f64 - cy as f64 * bx as f64) as f32;
+        v = (ax as f64 * cy as f64 - ay as f64 * cx as f64) as f32;
+        w = (bx as f64 * ay as f64 - by as f64 * ax as f64) as f32;
+    }
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let az = wr.sz * a[kz];
+    let bz = wr.sz * b[kz];
+    let cz = wr.sz * c[kz];
+    let t_scaled = u * az + v * bz + w * cz;
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    if !(t > tmin && t < tmax) {
+        return None;
+    }
+    // u weights p0, v weights p1, w weights p2.
+    Some((t, Vec2::new(v * inv_det, w * inv_det)))
+}
+
+/// Area of the triangle (p0, p1, p2).
+#[inline]
+pub fn triangle_area(p0: Vec3, p1: Vec3, p2: Vec3) -> f32 {
+    0.5 * (p1 - p0).cross(p2 - p0).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hits_inside_and_misses_outside() {
+        let (p0, p1, p2) = (Vec3::ZERO, Vec3::X, Vec3::Y);
+        let ray = Ray::new(Vec3::new(0.25, 0.25, 1.0), Vec3::new(0.0, 0.0, -1.0));
+        let wr = WatertightRay::new(&ray);
+        let (t, b) = intersect_triangle(&wr, 0.0, f32::INFINITY, p0, p1, p2).unwrap();
+        assert!((t - 1.0).abs() < 1e-6);
+        assert!((b - Vec2::new(0.25, 0.25)).length() < 1e-6);
+        let ray = Ray::new(Vec3::new(0.75, 0.75, 1.0), Vec3::new(0.0, 0.0, -1.0));
+        assert!(intersect_triangle(&WatertightRay::new(&ray), 0.0, f32::INFINITY, p0, p1, p2).is_none());
+    }
+
+    #[test]
+    fn shared_edge_is_hit_by_exactly_one_or_both_never_neither() {
+        // Two triangles sharing the diagonal of a unit square; rays aimed at the diagonal.
+        let (a, b, c, d) = (Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y);
+        for i in 0..1000 {
+            let s = (i as f32 + 0.5) / 1000.0;
+            let target = Vec3::new(s, s, 0.0);
+            let o = Vec3::new(0.37, -0.71, 2.3);
+            let ray = Ray::new(o, target - o);
+            let wr = WatertightRay::new(&ray);
+            let h1 = intersect_triangle(&wr, 0.0, f32::INFINITY, a, b, c).is_some();
+            let h2 = intersect_triangle(&wr, 0.0, f32::INFINITY, a, c, d).is_some();
+            assert!(h1 || h2, "ray {i} slipped through the shared edge");
+        }
+    }
+}

@@ -1,0 +1,522 @@
+//! Builds a [`Scene`] from the plugin tree of a Mitsuba 3 XML file, with Mitsuba 3's meaning and
+//! defaults for every plugin and parameter. Each node's parameters are read through typed getters
+//! and then `finish()`ed, so an unknown or misspelt parameter is an error naming its file and
+//! line rather than being silently ignored.
+//!
+//! Supported here: shapes `obj`, `rectangle`, `cube`, `sphere`, `disk`; BSDFs `diffuse`,
+//! `dielectric`, `conductor`, `twosided`, `null`; emitters `area`, `point`; sensor
+//! `perspective`; film `hdrfilm`; rfilters `box`, `tent`, `gaussian`; samplers `independent`
+//! (and Mitsuba's stratified/low-discrepancy samplers, rendered with independent samples);
+//! integrator `path`.
+
+use super::{FilmSettings, Scene};
+use crate::bsdfs::{self, Bsdf};
+use crate::camera::{FovAxis, PerspectiveCamera};
+use crate::emitters::{area::AreaEmitter, point::PointEmitter, Emitter};
+use crate::film::filter::{Filter, FilterKind};
+use crate::geometry::bvh::Accel;
+use crate::geometry::disk::Disk;
+use crate::geometry::mesh::Mesh;
+use crate::geometry::shape::{Geometry, Shape};
+use crate::geometry::sphere::Sphere;
+use crate::integrators::IntegratorSpec;
+use crate::loader::xml::{parse_file, Node, Tag};
+use crate::loader::LoadError;
+use crate::math::Rgb;
+use crate::textures::Texture;
+use glam::{Mat4, Vec2, Vec3};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Largest film edge accepted (pixels); larger requests are refused before allocation.
+pub const MAX_FILM_EDGE: u32 = 1 << 15;
+
+/// Options for loading.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// `-D name=value` overrides of `<default>` values.
+    pub defines: Vec<(String, String)>,
+}
+
+/// Loads and builds a scene file.
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
+    let root = parse_file(path, &opts.defines)?;
+    let mut b = Builder { root: &root, bsdf_ids: HashMap::new(), bsdfs: Vec::new(), shapes: Vec::new(), emitters: Vec::new(), warnings: Vec::new() };
+    b.build(path)
+}
+
+struct Builder<'a> {
+    root: &'a Node,
+    /// BSDF nodes already built, keyed by node address (shared `<bsdf id>` nodes build once).
+    bsdf_ids: HashMap<usize, u32>,
+    bsdfs: Vec<Bsdf>,
+    shapes: Vec<Shape>,
+    emitters: Vec<Emitter>,
+    warnings: Vec<String>,
+}
+
+fn finite_positive(node: &Node, name: &str, v: f32) -> Result<f32, LoadError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(LoadError::at(node.prop_loc(name), format!("'{name}' must be a positive number, got {v}")))
+    }
+}
+
+fn nonneg_color(node: &Node, name: &str, c: Rgb) -> Result<Rgb, LoadError> {
+    if c.is_finite() && c.min_element() >= 0.0 {
+        Ok(c)
+    } else {
+        Err(LoadError::at(node.prop_loc(name), format!("'{name}' must be non-negative and finite, got {c}")))
+    }
+}
+
+impl<'a> Builder<'a> {
+    fn build(&mut self, path: &Path) -> Result<Scene, LoadError> {
+        let root = self.root;
+        let mut sensor = None;
+        let mut integrator = None;
+        for child in root.children() {
+            match child.tag {
+                Tag::Shape => self.shape(child)?,
+                Tag::Bsdf => {
+                    // Declared at scene level to be referenced; built when (if) a shape uses it.
+                }
+                Tag::Emitter => self.scene_emitter(child)?,
+                Tag::Sensor => {
+                    if sensor.is_some() {
+                        return Err(child.error("more than one sensor: pathspace renders one sensor per scene"));
+                    }
+                    sensor = Some(child);
+                }
+                Tag::Integrator => integrator = Some(child),
+                Tag::Texture => {}
+                other => return Err(child.error(format!("a {other:?} plugin is not supported at scene level"))),
+            }
+        }
+        let sensor = sensor.ok_or_else(|| root.error("the scene has no <sensor>"))?;
+        let (camera, film, spp) = self.sensor(sensor)?;
+        let integrator = match integrator {
+            Some(n) => self.integrator(n)?,
+            None => IntegratorSpec { name: "path".into(), location: root.loc.to_string(), ..Default::default() },
+        };
+        // Scene-level BSDFs and textures that nothing referenced are legal in Mitsuba.
+        for child in root.children() {
+            if matches!(child.tag, Tag::Bsdf | Tag::Texture) {
+                let _ = child;
+            }
+        }
+        root.finish()?;
+        if self.emitters.is_empty() {
+            self.warnings.push(format!("{}: the scene has no emitters; the image will be black", path.display()));
+        }
+        let accel = Accel::build(&self.shapes);
+        Ok(Scene {
+            shapes: std::mem::take(&mut self.shapes),
+            bsdfs: std::mem::take(&mut self.bsdfs),
+            emitters: std::mem::take(&mut self.emitters),
+            accel,
+            camera,
+            film,
+            spp,
+            integrator,
+            source: path.to_path_buf(),
+            warnings: std::mem::take(&mut self.warnings),
+        })
+    }
+
+    // ---------------------------------------------------------------- shapes
+
+    fn shape(&mut self, node: &Node) -> Result<(), LoadError> {
+        let to_world = node.transform("to_world")?;
+        let flip_normals = node.bool("flip_normals", false)?;
+        let geometry = match node.plugin.as_str() {
+            "obj" => Geometry::Mesh(self.obj(node, to_world, flip_normals)?),
+            "rectangle" => Geometry::Mesh(rectangle(to_world, flip_normals)),
+            "cube" => Geometry::Mesh(cube(to_world, flip_normals)),
+            "sphere" => {
+                let center = node.point("center", Vec3::ZERO)?;
+                let radius = finite_positive(node, "radius", node.float("radius", 1.0)?)?;
+                let c = to_world.transform_point3(center);
+                let sx = to_world.transform_vector3(Vec3::X).length();
+                let sy = to_world.transform_vector3(Vec3::Y).length();
+                let sz = to_world.transform_vector3(Vec3::Z).length();
+                if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
+                    return Err(node.error("sphere: to_world must not scale non-uniformly"));
+                }
+                Geometry::Sphere(Sphere { center: c, radius: radius * sx, flip_normals })
+            }
+            "disk" => Geometry::Disk(Disk::new(to_world, flip_normals)),
+            other => return Err(node.error(format!("unknown shape plugin '{other}' (supported: obj, rectangle, cube, sphere, disk)"))),
+        };
+        let shape_index = self.shapes.len() as u32;
+        let mut bsdf = None;
+        let mut emitter = None;
+        for child in node.children() {
+            match child.tag {
+                Tag::Bsdf => {
+                    if bsdf.is_some() {
+                        return Err(child.error("a shape takes at most one bsdf"));
+                    }
+                    bsdf = Some(self.bsdf_index(child)?);
+                }
+                Tag::Emitter => {
+                    if emitter.is_some() {
+                        return Err(child.error("a shape takes at most one emitter"));
+                    }
+                    if child.plugin != "area" {
+                        return Err(child.error(format!("emitter '{}' cannot be attached to a shape (only 'area')", child.plugin)));
+                    }
+                    let radiance = nonneg_color(child, "radiance", child.color_opt("radiance")?.unwrap_or(Rgb::ONE))?;
+                    child.finish()?;
+                    emitter = Some(self.emitters.len() as u32);
+                    self.emitters.push(Emitter::Area(AreaEmitter { shape: shape_index, radiance: Texture::Constant(radiance) }));
+                }
+                other => return Err(child.error(format!("a {other:?} cannot be nested in a shape here"))),
+            }
+        }
+        let bsdf = match bsdf {
+            Some(b) => b,
+            None => {
+                // Mitsuba 3's default material.
+                self.bsdfs.push(Bsdf::Diffuse(bsdfs::diffuse::Diffuse { reflectance: Texture::Constant(Rgb::splat(0.5)) }));
+                (self.bsdfs.len() - 1) as u32
+            }
+        };
+        node.finish()?;
+        let shape = Shape { geometry, bsdf, emitter };
+        if !(shape.area() > 0.0) {
+            if let Some(e) = emitter {
+                return Err(node.error(format!("emitter {e} sits on a shape with zero area")));
+            }
+        }
+        self.shapes.push(shape);
+        Ok(())
+    }
+
+    fn obj(&mut self, node: &Node, to_world: Mat4, flip_normals: bool) -> Result<Mesh, LoadError> {
+        let filename = node.string("filename", "")?;
+        if filename.is_empty() {
+            return Err(node.error("obj: missing 'filename'"));
+        }
+        let face_normals = node.bool("face_normals", false)?;
+        let flip_tex_coords = node.bool("flip_tex_coords", true)?;
+        let path = self.root.resolve_path(&filename, node.prop_loc("filename"))?;
+        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
+        let (models, _materials) = tobj::load_obj(&path, &opts)
+            .map_err(|e| LoadError::at(node.prop_loc("filename"), format!("{}: cannot read OBJ: {e}", path.display())))?;
+        let mut positions = Vec::new();
+        let mut normals = Vec::new();
+        let mut uvs = Vec::new();
+        let mut indices = Vec::new();
+        let mut all_normals = true;
+        let mut all_uvs = true;
+        for m in &models {
+            let mesh = &m.mesh;
+            let base = positions.len() as u32;
+            let nv = mesh.positions.len() / 3;
+            for i in 0..nv {
+                let p = Vec3::new(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
+                if !p.is_finite() {
+                    return Err(LoadError::at(node.prop_loc("filename"), format!("{}: vertex {} is not finite", path.display(), i + 1)));
+                }
+                positions.push(p);
+            }
+            if mesh.normals.len() == 3 * nv {
+                normals.extend((0..nv).map(|i| Vec3::new(mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2])));
+            } else {
+                all_normals = false;
+            }
+            if mesh.texcoords.len() == 2 * nv {
+                uvs.extend((0..nv).map(|i| {
+                    let v = mesh.texcoords[2 * i + 1];
+                    Vec2::new(mesh.texcoords[2 * i], if flip_tex_coords { 1.0 - v } else { v })
+                }));
+            } else {
+                all_uvs = false;
+            }
+            for t in mesh.indices.chunks_exact(3) {
+                for &i in t {
+                    if i as usize >= nv {
+                        return Err(LoadError::at(node.prop_loc("filename"), format!("{}: face index {} out of range ({} vertices)", path.display(), i + 1, nv)));
+                    }
+                }
+                indices.push([base + t[0], base + t[1], base + t[2]]);
+            }
+        }
+        if indices.is_empty() {
+            self.warnings.push(format!("{}: OBJ file has no faces", path.display()));
+        }
+        let normals = (all_normals && !face_normals && !normals.is_empty()).then_some(normals);
+        let uvs = (all_uvs && !uvs.is_empty()).then_some(uvs);
+        Ok(Mesh::new(positions, normals, uvs, indices, to_world, flip_normals))
+    }
+
+    // ---------------------------------------------------------------- BSDFs
+
+    fn bsdf_index(&mut self, node: &Node) -> Result<u32, LoadError> {
+        let key = node as *const Node as usize;
+        if let Some(&i) = self.bsdf_ids.get(&key) {
+            return Ok(i);
+        }
+        let b = self.bsdf(node)?;
+        self.bsdfs.push(b);
+        let i = (self.bsdfs.len() - 1) as u32;
+        self.bsdf_ids.insert(key, i);
+        Ok(i)
+    }
+
+    fn ior(&self, node: &Node, name: &str, default: f32) -> Result<f32, LoadError> {
+        if !node.has(name) {
+            return Ok(default);
+        }
+        if let Ok(Some(v)) = node.float_opt(name) {
+            return finite_positive(node, name, v);
+        }
+        let s = node.string(name, "")?;
+        bsdfs::ior::lookup_ior(&s).ok_or_else(|| LoadError::at(node.prop_loc(name), format!("unknown IOR name '{s}'")))
+    }
+
+    fn bsdf(&mut self, node: &Node) -> Result<Bsdf, LoadError> {
+        let b = match node.plugin.as_str() {
+            "diffuse" => {
+                let r = node.color_opt("reflectance")?.unwrap_or(Rgb::splat(0.5));
+                Bsdf::Diffuse(bsdfs::diffuse::Diffuse { reflectance: Texture::Constant(nonneg_color(node, "reflectance", r)?) })
+            }
+            "dielectric" => {
+                let int_ior = self.ior(node, "int_ior", 1.5046)?;
+                let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
+                let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
+                let st = nonneg_color(node, "specular_transmittance", node.color_opt("specular_transmittance")?.unwrap_or(Rgb::ONE))?;
+                Bsdf::Dielectric(bsdfs::dielectric::Dielectric::new(int_ior / ext_ior, sr, st))
+            }
+            "conductor" => {
+                let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
+                let eta = node.color_opt("eta")?;
+                let k = node.color_opt("k")?;
+                let material = node.string_opt("material")?;
+                let mut c = match (eta, k, material) {
+                    (Some(eta), Some(k), None) => bsdfs::conductor::Conductor::new(eta, k, sr),
+                    (None, None, m) => {
+                        let m = m.unwrap_or_else(|| "none".into());
+                        bsdfs::conductor::Conductor::from_material(&m).map_err(|e| LoadError::at(node.prop_loc("material"), e.to_string()))?
+                    }
+                    _ => return Err(node.error("conductor: give either 'material' or both 'eta' and 'k'")),
+                };
+                c.specular_reflectance = sr;
+                Bsdf::Conductor(c)
+            }
+            "twosided" => {
+                let kids = node.children_with_tag(Tag::Bsdf);
+                let built: Vec<Bsdf> = kids.iter().map(|k| self.bsdf(k)).collect::<Result<_, _>>()?;
+                match built.len() {
+                    1 => {
+                        let b = built.into_iter().next().map(Box::new).ok_or_else(|| node.error("twosided: missing nested bsdf"))?;
+                        Bsdf::TwoSided(b.clone(), b)
+                    }
+                    2 => {
+                        let mut it = built.into_iter();
+                        match (it.next(), it.next()) {
+                            (Some(f), Some(b)) => Bsdf::TwoSided(Box::new(f), Box::new(b)),
+                            _ => return Err(node.error("twosided: expected two nested bsdfs")),
+                        }
+                    }
+                    n => return Err(node.error(format!("twosided: expected one or two nested bsdfs, found {n}"))),
+                }
+            }
+            "null" => Bsdf::Null,
+            other => return Err(node.error(format!("unknown bsdf plugin '{other}' (supported: diffuse, dielectric, conductor, twosided, null)"))),
+        };
+        node.finish()?;
+        Ok(b)
+    }
+
+    // ---------------------------------------------------------------- emitters
+
+    fn scene_emitter(&mut self, node: &Node) -> Result<(), LoadError> {
+        match node.plugin.as_str() {
+            "point" => {
+                let to_world = node.transform("to_world")?;
+                let local = node.point("position", Vec3::ZERO)?;
+                let position = to_world.transform_point3(local);
+                let intensity = nonneg_color(node, "intensity", node.color_opt("intensity")?.unwrap_or(Rgb::ONE))?;
+                node.finish()?;
+                self.emitters.push(Emitter::Point(PointEmitter { position, intensity }));
+                Ok(())
+            }
+            "area" => Err(node.error("an area emitter must be nested in a shape")),
+            other => Err(node.error(format!("unknown emitter plugin '{other}' (supported: area, point)"))),
+        }
+    }
+
+    // ---------------------------------------------------------------- sensor, film, sampler
+
+    fn sensor(&mut self, node: &Node) -> Result<(PerspectiveCamera, FilmSettings, u32), LoadError> {
+        if node.plugin != "perspective" {
+            return Err(node.error(format!("unknown sensor plugin '{}' (supported: perspective)", node.plugin)));
+        }
+        let to_world = node.transform("to_world")?;
+        let fov = node.float("fov", 90.0)?;
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(LoadError::at(node.prop_loc("fov"), format!("fov must be in (0, 180) degrees, got {fov}")));
+        }
+        let axis = match node.string("fov_axis", "x")?.as_str() {
+            "x" => FovAxis::X,
+            "y" => FovAxis::Y,
+            "diagonal" => FovAxis::Diagonal,
+            "smaller" => FovAxis::Smaller,
+            "larger" => FovAxis::Larger,
+            other => return Err(LoadError::at(node.prop_loc("fov_axis"), format!("fov_axis must be x, y, diagonal, smaller or larger, got '{other}'"))),
+        };
+        let near_clip = finite_positive(node, "near_clip", node.float("near_clip", 0.01)?)?;
+        let far_clip = finite_positive(node, "far_clip", node.float("far_clip", 1e4)?)?;
+        if far_clip <= near_clip {
+            return Err(LoadError::at(node.prop_loc("far_clip"), "far_clip must exceed near_clip"));
+        }
+        // Read (Mitsuba's projective cameras accept it); a pinhole has no focus.
+        let _ = node.float("focus_distance", far_clip)?;
+        let mut film = None;
+        let mut spp = 4u32;
+        for child in node.children() {
+            match child.tag {
+                Tag::Film => film = Some(self.film(child)?),
+                Tag::Sampler => spp = self.sampler(child)?,
+                other => return Err(child.error(format!("a {other:?} cannot be nested in a sensor"))),
+            }
+        }
+        let film = match film {
+            Some(f) => f,
+            None => FilmSettings { width: 768, height: 576, crop: (0, 0, 768, 576), filter: Filter::new(FilterKind::Gaussian { stddev: 0.5 }) },
+        };
+        node.finish()?;
+        let camera = PerspectiveCamera::new(to_world, fov, axis, film.width, film.height, near_clip, far_clip);
+        Ok((camera, film, spp))
+    }
+
+    fn film(&mut self, node: &Node) -> Result<FilmSettings, LoadError> {
+        if node.plugin != "hdrfilm" {
+            return Err(node.error(format!("unknown film plugin '{}' (supported: hdrfilm)", node.plugin)));
+        }
+        let edge = |name: &str, default: i64| -> Result<u32, LoadError> {
+            let v = node.int(name, default)?;
+            if v < 1 || v > MAX_FILM_EDGE as i64 {
+                return Err(LoadError::at(node.prop_loc(name), format!("{name} must be in 1..={MAX_FILM_EDGE} pixels, got {v}")));
+            }
+            Ok(v as u32)
+        };
+        let width = edge("width", 768)?;
+        let height = edge("height", 576)?;
+        let cx = node.int("crop_offset_x", 0)?;
+        let cy = node.int("crop_offset_y", 0)?;
+        let cw = node.int("crop_width", width as i64 - cx)?;
+        let ch = node.int("crop_height", height as i64 - cy)?;
+        if cx < 0 || cy < 0 || cw < 1 || ch < 1 || cx + cw > width as i64 || cy + ch > height as i64 {
+            return Err(node.error(format!("crop window {cx},{cy} {cw}x{ch} does not fit in the {width}x{height} film")));
+        }
+        for name in ["pixel_format", "component_format", "file_format"] {
+            let _ = node.string_opt(name)?;
+        }
+        let _ = node.bool("sample_border", false)?;
+        let _ = node.bool("banner", false)?;
+        let _ = node.bool("high_quality_edges", false)?;
+        let mut filter = Filter::new(FilterKind::Gaussian { stddev: 0.5 });
+        for child in node.children() {
+            match child.tag {
+                Tag::RFilter => {
+                    let kind = match child.plugin.as_str() {
+                        "box" => FilterKind::Box,
+                        "tent" => FilterKind::Tent { radius: finite_positive(child, "radius", child.float("radius", 1.0)?)? },
+                        "gaussian" => FilterKind::Gaussian { stddev: finite_positive(child, "stddev", child.float("stddev", 0.5)?)? },
+                        other => return Err(child.error(format!("unknown rfilter '{other}' (supported: box, tent, gaussian)"))),
+                    };
+                    child.finish()?;
+                    filter = Filter::new(kind);
+                }
+                other => return Err(child.error(format!("a {other:?} cannot be nested in a film"))),
+            }
+        }
+        node.finish()?;
+        Ok(FilmSettings { width, height, crop: (cx as u32, cy as u32, cw as u32, ch as u32), filter })
+    }
+
+    fn sampler(&mut self, node: &Node) -> Result<u32, LoadError> {
+        let spp = node.int("sample_count", 4)?;
+        if !(1..=(1 << 24)).contains(&spp) {
+            return Err(LoadError::at(node.prop_loc("sample_count"), format!("sample_count must be in 1..=16777216, got {spp}")));
+        }
+        let _ = node.int("seed", 0)?;
+        match node.plugin.as_str() {
+            "independent" => {}
+            "stratified" | "multijitter" | "orthogonal" | "ldsampler" => {
+                let _ = node.bool("jitter", true)?;
+                let _ = node.int("strength", 2)?;
+                self.warnings.push(format!("{}: sampler '{}' is rendered with independent samples (same expected image)", node.loc, node.plugin));
+            }
+            other => return Err(node.error(format!("unknown sampler '{other}'"))),
+        }
+        node.finish()?;
+        Ok(spp as u32)
+    }
+
+    // ---------------------------------------------------------------- integrator
+
+    fn integrator(&mut self, node: &Node) -> Result<IntegratorSpec, LoadError> {
+        let mut spec = IntegratorSpec { name: node.plugin.clone(), location: node.loc.to_string(), ..Default::default() };
+        match node.plugin.as_str() {
+            "path" => {
+                for name in ["max_depth", "rr_depth"] {
+                    if node.has(name) {
+                        spec.params.insert(name.into(), node.int(name, 0)?.to_string());
+                    }
+                }
+                if node.has("hide_emitters") {
+                    spec.params.insert("hide_emitters".into(), node.bool("hide_emitters", false)?.to_string());
+                }
+            }
+            other => return Err(node.error(format!("unknown integrator '{other}' (supported: path)"))),
+        }
+        node.finish()?;
+        Ok(spec)
+    }
+}
+
+/// Mitsuba's `rectangle`: [-1, 1]² in the local xy-plane, normal +z, uv = (x+1)/2, (y+1)/2.
+fn rectangle(to_world: Mat4, flip_normals: bool) -> Mesh {
+    let p = vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
+    let n = vec![Vec3::Z; 4];
+    let uv = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+    Mesh::new(p, Some(n), Some(uv), vec![[0, 1, 2], [2, 3, 0]], to_world, flip_normals)
+}
+
+/// Mitsuba's `cube`: [-1, 1]³ with outward face normals (24 vertices, 12 triangles).
+fn cube(to_world: Mat4, flip_normals: bool) -> Mesh {
+    let mut p = Vec::new();
+    let mut n = Vec::new();
+    let mut uv = Vec::new();
+    let mut idx = Vec::new();
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut normal = Vec3::ZERO;
+            normal[axis] = sign;
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = p.len() as u32;
+            for (i, (s, t)) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().enumerate() {
+                let mut v = normal;
+                v[a] = *s;
+                v[b] = *t;
+                p.push(v);
+                n.push(normal);
+                uv.push(Vec2::new([0.0, 1.0, 1.0, 0.0][i], [0.0, 0.0, 1.0, 1.0][i]));
+            }
+            // Wind counter-clockwise around the outward normal.
+            if sign > 0.0 {
+                idx.push([base, base + 1, base + 2]);
+                idx.push([base, base + 2, base + 3]);
+            } else {
+                idx.push([base, base + 2, base + 1]);
+                idx.push([base, base + 3, base + 2]);
+            }
+        }
+    }
+    Mesh::new(p, Some(n), Some(uv), idx, to_world, flip_normals)
+}
