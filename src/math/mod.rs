@@ -1,6 +1,7 @@
 //! Small numeric building blocks shared by every module: colour type, shading frames, sample
 //! warps and the random-number plumbing.
 
+pub mod chi2;
 pub mod frame;
 pub mod warp;
 
