@@ -29,7 +29,11 @@ pub struct Conductor {
 impl Default for Conductor {
     /// Mitsuba's `material = "none"`: perfect mirror.
     fn default() -> Self {
-        Conductor { eta: Texture::gray(0.0), k: Texture::gray(1.0), specular_reflectance: Texture::gray(1.0) }
+        Conductor {
+            eta: Texture::gray(0.0),
+            k: Texture::gray(1.0),
+            specular_reflectance: Texture::gray(1.0),
+        }
     }
 }
 
@@ -39,7 +43,11 @@ impl Conductor {
 
     /// Conductor with explicit complex IOR η + i k and unit specular scale.
     pub fn new(eta: Texture, k: Texture) -> Self {
-        Conductor { eta, k, specular_reflectance: Texture::gray(1.0) }
+        Conductor {
+            eta,
+            k,
+            specular_reflectance: Texture::gray(1.0),
+        }
     }
 
     /// Conductor from a Mitsuba material name. Only "none" (perfect mirror) is supported so far;
@@ -59,14 +67,27 @@ impl Conductor {
 
     /// Mirror reflection with probability 1; `None` when wo.z ≤ 0. Random numbers unused.
     #[inline]
-    pub fn sample(&self, wo: Vec3, uv: Vec2, _u_lobe: f32, _u: Vec2, _mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        uv: Vec2,
+        _u_lobe: f32,
+        _u: Vec2,
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         let cos_o = wo.z;
         if cos_o <= 0.0 {
             return None;
         }
         let fr = fresnel_conductor(cos_o, self.eta.eval(uv), self.k.eval(uv));
         let f = self.specular_reflectance.eval(uv) * fr / cos_o;
-        Some(BsdfSample { wi: reflect(wo), f, pdf: 1.0, lobe: Self::FLAGS, eta: 1.0 })
+        Some(BsdfSample {
+            wi: reflect(wo),
+            f,
+            pdf: 1.0,
+            lobe: Self::FLAGS,
+            eta: 1.0,
+        })
     }
 
     /// Always zero: the lobe is a Dirac delta.
@@ -87,7 +108,10 @@ mod tests {
 
     #[test]
     fn material_names() {
-        assert_eq!(Conductor::from_material("none").unwrap(), Conductor::default());
+        assert_eq!(
+            Conductor::from_material("none").unwrap(),
+            Conductor::default()
+        );
         let e = Conductor::from_material("Cu").unwrap_err();
         assert_eq!(e.to_string(), "unknown conductor material 'Cu'");
     }
@@ -95,13 +119,21 @@ mod tests {
     #[test]
     fn perfect_mirror_conserves_energy() {
         let b = Bsdf::Conductor(Conductor::default());
-        for wo in [dir(0.0, 0.0), dir(45.0, 30.0), dir(89.0, 100.0), dir_cos(1e-8, 0.0)] {
+        for wo in [
+            dir(0.0, 0.0),
+            dir(45.0, 30.0),
+            dir(89.0, 100.0),
+            dir_cos(1e-8, 0.0),
+        ] {
             for mode in [RAD, TransportMode::Importance] {
                 let s = b.sample(wo, UV, 0.3, Vec2::new(0.1, 0.9), mode).unwrap();
                 assert_eq!(s.lobe, LobeFlags::DELTA_REFLECTION);
                 assert_eq!((s.pdf, s.eta), (1.0, 1.0));
                 assert_eq!(s.wi, Vec3::new(-wo.x, -wo.y, wo.z));
-                assert!(s.f.is_finite() && (s.weight() - Rgb::ONE).abs().max_element() < 1e-5, "{s:?}");
+                assert!(
+                    s.f.is_finite() && (s.weight() - Rgb::ONE).abs().max_element() < 1e-5,
+                    "{s:?}"
+                );
             }
             let (mean, sigma) = furnace(&b, wo, RAD, 1000, 1, |_| 1.0);
             assert!((mean - 1.0).abs() <= 4.0 * sigma + 1e-5);
@@ -119,7 +151,10 @@ mod tests {
 
     #[test]
     fn complex_ior_weights() {
-        let mut c = Conductor::new(Texture::Constant(Rgb::new(0.2, 0.9, 1.1)), Texture::Constant(Rgb::new(3.9, 2.4, 2.2)));
+        let mut c = Conductor::new(
+            Texture::Constant(Rgb::new(0.2, 0.9, 1.1)),
+            Texture::Constant(Rgb::new(3.9, 2.4, 2.2)),
+        );
         c.specular_reflectance = Texture::gray(0.8);
         let b = Bsdf::Conductor(c);
         for t in [0.0f32, 30.0, 60.0, 85.0] {
@@ -130,7 +165,10 @@ mod tests {
                 fresnel_conductor_scalar(wo.z, 0.9, 2.4),
                 fresnel_conductor_scalar(wo.z, 1.1, 2.2),
             ) * 0.8;
-            assert!((s.weight() - expect).abs().max_element() < 1e-5, "{s:?} vs {expect}");
+            assert!(
+                (s.weight() - expect).abs().max_element() < 1e-5,
+                "{s:?} vs {expect}"
+            );
             assert!(s.weight().max_element() <= 1.0);
         }
     }

@@ -77,7 +77,14 @@ impl Dielectric {
     /// `None` only at exactly grazing `wo` (cos θ = 0), where the weight-carrying direction is
     /// itself grazing.
     #[inline]
-    pub fn sample(&self, wo: Vec3, uv: Vec2, u_lobe: f32, _u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        uv: Vec2,
+        u_lobe: f32,
+        _u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         let cos_o = wo.z;
         if cos_o == 0.0 {
             return None;
@@ -86,7 +93,13 @@ impl Dielectric {
         if u_lobe < fr.r {
             let wi = reflect(wo);
             let f = self.specular_reflectance.eval(uv) * (fr.r / cos_o.abs());
-            Some(BsdfSample { wi, f, pdf: fr.r, lobe: LobeFlags::DELTA_REFLECTION, eta: 1.0 })
+            Some(BsdfSample {
+                wi,
+                f,
+                pdf: fr.r,
+                lobe: LobeFlags::DELTA_REFLECTION,
+                eta: 1.0,
+            })
         } else {
             let t = 1.0 - fr.r;
             debug_assert!(t > 0.0);
@@ -99,7 +112,13 @@ impl Dielectric {
                 TransportMode::Importance => 1.0,
             };
             let f = self.specular_transmittance.eval(uv) * (t * scale / fr.cos_theta_t.abs());
-            Some(BsdfSample { wi, f, pdf: t, lobe: LobeFlags::DELTA_TRANSMISSION, eta: fr.eta_it })
+            Some(BsdfSample {
+                wi,
+                f,
+                pdf: t,
+                lobe: LobeFlags::DELTA_TRANSMISSION,
+                eta: fr.eta_it,
+            })
         }
     }
 
@@ -125,8 +144,15 @@ mod tests {
 
     /// wo directions on both sides, including near-grazing ones.
     fn wos() -> Vec<Vec3> {
-        let mut v: Vec<Vec3> = [0.0, 20.0, 45.0, 70.0, 85.0, 89.0].iter().map(|&t| dir(t, 30.0)).collect();
-        v.extend([0.0, 20.0, 40.0, 41.0, 60.0, 89.0].iter().map(|&t| dir(180.0 - t, 200.0)));
+        let mut v: Vec<Vec3> = [0.0, 20.0, 45.0, 70.0, 85.0, 89.0]
+            .iter()
+            .map(|&t| dir(t, 30.0))
+            .collect();
+        v.extend(
+            [0.0, 20.0, 40.0, 41.0, 60.0, 89.0]
+                .iter()
+                .map(|&t| dir(180.0 - t, 200.0)),
+        );
         v.push(dir_cos(1e-8, 10.0));
         v.push(dir_cos(-1e-8, 10.0));
         v
@@ -153,7 +179,11 @@ mod tests {
             let sigma = (n as f64 * f * (1.0 - f)).sqrt();
             let diff = (r as f64 - n as f64 * f).abs();
             // k = 4; when F ∈ {0, 1} σ = 0 and the counts must be exact.
-            assert!(diff <= 4.0 * sigma + 1e-9, "wo {wo}: {r} reflections, expected {} ± {sigma}", n as f64 * f);
+            assert!(
+                diff <= 4.0 * sigma + 1e-9,
+                "wo {wo}: {r} reflections, expected {} ± {sigma}",
+                n as f64 * f
+            );
         }
     }
 
@@ -171,11 +201,18 @@ mod tests {
                     assert_eq!(s.eta, 1.0);
                 } else {
                     assert_eq!(s.lobe, LobeFlags::DELTA_TRANSMISSION);
-                    assert!(s.wi.z * wo.z < 0.0, "transmission stays on the same side: {s:?}");
+                    assert!(
+                        s.wi.z * wo.z < 0.0,
+                        "transmission stays on the same side: {s:?}"
+                    );
                     // η_i sin θ_i = η_t sin θ_t, azimuth opposite.
                     let (eta_i, eta_t) = if wo.z > 0.0 { (1.0, 1.5) } else { (1.5, 1.0) };
                     let (si, st) = (wo.truncate().length(), s.wi.truncate().length());
-                    assert!((eta_i * si - eta_t * st).abs() < 1e-5, "Snell: {wo} → {}", s.wi);
+                    assert!(
+                        (eta_i * si - eta_t * st).abs() < 1e-5,
+                        "Snell: {wo} → {}",
+                        s.wi
+                    );
                     assert!(wo.truncate().dot(s.wi.truncate()) <= 1e-6);
                     assert!((s.eta - eta_t / eta_i).abs() < 1e-6);
                 }
@@ -188,26 +225,43 @@ mod tests {
     fn total_internal_reflection_inside_glass() {
         let b = glass();
         // Critical angle asin(1/1.5) ≈ 41.8°: beyond it (and at grazing) everything reflects.
-        for wo in [dir(180.0 - 42.5, 0.0), dir(180.0 - 80.0, 90.0), dir_cos(-1e-8, 0.0), dir_cos(-1e-4, 0.0)] {
+        for wo in [
+            dir(180.0 - 42.5, 0.0),
+            dir(180.0 - 80.0, 90.0),
+            dir_cos(-1e-8, 0.0),
+            dir_cos(-1e-4, 0.0),
+        ] {
             let (r, t, none) = lobe_counts(&b, wo, RAD, 10_000, 70);
             assert_eq!((r, t, none), (10_000, 0, 0), "wo {wo}");
             let s = b.sample(wo, UV, 0.999_999, Vec2::ZERO, RAD).unwrap();
             assert_eq!(s.pdf, 1.0);
-            assert!(s.f.is_finite() && (s.weight().x - 1.0).abs() < 1e-5, "{s:?}");
+            assert!(
+                s.f.is_finite() && (s.weight().x - 1.0).abs() < 1e-5,
+                "{s:?}"
+            );
         }
     }
 
     #[test]
     fn index_matched_is_pure_transmission() {
         let b = Bsdf::Dielectric(Dielectric::new(1.33, 1.33).unwrap());
-        for wo in [dir(0.0, 0.0), dir(60.0, 10.0), dir(150.0, 30.0), dir_cos(1e-8, 5.0), dir_cos(-1e-8, 5.0)] {
+        for wo in [
+            dir(0.0, 0.0),
+            dir(60.0, 10.0),
+            dir(150.0, 30.0),
+            dir_cos(1e-8, 5.0),
+            dir_cos(-1e-8, 5.0),
+        ] {
             for mode in [RAD, IMP] {
                 let mut rng = rng(80);
                 for _ in 0..1000 {
                     let (ul, u) = rand_u(&mut rng);
                     let s = b.sample(wo, UV, ul, u, mode).unwrap();
                     assert_eq!(s.lobe, LobeFlags::DELTA_TRANSMISSION);
-                    assert!(s.f.is_finite() && !s.f.is_nan() && s.pdf == 1.0 && s.eta == 1.0, "{s:?}");
+                    assert!(
+                        s.f.is_finite() && !s.f.is_nan() && s.pdf == 1.0 && s.eta == 1.0,
+                        "{s:?}"
+                    );
                     assert!((s.wi + wo).length() < 1e-6, "{s:?}");
                     assert!((s.weight().x - 1.0).abs() < 1e-5, "{s:?}");
                 }
@@ -222,7 +276,10 @@ mod tests {
             for ul in [0.0, 0.5, 0.999_999_9] {
                 for mode in [RAD, IMP] {
                     let s = b.sample(wo, UV, ul, Vec2::splat(0.5), mode).unwrap();
-                    assert!(s.f.is_finite() && s.pdf > 0.0 && s.pdf.is_finite() && s.wi.is_finite(), "{s:?}");
+                    assert!(
+                        s.f.is_finite() && s.pdf > 0.0 && s.pdf.is_finite() && s.wi.is_finite(),
+                        "{s:?}"
+                    );
                     assert!(s.weight().is_finite(), "{s:?}");
                 }
             }
@@ -244,22 +301,37 @@ mod tests {
                 assert!((s.weight().x - 1.0).abs() < 1e-4, "{s:?}");
             }
             let (mean, sigma) = furnace(&b, wo, IMP, n, 100 + i as u64, |_| 1.0);
-            assert!((mean - 1.0).abs() <= 4.0 * sigma + 1e-4, "importance, wo {wo}: {mean} ± {sigma}");
+            assert!(
+                (mean - 1.0).abs() <= 4.0 * sigma + 1e-4,
+                "importance, wo {wo}: {mean} ± {sigma}"
+            );
             // Radiance: undoing the 1/η² factor restores energy conservation exactly ...
             let (mean, sigma) = furnace(&b, wo, RAD, n, 110 + i as u64, |s| s.eta * s.eta);
-            assert!((mean - 1.0).abs() <= 4.0 * sigma + 1e-4, "radiance·η², wo {wo}: {mean} ± {sigma}");
+            assert!(
+                (mean - 1.0).abs() <= 4.0 * sigma + 1e-4,
+                "radiance·η², wo {wo}: {mean} ± {sigma}"
+            );
             // ... and the raw mean is F + (1 − F)/η² with η the IOR ratio crossed.
             let fr = fresnel_dielectric(wo.z, 1.5);
             let expect = fr.r as f64 + (1.0 - fr.r as f64) * (fr.eta_ti as f64).powi(2);
             let (mean, sigma) = furnace(&b, wo, RAD, n, 120 + i as u64, |_| 1.0);
-            assert!((mean - expect).abs() <= 4.0 * sigma + 1e-4, "radiance, wo {wo}: {mean} ± {sigma} vs {expect}");
+            assert!(
+                (mean - expect).abs() <= 4.0 * sigma + 1e-4,
+                "radiance, wo {wo}: {mean} ± {sigma} vs {expect}"
+            );
         }
     }
 
     #[test]
     fn transmission_reciprocity_relation() {
         let b = glass();
-        for wo in [dir(10.0, 0.0), dir(50.0, 30.0), dir(80.0, 60.0), dir(160.0, 10.0), dir(140.0, 250.0)] {
+        for wo in [
+            dir(10.0, 0.0),
+            dir(50.0, 30.0),
+            dir(80.0, 60.0),
+            dir(160.0, 10.0),
+            dir(140.0, 250.0),
+        ] {
             // ul = 0.999999 > F here, so transmission is chosen.
             let fwd_r = b.sample(wo, UV, 0.999_999, Vec2::ZERO, RAD).unwrap();
             let fwd_i = b.sample(wo, UV, 0.999_999, Vec2::ZERO, IMP).unwrap();
@@ -267,7 +339,10 @@ mod tests {
             assert_eq!(fwd_r.wi, fwd_i.wi);
             let eta = fwd_r.eta;
             // f_radiance = f_importance/η².
-            assert!(rel_close(fwd_r.f.x * eta * eta, fwd_i.f.x, 1e-5), "{fwd_r:?} {fwd_i:?}");
+            assert!(
+                rel_close(fwd_r.f.x * eta * eta, fwd_i.f.x, 1e-5),
+                "{fwd_r:?} {fwd_i:?}"
+            );
             // Reverse path: refracting from wi returns wo with the inverse ratio.
             let rev_r = b.sample(fwd_r.wi, UV, 0.999_999, Vec2::ZERO, RAD).unwrap();
             let rev_i = b.sample(fwd_r.wi, UV, 0.999_999, Vec2::ZERO, IMP).unwrap();
@@ -275,7 +350,11 @@ mod tests {
             assert!(rel_close(rev_r.eta * eta, 1.0, 1e-6));
             // Transmittance is symmetric: importance weights agree in both directions ...
             assert!(rel_close(fwd_i.weight().x, rev_i.weight().x, 1e-4));
-            assert!(rel_close(fwd_i.f.x * fwd_i.wi.z.abs(), rev_i.f.x * rev_i.wi.z.abs(), 1e-4));
+            assert!(rel_close(
+                fwd_i.f.x * fwd_i.wi.z.abs(),
+                rev_i.f.x * rev_i.wi.z.abs(),
+                1e-4
+            ));
             // ... and f_radiance·|cos θ_i|·η² is the same both ways.
             let a = fwd_r.f.x * fwd_r.wi.z.abs() * eta * eta;
             let c = rev_r.f.x * rev_r.wi.z.abs() * rev_r.eta * rev_r.eta;

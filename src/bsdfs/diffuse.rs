@@ -22,7 +22,9 @@ pub struct Diffuse {
 
 impl Default for Diffuse {
     fn default() -> Self {
-        Diffuse { reflectance: Texture::gray(0.5) }
+        Diffuse {
+            reflectance: Texture::gray(0.5),
+        }
     }
 }
 
@@ -46,7 +48,14 @@ impl Diffuse {
 
     /// Cosine-weighted hemisphere sample; `None` from the back side. Ignores `u_lobe`.
     #[inline]
-    pub fn sample(&self, wo: Vec3, uv: Vec2, _u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        uv: Vec2,
+        _u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
@@ -55,7 +64,13 @@ impl Diffuse {
         if pdf <= 0.0 {
             return None;
         }
-        Some(BsdfSample { wi, f: self.eval(wo, wi, uv, mode), pdf, lobe: Self::FLAGS, eta: 1.0 })
+        Some(BsdfSample {
+            wi,
+            f: self.eval(wo, wi, uv, mode),
+            pdf,
+            lobe: Self::FLAGS,
+            eta: 1.0,
+        })
     }
 
     /// cos θ_i/π (sr⁻¹) when wo.z > 0 and wi.z > 0, else 0.
@@ -95,10 +110,22 @@ mod tests {
     fn back_side_is_black() {
         let b = bsdf(0.5);
         let wo = dir(120.0, 10.0);
-        assert_eq!(check_consistency(&b, wo, TransportMode::Radiance, 1000, 1), 0);
-        assert_eq!(b.eval(wo, dir(20.0, 0.0), UV, TransportMode::Radiance), Rgb::ZERO);
-        assert_eq!(b.eval(dir(20.0, 0.0), wo, UV, TransportMode::Radiance), Rgb::ZERO);
-        assert_eq!(b.pdf_solid_angle(wo, dir(20.0, 0.0), UV, TransportMode::Radiance), 0.0);
+        assert_eq!(
+            check_consistency(&b, wo, TransportMode::Radiance, 1000, 1),
+            0
+        );
+        assert_eq!(
+            b.eval(wo, dir(20.0, 0.0), UV, TransportMode::Radiance),
+            Rgb::ZERO
+        );
+        assert_eq!(
+            b.eval(dir(20.0, 0.0), wo, UV, TransportMode::Radiance),
+            Rgb::ZERO
+        );
+        assert_eq!(
+            b.pdf_solid_angle(wo, dir(20.0, 0.0), UV, TransportMode::Radiance),
+            0.0
+        );
         let r = chi2_bsdf(&b, wo, TransportMode::Radiance, 2);
         assert!(r.passes(0.01) && r.accepted_fraction == 0.0, "{r:?}");
     }
@@ -125,9 +152,19 @@ mod tests {
                     assert!((s.weight().x - 1.0).abs() < 1e-5, "{s:?}");
                 }
             }
-            let (mean, sigma) = furnace(&b, dir(t, 0.0), TransportMode::Radiance, 100_000, 30 + i as u64, |_| 1.0);
+            let (mean, sigma) = furnace(
+                &b,
+                dir(t, 0.0),
+                TransportMode::Radiance,
+                100_000,
+                30 + i as u64,
+                |_| 1.0,
+            );
             // Weight is exactly 1 per accepted sample; only rejections at wi.z = 0 could lower it.
-            assert!((mean - 1.0).abs() <= 4.0 * sigma + 1e-5, "θo = {t}: {mean} ± {sigma}");
+            assert!(
+                (mean - 1.0).abs() <= 4.0 * sigma + 1e-5,
+                "θo = {t}: {mean} ± {sigma}"
+            );
         }
     }
 
@@ -142,7 +179,10 @@ mod tests {
             let wi = crate::math::warp::sample_uniform_sphere(v);
             let m = TransportMode::Radiance;
             assert_eq!(b.eval(wo, wi, UV, m), b.eval(wi, wo, UV, m));
-            assert_eq!(b.eval(wo, wi, UV, m), b.eval(wo, wi, UV, TransportMode::Importance));
+            assert_eq!(
+                b.eval(wo, wi, UV, m),
+                b.eval(wo, wi, UV, TransportMode::Importance)
+            );
         }
     }
 }

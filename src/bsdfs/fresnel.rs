@@ -31,7 +31,11 @@ pub struct FresnelDielectric {
 pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> FresnelDielectric {
     debug_assert!(eta > 0.0 && eta.is_finite());
     let outside = cos_theta_i >= 0.0;
-    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
+    let (eta_it, eta_ti) = if outside {
+        (eta, 1.0 / eta)
+    } else {
+        (1.0 / eta, eta)
+    };
     // Snell: cos² θ_t = 1 − η_ti² sin² θ_i, written as (1 − η_ti²) + η_ti² cos² θ_i so that
     // grazing directions keep their tiny cosine (exact when index-matched).
     let eta_ti2 = eta_ti * eta_ti;
@@ -49,7 +53,12 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> FresnelDielectric {
         (0.5 * (a_s * a_s + a_p * a_p)).clamp(0.0, 1.0)
     };
     let cos_theta_t = if outside { -cos_t } else { cos_t };
-    FresnelDielectric { r, cos_theta_t, eta_it, eta_ti }
+    FresnelDielectric {
+        r,
+        cos_theta_t,
+        eta_it,
+        eta_ti,
+    }
 }
 
 /// Unpolarised Fresnel reflectance of a conductor with complex relative IOR η + i·k, one
@@ -129,12 +138,18 @@ mod tests {
     fn conductor_known_values() {
         // Mitsuba's "none": η = 0, k = 1 is a perfect mirror at every angle.
         for &c in &[1.0, 0.5, 0.1, 1e-8] {
-            assert!((fresnel_conductor_scalar(c, 0.0, 1.0) - 1.0).abs() < 1e-6, "cos {c}");
+            assert!(
+                (fresnel_conductor_scalar(c, 0.0, 1.0) - 1.0).abs() < 1e-6,
+                "cos {c}"
+            );
         }
         // k = 0 reduces to the dielectric formula.
         for &c in &[1.0f32, 0.7, 0.3] {
             let d = fresnel_dielectric(c, 1.5).r;
-            assert!((fresnel_conductor_scalar(c, 1.5, 0.0) - d).abs() < 1e-5, "cos {c}");
+            assert!(
+                (fresnel_conductor_scalar(c, 1.5, 0.0) - d).abs() < 1e-5,
+                "cos {c}"
+            );
         }
         // Normal incidence: ((η−1)² + k²)/((η+1)² + k²).
         let (e, k) = (0.2f32, 3.0f32);

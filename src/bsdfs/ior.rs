@@ -47,7 +47,11 @@ pub fn lookup_ior(name: &str) -> Result<f32, BsdfError> {
 
 /// Comma-separated list of the valid IOR names (for error messages).
 pub fn ior_names() -> String {
-    IOR_TABLE.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+    IOR_TABLE
+        .iter()
+        .map(|(n, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[cfg(test)]

@@ -232,7 +232,14 @@ impl Bsdf {
 
     /// Samples `wi` given `wo`. `u_lobe` ∈ [0, 1) picks the lobe, `u` ∈ [0, 1)² the direction
     /// within it. `None` when nothing is scattered (e.g. from the back of a one-sided BSDF).
-    pub fn sample(&self, wo: Vec3, uv: Vec2, u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        uv: Vec2,
+        u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         debug_assert!((wo.length() - 1.0).abs() < 1e-3, "wo not normalised: {wo}");
         let s = match self {
             Bsdf::Diffuse(b) => b.sample(wo, uv, u_lobe, u, mode),
@@ -244,7 +251,10 @@ impl Bsdf {
         if let Some(s) = &s {
             debug_assert!(s.pdf > 0.0 && s.pdf.is_finite(), "bad pdf {s:?}");
             debug_assert!(s.f.is_finite() && s.f.min_element() >= 0.0, "bad f {s:?}");
-            debug_assert!((s.wi.length() - 1.0).abs() < 1e-3, "wi not normalised {s:?}");
+            debug_assert!(
+                (s.wi.length() - 1.0).abs() < 1e-3,
+                "wi not normalised {s:?}"
+            );
         }
         s
     }
@@ -275,23 +285,44 @@ mod tests {
         let f = LobeFlags::DIFFUSE_REFLECTION | LobeFlags::DELTA_TRANSMISSION;
         assert!(f.is_delta() && !f.is_pure_delta() && f.has_non_delta());
         assert!(f.is_transmission() && f.is_reflection());
-        assert!(f.contains(LobeFlags::DIFFUSE_REFLECTION) && !f.contains(LobeFlags::GLOSSY_REFLECTION));
-        assert!(LobeFlags::NULL.is_delta() && LobeFlags::NULL.is_transmission() && !LobeFlags::NULL.is_reflection());
+        assert!(
+            f.contains(LobeFlags::DIFFUSE_REFLECTION) && !f.contains(LobeFlags::GLOSSY_REFLECTION)
+        );
+        assert!(
+            LobeFlags::NULL.is_delta()
+                && LobeFlags::NULL.is_transmission()
+                && !LobeFlags::NULL.is_reflection()
+        );
         assert!(LobeFlags::DELTA_REFLECTION.is_pure_delta());
-        assert!(!LobeFlags::GLOSSY_TRANSMISSION.is_delta() && LobeFlags::GLOSSY_TRANSMISSION.has_non_delta());
+        assert!(
+            !LobeFlags::GLOSSY_TRANSMISSION.is_delta()
+                && LobeFlags::GLOSSY_TRANSMISSION.has_non_delta()
+        );
         assert!(LobeFlags::EMPTY.is_empty() && !LobeFlags::EMPTY.is_delta());
-        assert_eq!(LobeFlags::REFLECTION.bits() & LobeFlags::TRANSMISSION.bits(), 0);
-        assert_eq!(LobeFlags::DELTA.bits() | LobeFlags::NON_DELTA.bits(), 0b111_1111);
+        assert_eq!(
+            LobeFlags::REFLECTION.bits() & LobeFlags::TRANSMISSION.bits(),
+            0
+        );
+        assert_eq!(
+            LobeFlags::DELTA.bits() | LobeFlags::NON_DELTA.bits(),
+            0b111_1111
+        );
     }
 
     #[test]
     fn flags_of_each_bsdf() {
-        assert_eq!(Bsdf::Diffuse(Diffuse::default()).flags(), LobeFlags::DIFFUSE_REFLECTION);
+        assert_eq!(
+            Bsdf::Diffuse(Diffuse::default()).flags(),
+            LobeFlags::DIFFUSE_REFLECTION
+        );
         assert_eq!(
             Bsdf::Dielectric(Dielectric::default()).flags(),
             LobeFlags::DELTA_REFLECTION | LobeFlags::DELTA_TRANSMISSION
         );
-        assert_eq!(Bsdf::Conductor(Conductor::default()).flags(), LobeFlags::DELTA_REFLECTION);
+        assert_eq!(
+            Bsdf::Conductor(Conductor::default()).flags(),
+            LobeFlags::DELTA_REFLECTION
+        );
         assert_eq!(Bsdf::Null.flags(), LobeFlags::NULL);
         assert!(Bsdf::Null.is_null() && !Bsdf::Diffuse(Diffuse::default()).is_null());
     }

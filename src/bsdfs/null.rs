@@ -20,11 +20,23 @@ pub fn eval(_wo: Vec3, _wi: Vec3, _uv: Vec2, _mode: TransportMode) -> Rgb {
 
 /// wi = −wo with f = 1/|cos θ_i| and probability 1; `None` at exactly grazing wo.
 #[inline]
-pub fn sample(wo: Vec3, _uv: Vec2, _u_lobe: f32, _u: Vec2, _mode: TransportMode) -> Option<BsdfSample> {
+pub fn sample(
+    wo: Vec3,
+    _uv: Vec2,
+    _u_lobe: f32,
+    _u: Vec2,
+    _mode: TransportMode,
+) -> Option<BsdfSample> {
     if wo.z == 0.0 {
         return None;
     }
-    Some(BsdfSample { wi: -wo, f: Rgb::splat(1.0 / wo.z.abs()), pdf: 1.0, lobe: FLAGS, eta: 1.0 })
+    Some(BsdfSample {
+        wi: -wo,
+        f: Rgb::splat(1.0 / wo.z.abs()),
+        pdf: 1.0,
+        lobe: FLAGS,
+        eta: 1.0,
+    })
 }
 
 /// Always zero (the pass-through is a Dirac delta).
@@ -43,16 +55,31 @@ mod tests {
     fn passes_straight_through() {
         let b = Bsdf::Null;
         assert!(b.is_null());
-        for wo in [dir(0.0, 0.0), dir(70.0, 10.0), dir(130.0, 200.0), dir_cos(1e-8, 0.0), dir_cos(-1e-8, 0.0)] {
+        for wo in [
+            dir(0.0, 0.0),
+            dir(70.0, 10.0),
+            dir(130.0, 200.0),
+            dir_cos(1e-8, 0.0),
+            dir_cos(-1e-8, 0.0),
+        ] {
             for mode in [TransportMode::Radiance, TransportMode::Importance] {
                 let s = b.sample(wo, UV, 0.7, Vec2::splat(0.2), mode).unwrap();
-                assert_eq!((s.wi, s.pdf, s.eta, s.lobe), (-wo, 1.0, 1.0, LobeFlags::NULL));
+                assert_eq!(
+                    (s.wi, s.pdf, s.eta, s.lobe),
+                    (-wo, 1.0, 1.0, LobeFlags::NULL)
+                );
                 assert!(s.lobe.is_delta() && s.lobe.is_transmission());
-                assert!(s.f.is_finite() && (s.weight() - Rgb::ONE).abs().max_element() < 1e-6, "{s:?}");
+                assert!(
+                    s.f.is_finite() && (s.weight() - Rgb::ONE).abs().max_element() < 1e-6,
+                    "{s:?}"
+                );
                 assert_eq!(b.eval(wo, -wo, UV, mode), Rgb::ZERO);
                 assert_eq!(b.pdf_solid_angle(wo, -wo, UV, mode), 0.0);
             }
-            assert_eq!(check_consistency(&b, wo, TransportMode::Radiance, 10, 1), 10);
+            assert_eq!(
+                check_consistency(&b, wo, TransportMode::Radiance, 10, 1),
+                10
+            );
         }
     }
 }

@@ -28,7 +28,10 @@ pub fn rng(seed: u64) -> Pcg64Mcg {
 }
 
 pub fn rand_u(rng: &mut Pcg64Mcg) -> (f32, Vec2) {
-    (rng.random::<f32>(), Vec2::new(rng.random::<f32>(), rng.random::<f32>()))
+    (
+        rng.random::<f32>(),
+        Vec2::new(rng.random::<f32>(), rng.random::<f32>()),
+    )
 }
 
 pub fn rel_close(a: f32, b: f32, tol: f32) -> bool {
@@ -59,19 +62,41 @@ pub fn check_consistency(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, s
     let mut count = 0;
     for _ in 0..n {
         let (ul, u) = rand_u(&mut rng);
-        let Some(s) = bsdf.sample(wo, UV, ul, u, mode) else { continue };
+        let Some(s) = bsdf.sample(wo, UV, ul, u, mode) else {
+            continue;
+        };
         count += 1;
-        assert!(s.f.is_finite() && s.pdf.is_finite() && s.pdf > 0.0 && s.wi.is_finite(), "{s:?}");
-        assert!(bsdf.flags().contains(s.lobe), "lobe {:?} not in flags {:?}", s.lobe, bsdf.flags());
+        assert!(
+            s.f.is_finite() && s.pdf.is_finite() && s.pdf > 0.0 && s.wi.is_finite(),
+            "{s:?}"
+        );
+        assert!(
+            bsdf.flags().contains(s.lobe),
+            "lobe {:?} not in flags {:?}",
+            s.lobe,
+            bsdf.flags()
+        );
         let f = bsdf.eval(wo, s.wi, UV, mode);
         let pdf = bsdf.pdf_solid_angle(wo, s.wi, UV, mode);
         if s.lobe.is_delta() {
-            assert_eq!((f, pdf), (Vec3::ZERO, 0.0), "delta lobe visible to eval/pdf: {s:?}");
+            assert_eq!(
+                (f, pdf),
+                (Vec3::ZERO, 0.0),
+                "delta lobe visible to eval/pdf: {s:?}"
+            );
         } else {
             for c in 0..3 {
-                assert!(rel_close(f[c], s.f[c], 1e-4), "eval {f} vs sample f {} (wo {wo}, {s:?})", s.f);
+                assert!(
+                    rel_close(f[c], s.f[c], 1e-4),
+                    "eval {f} vs sample f {} (wo {wo}, {s:?})",
+                    s.f
+                );
             }
-            assert!(rel_close(pdf, s.pdf, 1e-4), "pdf {pdf} vs sample pdf {} ({s:?})", s.pdf);
+            assert!(
+                rel_close(pdf, s.pdf, 1e-4),
+                "pdf {pdf} vs sample pdf {} ({s:?})",
+                s.pdf
+            );
         }
     }
     count
@@ -95,7 +120,10 @@ pub fn furnace(
         let w = match bsdf.sample(wo, UV, ul, u, mode) {
             Some(s) => {
                 let w = s.weight() * scale(&s);
-                assert!((w.x - w.y).abs() <= 1e-6 * w.x && (w.x - w.z).abs() <= 1e-6 * w.x, "{w}");
+                assert!(
+                    (w.x - w.y).abs() <= 1e-6 * w.x && (w.x - w.z).abs() <= 1e-6 * w.x,
+                    "{w}"
+                );
                 w.x as f64
             }
             None => 0.0,
@@ -109,7 +137,13 @@ pub fn furnace(
 }
 
 /// Counts samples per lobe: (reflections, transmissions, none).
-pub fn lobe_counts(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, seed: u64) -> (usize, usize, usize) {
+pub fn lobe_counts(
+    bsdf: &Bsdf,
+    wo: Vec3,
+    mode: TransportMode,
+    n: usize,
+    seed: u64,
+) -> (usize, usize, usize) {
     let mut rng = rng(seed);
     let (mut r, mut t, mut none) = (0, 0, 0);
     for _ in 0..n {

@@ -48,7 +48,14 @@ pub fn sample(
 
 /// Solid-angle pdf (sr⁻¹) of the side `wo` is on.
 #[inline]
-pub fn pdf_solid_angle(front: &Bsdf, back: &Bsdf, wo: Vec3, wi: Vec3, uv: Vec2, mode: TransportMode) -> f32 {
+pub fn pdf_solid_angle(
+    front: &Bsdf,
+    back: &Bsdf,
+    wo: Vec3,
+    wi: Vec3,
+    uv: Vec2,
+    mode: TransportMode,
+) -> f32 {
     if wo.z < 0.0 {
         back.pdf_solid_angle(flip(wo), flip(wi), uv, mode)
     } else {
@@ -89,7 +96,10 @@ mod tests {
         let b = Bsdf::two_sided(diffuse(0.2), Some(diffuse(0.8))).unwrap();
         for (i, &t) in THETAS.iter().enumerate() {
             for wo in [dir(t, 50.0), dir(180.0 - t, 50.0)] {
-                assert!(check_consistency(&b, wo, TransportMode::Radiance, 10_000, 300 + i as u64) > 9_900);
+                assert!(
+                    check_consistency(&b, wo, TransportMode::Radiance, 10_000, 300 + i as u64)
+                        > 9_900
+                );
             }
         }
     }
@@ -105,7 +115,9 @@ mod tests {
         // Crossing sides is not reflection: zero.
         assert_eq!(b.eval(front_o, back_i, UV, m), Rgb::ZERO);
         assert_eq!(b.eval(back_o, front_i, UV, m), Rgb::ZERO);
-        assert!((b.pdf_solid_angle(back_o, back_i, UV, m) - back_i.z.abs() * FRAC_1_PI).abs() < 1e-6);
+        assert!(
+            (b.pdf_solid_angle(back_o, back_i, UV, m) - back_i.z.abs() * FRAC_1_PI).abs() < 1e-6
+        );
         let s = b.sample(back_o, UV, 0.5, Vec2::new(0.3, 0.7), m).unwrap();
         assert!(s.wi.z < 0.0 && (s.weight().x - 0.8).abs() < 1e-5, "{s:?}");
         assert_eq!(b.flags(), LobeFlags::DIFFUSE_REFLECTION);
@@ -115,13 +127,18 @@ mod tests {
     fn twosided_mirror_and_rejections() {
         let b = Bsdf::two_sided(Bsdf::Conductor(Conductor::default()), None).unwrap();
         let wo = dir(120.0, 10.0);
-        let s = b.sample(wo, UV, 0.5, Vec2::ZERO, TransportMode::Radiance).unwrap();
+        let s = b
+            .sample(wo, UV, 0.5, Vec2::ZERO, TransportMode::Radiance)
+            .unwrap();
         assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-6);
         assert!((s.weight().x - 1.0).abs() < 1e-5);
         assert_eq!(
             Bsdf::two_sided(Bsdf::Dielectric(Dielectric::default()), None),
             Err(BsdfError::TwoSidedTransmission)
         );
-        assert_eq!(Bsdf::two_sided(diffuse(0.5), Some(Bsdf::Null)), Err(BsdfError::TwoSidedTransmission));
+        assert_eq!(
+            Bsdf::two_sided(diffuse(0.5), Some(Bsdf::Null)),
+            Err(BsdfError::TwoSidedTransmission)
+        );
     }
 }

@@ -42,7 +42,14 @@ pub struct Chi2Test {
 
 impl Default for Chi2Test {
     fn default() -> Self {
-        Chi2Test { n_samples: 1_000_000, res_theta: 10, res_phi: 20, seed: 0, quad_subdiv: 8, min_expected: 5.0 }
+        Chi2Test {
+            n_samples: 1_000_000,
+            res_theta: 10,
+            res_phi: 20,
+            seed: 0,
+            quad_subdiv: 8,
+            min_expected: 5.0,
+        }
     }
 }
 
@@ -90,7 +97,14 @@ pub fn chi2_test_directions(
     res_phi: usize,
     seed: u64,
 ) -> Chi2Result {
-    Chi2Test { n_samples, res_theta, res_phi, seed, ..Chi2Test::default() }.run(sample, pdf)
+    Chi2Test {
+        n_samples,
+        res_theta,
+        res_phi,
+        seed,
+        ..Chi2Test::default()
+    }
+    .run(sample, pdf)
 }
 
 impl Chi2Test {
@@ -117,7 +131,10 @@ impl Chi2Test {
         // Node offsets and weights along one cell, shared by all cells.
         let offsets = |h: f64| -> Vec<(f64, f64)> {
             (0..m)
-                .flat_map(|k| (0..3).map(move |q| (h * (k as f64 + 0.5 + 0.5 * NODES[q]), 0.5 * h * WEIGHTS[q])))
+                .flat_map(|k| {
+                    (0..3)
+                        .map(move |q| (h * (k as f64 + 0.5 + 0.5 * NODES[q]), 0.5 * h * WEIGHTS[q]))
+                })
                 .collect()
         };
         let (oz, ophi) = (offsets(hz), offsets(hphi));
@@ -143,7 +160,11 @@ impl Chi2Test {
     }
 
     /// Runs the test. See the module docs.
-    pub fn run(&self, mut sample: impl FnMut(Vec2, f32) -> Option<Vec3>, pdf: impl Fn(Vec3) -> f32) -> Chi2Result {
+    pub fn run(
+        &self,
+        mut sample: impl FnMut(Vec2, f32) -> Option<Vec3>,
+        pdf: impl Fn(Vec3) -> f32,
+    ) -> Chi2Result {
         assert!(self.res_theta > 0 && self.res_phi > 0 && self.n_samples > 0);
         let n = self.n_samples as f64;
         let mut rng = Pcg64Mcg::seed_from_u64(self.seed);
@@ -177,16 +198,24 @@ impl Chi2Test {
         }
 
         // Pool cells with small expected counts (Mitsuba's procedure: sort by expected count).
-        let mut cells: Vec<(f64, f64)> = integrals.iter().map(|p| p * n).zip(observed.iter().copied()).collect();
+        let mut cells: Vec<(f64, f64)> = integrals
+            .iter()
+            .map(|p| p * n)
+            .zip(observed.iter().copied())
+            .collect();
         cells.sort_by(|a, b| a.0.total_cmp(&b.0));
         let (mut pooled_exp, mut pooled_obs) = (0.0, 0.0);
         let (mut statistic, mut n_cells) = (0.0, 0usize);
         for &(exp, obs) in &cells {
             if exp <= 0.0 {
                 if obs > n * 1e-5 {
-                    failure.get_or_insert(format!("{obs} samples fell in a cell of zero expected count"));
+                    failure.get_or_insert(format!(
+                        "{obs} samples fell in a cell of zero expected count"
+                    ));
                 }
-            } else if exp < self.min_expected || (pooled_exp > 0.0 && pooled_exp < self.min_expected) {
+            } else if exp < self.min_expected
+                || (pooled_exp > 0.0 && pooled_exp < self.min_expected)
+            {
                 pooled_exp += exp;
                 pooled_obs += obs;
             } else {
@@ -199,8 +228,20 @@ impl Chi2Test {
             n_cells += 1;
         }
         let dof = n_cells.saturating_sub(1);
-        let p_value = if dof == 0 { 1.0 } else { chi2_survival(statistic, dof) };
-        Chi2Result { statistic, dof, p_value, pdf_integral, accepted_fraction, n_samples: self.n_samples, failure }
+        let p_value = if dof == 0 {
+            1.0
+        } else {
+            chi2_survival(statistic, dof)
+        };
+        Chi2Result {
+            statistic,
+            dof,
+            p_value,
+            pdf_integral,
+            accepted_fraction,
+            n_samples: self.n_samples,
+            failure,
+        }
     }
 }
 
@@ -295,14 +336,16 @@ mod tests {
     fn incomplete_gamma_known_values() {
         // Q(1, x) = e^{−x}; χ²₂ survival = e^{−x/2}.
         for &x in &[0.1, 1.0, 3.0, 10.0] {
-            assert!((regularized_gamma_q(1.0, x) - (-x as f64).exp()).abs() < 1e-12);
+            assert!((regularized_gamma_q(1.0, x) - (-x).exp()).abs() < 1e-12);
         }
         assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-12);
         assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-12);
         // Tabulated χ² quantiles: P(χ²₁₀ ≥ 18.307) = 0.05, P(χ²₁ ≥ 3.841) = 0.05.
         assert!((chi2_survival(18.307, 10) - 0.05).abs() < 1e-4);
         assert!((chi2_survival(3.841, 1) - 0.05).abs() < 1e-4);
-        assert!((regularized_gamma_p(3.0, 2.0) + regularized_gamma_q(3.0, 2.0) - 1.0).abs() < 1e-14);
+        assert!(
+            (regularized_gamma_p(3.0, 2.0) + regularized_gamma_q(3.0, 2.0) - 1.0).abs() < 1e-14
+        );
     }
 
     #[test]
@@ -320,7 +363,13 @@ mod tests {
                 let w = crate::math::warp::sample_uniform_sphere(u);
                 (w.z >= 0.0).then_some(w)
             },
-            |w| if w.z >= 0.0 { 0.25 / std::f32::consts::PI } else { 0.0 },
+            |w| {
+                if w.z >= 0.0 {
+                    0.25 / std::f32::consts::PI
+                } else {
+                    0.0
+                }
+            },
             200_000,
             10,
             20,

@@ -315,14 +315,22 @@ mod tests {
                     1.0 - 0.5 * (1.0 - x) * (1.0 - x)
                 }
             };
-            let (a, b) = (-1.0 + 2.0 * i as f32 / bins as f32, -1.0 + 2.0 * (i + 1) as f32 / bins as f32);
+            let (a, b) = (
+                -1.0 + 2.0 * i as f32 / bins as f32,
+                -1.0 + 2.0 * (i + 1) as f32 / bins as f32,
+            );
             let p = (cdf(b) - cdf(a)) as f64;
             let expected = p * n as f64;
             let sigma = (n as f64 * p * (1.0 - p)).sqrt();
-            assert!((count as f64 - expected).abs() < 5.0 * sigma, "tent bin {i}");
+            assert!(
+                (count as f64 - expected).abs() < 5.0 * sigma,
+                "tent bin {i}"
+            );
         }
         // Pdf consistency of the tent by midpoint quadrature.
-        let integral: f32 = (0..1000).map(|i| pdf_tent(-1.0 + (i as f32 + 0.5) * 0.002, 1.0) * 0.002).sum();
+        let integral: f32 = (0..1000)
+            .map(|i| pdf_tent(-1.0 + (i as f32 + 0.5) * 0.002, 1.0) * 0.002)
+            .sum();
         assert!((integral - 1.0).abs() < 1e-3);
         for i in 0..10 {
             for j in 0..10 {
@@ -333,7 +341,10 @@ mod tests {
                     let sigma = (n as f64 * p * (1.0 - p)).sqrt();
                     let c = tri[i * 10 + j] as f64;
                     assert!((c - expected).abs() < 5.0 * sigma, "triangle cell {i},{j}");
-                    assert_eq!(pdf_uniform_triangle(0.1 * i as f32 + 0.05, 0.1 * j as f32 + 0.05), 2.0);
+                    assert_eq!(
+                        pdf_uniform_triangle(0.1 * i as f32 + 0.05, 0.1 * j as f32 + 0.05),
+                        2.0
+                    );
                 }
             }
         }
@@ -341,19 +352,40 @@ mod tests {
 
     #[test]
     fn chi2_cosine_hemisphere() {
-        let r = chi2_test_directions(|u, _| Some(sample_cosine_hemisphere(u)), pdf_cosine_hemisphere, 1_000_000, 10, 20, 11);
+        let r = chi2_test_directions(
+            |u, _| Some(sample_cosine_hemisphere(u)),
+            pdf_cosine_hemisphere,
+            1_000_000,
+            10,
+            20,
+            11,
+        );
         assert!(r.passes(alpha()), "{r:?}");
     }
 
     #[test]
     fn chi2_uniform_sphere() {
-        let r = chi2_test_directions(|u, _| Some(sample_uniform_sphere(u)), pdf_uniform_sphere, 1_000_000, 10, 20, 12);
+        let r = chi2_test_directions(
+            |u, _| Some(sample_uniform_sphere(u)),
+            pdf_uniform_sphere,
+            1_000_000,
+            10,
+            20,
+            12,
+        );
         assert!(r.passes(alpha()), "{r:?}");
     }
 
     #[test]
     fn chi2_uniform_hemisphere() {
-        let r = chi2_test_directions(|u, _| Some(sample_uniform_hemisphere(u)), pdf_uniform_hemisphere, 1_000_000, 10, 20, 13);
+        let r = chi2_test_directions(
+            |u, _| Some(sample_uniform_hemisphere(u)),
+            pdf_uniform_hemisphere,
+            1_000_000,
+            10,
+            20,
+            13,
+        );
         assert!(r.passes(alpha()), "{r:?}");
     }
 
@@ -362,7 +394,14 @@ mod tests {
         // cos θ_max = 0.6 sits on a cell boundary of the 10-row (cos θ) grid, so the pdf's
         // discontinuity does not fall inside a cell.
         let c = 0.6;
-        let r = chi2_test_directions(|u, _| Some(sample_uniform_cone(u, c)), |w| pdf_uniform_cone(w, c), 1_000_000, 10, 20, 14);
+        let r = chi2_test_directions(
+            |u, _| Some(sample_uniform_cone(u, c)),
+            |w| pdf_uniform_cone(w, c),
+            1_000_000,
+            10,
+            20,
+            14,
+        );
         assert!(r.passes(alpha()), "{r:?}");
     }
 
@@ -376,7 +415,13 @@ mod tests {
                 let p = sample_uniform_disk_concentric(u);
                 Some(Vec3::new(p.x, p.y, safe_sqrt(1.0 - p.length_squared())))
             },
-            |w| if w.z > 0.0 { pdf_uniform_disk_concentric(Vec2::new(w.x, w.y)) * w.z } else { 0.0 },
+            |w| {
+                if w.z > 0.0 {
+                    pdf_uniform_disk_concentric(Vec2::new(w.x, w.y)) * w.z
+                } else {
+                    0.0
+                }
+            },
             1_000_000,
             10,
             20,
@@ -388,7 +433,14 @@ mod tests {
     #[test]
     fn chi2_detects_a_wrong_pdf() {
         // The harness must reject a mismatched pdf (cosine samples vs uniform-hemisphere pdf).
-        let r = chi2_test_directions(|u, _| Some(sample_cosine_hemisphere(u)), pdf_uniform_hemisphere, 200_000, 10, 20, 16);
+        let r = chi2_test_directions(
+            |u, _| Some(sample_cosine_hemisphere(u)),
+            pdf_uniform_hemisphere,
+            200_000,
+            10,
+            20,
+            16,
+        );
         assert!(!r.passes(alpha()), "{r:?}");
     }
 }
