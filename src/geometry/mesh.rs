@@ -101,6 +101,7 @@ impl Mesh {
         let total = self.area();
         let target = u_tri * total;
         let tri = self.area_cdf.partition_point(|&c| c <= target).min(self.indices.len() - 1);
-        (tri, warp::sample_uniform_triangle(u))
+        let (b0, b1) = warp::sample_uniform_triangle(u);
+        (tri, Vec2::new(b1, 1.0 - b0 - b1))
     }
 }

@@ -288,7 +288,10 @@ impl<'a> Builder<'a> {
                 let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
                 let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
                 let st = nonneg_color(node, "specular_transmittance", node.color_opt("specular_transmittance")?.unwrap_or(Rgb::ONE))?;
-                Bsdf::Dielectric(bsdfs::dielectric::Dielectric::new(int_ior / ext_ior, sr, st))
+                let mut d = bsdfs::dielectric::Dielectric::new(int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
+                d.specular_reflectance = Texture::Constant(sr);
+                d.specular_transmittance = Texture::Constant(st);
+                Bsdf::Dielectric(d)
             }
             "conductor" => {
                 let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
@@ -296,14 +299,14 @@ impl<'a> Builder<'a> {
                 let k = node.color_opt("k")?;
                 let material = node.string_opt("material")?;
                 let mut c = match (eta, k, material) {
-                    (Some(eta), Some(k), None) => bsdfs::conductor::Conductor::new(eta, k, sr),
+                    (Some(eta), Some(k), None) => bsdfs::conductor::Conductor::new(Texture::Constant(eta), Texture::Constant(k)),
                     (None, None, m) => {
                         let m = m.unwrap_or_else(|| "none".into());
                         bsdfs::conductor::Conductor::from_material(&m).map_err(|e| LoadError::at(node.prop_loc("material"), e.to_string()))?
                     }
                     _ => return Err(node.error("conductor: give either 'material' or both 'eta' and 'k'")),
                 };
-                c.specular_reflectance = sr;
+                c.specular_reflectance = Texture::Constant(sr);
                 Bsdf::Conductor(c)
             }
             "twosided" => {
