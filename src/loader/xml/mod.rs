@@ -12,3 +12,6 @@ pub mod upgrade;
 
 pub use node::{Node, Tag, Value};
 pub use parser::{parse_file, parse_str};
+
+#[cfg(test)]
+mod tests;

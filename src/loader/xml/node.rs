@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use glam::{DVec3, Mat4, Vec3};
 
@@ -149,10 +149,13 @@ impl Prop {
     }
 }
 
-/// A nested object or resolved reference, as seen from its parent.
+/// A nested object or reference, as seen from its parent. References are resolved after the
+/// whole file is read (Mitsuba allows references to objects declared later).
 #[derive(Debug)]
 pub(crate) struct Child {
-    pub(crate) node: Arc<Node>,
+    slot: OnceLock<Arc<Node>>,
+    /// For a `<ref>`: the referenced id and the ref's `name` attribute.
+    pub(crate) pending: Option<(String, Option<String>)>,
     /// Where the child (or the `<ref>`) appears in the parent.
     pub(crate) loc: Location,
     used: AtomicBool,
@@ -160,7 +163,48 @@ pub(crate) struct Child {
 
 impl Child {
     pub(crate) fn new(node: Arc<Node>, loc: Location) -> Self {
-        Self { node, loc, used: AtomicBool::new(false) }
+        Self { slot: OnceLock::from(node), pending: None, loc, used: AtomicBool::new(false) }
+    }
+
+    pub(crate) fn reference(id: String, name: Option<String>, loc: Location) -> Self {
+        Self { slot: OnceLock::new(), pending: Some((id, name)), loc, used: AtomicBool::new(false) }
+    }
+
+    /// The node (`None` only for a reference not resolved yet).
+    pub(crate) fn node(&self) -> Option<&Arc<Node>> {
+        self.slot.get()
+    }
+
+    pub(crate) fn resolve(&self, node: Arc<Node>) {
+        let _ = self.slot.set(node);
+    }
+
+    /// The name under which the parent sees this child.
+    pub(crate) fn name(&self) -> Option<&str> {
+        match &self.pending {
+            Some((_, name)) => name.as_deref(),
+            None => self.node().and_then(|n| n.name.as_deref()),
+        }
+    }
+
+    fn mark(&self) -> Option<&Arc<Node>> {
+        self.used.store(true, Ordering::Relaxed);
+        self.node()
+    }
+}
+
+impl Clone for Child {
+    fn clone(&self) -> Self {
+        let c = Child {
+            slot: OnceLock::new(),
+            pending: self.pending.clone(),
+            loc: self.loc.clone(),
+            used: AtomicBool::new(false),
+        };
+        if let Some(n) = self.node() {
+            c.resolve(n.clone());
+        }
+        c
     }
 }
 
@@ -185,6 +229,8 @@ pub struct Node {
     pub(crate) children: Vec<Child>,
     /// Search directories in search order (only set on the root).
     pub(crate) search_paths: Vec<PathBuf>,
+    /// Files pulled in by `<include>` (only set on the root).
+    pub(crate) included: Vec<PathBuf>,
 }
 
 impl Clone for Node {
@@ -197,15 +243,16 @@ impl Clone for Node {
             name: self.name.clone(),
             loc: self.loc.clone(),
             props: self.props.iter().map(|p| Prop::new(p.name.clone(), p.value.clone(), p.loc.clone())).collect(),
-            children: self.children.iter().map(|c| Child::new(c.node.clone(), c.loc.clone())).collect(),
+            children: self.children.clone(),
             search_paths: self.search_paths.clone(),
+            included: self.included.clone(),
         }
     }
 }
 
 impl Node {
     pub(crate) fn new(tag: Tag, plugin: String, id: Option<String>, name: Option<String>, loc: Location) -> Self {
-        Node { tag, plugin, id, name, loc, props: Vec::new(), children: Vec::new(), search_paths: Vec::new() }
+        Node { tag, plugin, id, name, loc, props: Vec::new(), children: Vec::new(), search_paths: Vec::new(), included: Vec::new() }
     }
 
     /// A description for messages: `bsdf 'diffuse'`.
@@ -340,7 +387,7 @@ impl Node {
 
     /// Whether a property or a child with that `name` exists (does not mark anything used).
     pub fn has(&self, name: &str) -> bool {
-        self.find(name).is_some() || self.children.iter().any(|c| c.node.name.as_deref() == Some(name))
+        self.find(name).is_some() || self.children.iter().any(|c| c.name() == Some(name))
     }
 
     /// The position of a property (or of a named child), else this node's own position.
@@ -348,7 +395,7 @@ impl Node {
         if let Some(p) = self.find(name) {
             return &p.loc;
         }
-        match self.children.iter().find(|c| c.node.name.as_deref() == Some(name)) {
+        match self.children.iter().find(|c| c.name() == Some(name)) {
             Some(c) => &c.loc,
             None => &self.loc,
         }
@@ -362,31 +409,22 @@ impl Node {
     /// Like [`Node::children`] but yields the shared handles, so that a builder can recognise
     /// an object referenced from several places (`Arc::ptr_eq`). Marks them used.
     pub fn shared_children(&self) -> impl Iterator<Item = &Arc<Node>> {
-        self.children.iter().map(|c| {
-            c.used.store(true, Ordering::Relaxed);
-            &c.node
-        })
+        self.children.iter().filter_map(|c| c.mark())
     }
 
     /// The children with the given tag, in document order; marks them used.
     pub fn children_with_tag(&self, tag: Tag) -> Vec<&Node> {
         self.children
             .iter()
-            .filter(|c| c.node.tag == tag)
-            .map(|c| {
-                c.used.store(true, Ordering::Relaxed);
-                c.node.as_ref()
-            })
+            .filter(|c| c.node().is_some_and(|n| n.tag == tag))
+            .filter_map(|c| c.mark().map(|n| n.as_ref()))
             .collect()
     }
 
     /// The child whose `name` attribute is `name` (e.g. a texture named `reflectance`);
     /// marks it used.
     pub fn named_child(&self, name: &str) -> Option<&Node> {
-        self.children.iter().find(|c| c.node.name.as_deref() == Some(name)).map(|c| {
-            c.used.store(true, Ordering::Relaxed);
-            c.node.as_ref()
-        })
+        self.children.iter().find(|c| c.name() == Some(name)).and_then(|c| c.mark().map(|n| n.as_ref()))
     }
 
     /// Errors for the first property or child that no getter has read:
@@ -396,9 +434,10 @@ impl Node {
             return Err(LoadError::at(&p.loc, format!("unknown parameter '{}' for {}", p.name, self.describe())));
         }
         if let Some(c) = self.children.iter().find(|c| !c.used.load(Ordering::Relaxed)) {
-            let what = match &c.node.name {
-                Some(n) => format!("unknown parameter '{n}' ({})", c.node.describe()),
-                None => format!("unexpected nested {}", c.node.describe()),
+            let desc = c.node().map(|n| n.describe()).unwrap_or_default();
+            let what = match c.name() {
+                Some(n) => format!("unknown parameter '{n}' ({desc})"),
+                None => format!("unexpected nested {desc}"),
             };
             return Err(LoadError::at(&c.loc, format!("{what} for {}", self.describe())));
         }
@@ -410,6 +449,11 @@ impl Node {
     /// the main scene file.
     pub fn search_paths(&self) -> &[PathBuf] {
         &self.search_paths
+    }
+
+    /// Every file read through `<include>`, in reading order (root node only).
+    pub fn included_files(&self) -> &[PathBuf] {
+        &self.included
     }
 
     /// Resolves a file name given in the scene (mesh, texture, …): absolute paths as they are;

@@ -52,11 +52,15 @@ pub fn parse_str(text: &str, path: &Path, defines: &[(String, String)]) -> Resul
         ids: HashMap::new(),
         search_paths: vec![dir],
         include_stack: vec![canonical(path)],
+        included: Vec::new(),
     };
     let file = Arc::new(path.to_path_buf());
     let mut root = Node::new(Tag::Scene, "scene".into(), None, None, Location::new(file.clone(), 1, 1));
     p.document(text, &file, &mut root, true, 0)?;
+    let mut state = HashMap::new();
+    p.resolve_refs(&root, &mut state)?;
     root.search_paths = p.search_paths;
+    root.included = p.included;
     Ok(root)
 }
 
@@ -89,6 +93,7 @@ struct Parser {
     ids: HashMap<String, Arc<Node>>,
     search_paths: Vec<PathBuf>,
     include_stack: Vec<PathBuf>,
+    included: Vec<PathBuf>,
 }
 
 /// One XML element with the context needed to read it.
@@ -110,6 +115,48 @@ impl El<'_, '_> {
 }
 
 impl Parser {
+    /// Resolves every `<ref>` below `node` (depth first, so that a renamed copy of a referenced
+    /// object already has its own references resolved). `state` maps node addresses to
+    /// `false` while being resolved and `true` when done; meeting a node in progress is a cycle.
+    fn resolve_refs(&self, node: &Node, state: &mut HashMap<usize, bool>) -> Result<(), LoadError> {
+        let key = node as *const Node as usize;
+        match state.get(&key) {
+            Some(true) => return Ok(()),
+            Some(false) => return Err(LoadError::at(&node.loc, format!("reference cycle through {}", node.describe()))),
+            None => {}
+        }
+        state.insert(key, false);
+        for c in &node.children {
+            match &c.pending {
+                None => {
+                    if let Some(n) = c.node() {
+                        self.resolve_refs(n, state)?;
+                    }
+                }
+                Some((id, name)) => {
+                    let target = self
+                        .ids
+                        .get(id)
+                        .ok_or_else(|| LoadError::at(&c.loc, format!("reference to unknown id '{id}'")))?;
+                    if state.get(&(Arc::as_ptr(target) as usize)) == Some(&false) {
+                        return Err(LoadError::at(&c.loc, format!("reference cycle: '{id}' refers to itself")));
+                    }
+                    self.resolve_refs(target, state)?;
+                    let resolved = if target.name == *name {
+                        target.clone()
+                    } else {
+                        let mut copy = Node::clone(target);
+                        copy.name = name.clone();
+                        Arc::new(copy)
+                    };
+                    c.resolve(resolved);
+                }
+            }
+        }
+        state.insert(key, true);
+        Ok(())
+    }
+
     /// Replaces `$name` occurrences by parameter values.
     fn substitute(&self, s: &str, loc: &Location) -> Result<String, LoadError> {
         if !s.contains('$') {
@@ -191,8 +238,12 @@ impl Parser {
     fn document(&mut self, text: &str, file: &Arc<PathBuf>, target: &mut Node, is_root: bool, depth: usize) -> Result<(), LoadError> {
         let opts = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
         let doc = roxmltree::Document::parse_with_options(text, opts).map_err(|e| {
-            let pos = e.pos();
-            LoadError::at(&Location::new(file.clone(), pos.row, pos.col), format!("malformed XML: {e}"))
+            let (row, col) = match e {
+                // roxmltree places these at 1:1; the file was cut off, so point at its end.
+                roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => end_pos(text),
+                _ => (e.pos().row, e.pos().col),
+            };
+            LoadError::at(&Location::new(file.clone(), row, col), format!("malformed XML: {e}"))
         })?;
         let root = doc.root_element();
         let loc = loc_of(file, root);
@@ -240,19 +291,13 @@ impl Parser {
                 self.check_attrs(el, &["id", "name"])?;
                 let id = self.req_attr(el, "id")?;
                 let name = self.prop_name(el, parent, false)?;
-                let target = self
-                    .ids
-                    .get(&id)
-                    .ok_or_else(|| LoadError::at(&el.loc, format!("reference to unknown id '{id}'")))?;
-                let node = match name {
-                    Some(n) if target.name.as_deref() != Some(n.as_str()) => {
-                        let mut copy = Node::clone(target);
-                        copy.name = Some(n);
-                        Arc::new(copy)
+                if let Some(n) = &name {
+                    if let Some(first) = duplicate(parent, n) {
+                        return Err(dup_error(parent, n, &el.loc, &first));
                     }
-                    _ => target.clone(),
-                };
-                add_child(parent, node, el.loc.clone())
+                }
+                parent.children.push(Child::reference(id, name, el.loc.clone()));
+                Ok(())
             }
             "include" => {
                 self.check_attrs(el, &["filename"])?;
@@ -347,6 +392,7 @@ impl Parser {
         let text = String::from_utf8(bytes)
             .map_err(|_| LoadError::at(&el.loc, format!("included file '{}' is not valid UTF-8", path.display())))?;
         self.include_stack.push(canon);
+        self.included.push(path.clone());
         let file = Arc::new(path);
         let r = self.document(&text, &file, parent, false, inc_depth + 1);
         self.include_stack.pop();
@@ -524,6 +570,13 @@ impl Parser {
     }
 }
 
+/// Line and column just past the end of `text`.
+fn end_pos(text: &str) -> (u32, u32) {
+    let line = text.matches('\n').count() + 1;
+    let col = text.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (u32::try_from(line).unwrap_or(u32::MAX), u32::try_from(col).unwrap_or(u32::MAX))
+}
+
 fn loc_of(file: &Arc<PathBuf>, node: roxmltree::Node) -> Location {
     let pos = node.document().text_pos_at(node.range().start);
     Location::new(file.clone(), pos.row, pos.col)
@@ -533,7 +586,7 @@ fn duplicate(parent: &Node, name: &str) -> Option<Location> {
     if let Some(p) = parent.props.iter().find(|p| p.name == name) {
         return Some(p.loc.clone());
     }
-    parent.children.iter().find(|c| c.node.name.as_deref() == Some(name)).map(|c| c.loc.clone())
+    parent.children.iter().find(|c| c.name() == Some(name)).map(|c| c.loc.clone())
 }
 
 fn dup_error(parent: &Node, name: &str, here: &Location, first: &Location) -> LoadError {
