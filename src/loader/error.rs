@@ -50,12 +50,18 @@ pub struct LoadError {
 impl LoadError {
     /// An error at a position in a scene file.
     pub fn at(loc: &Location, msg: impl Into<String>) -> Self {
-        Self { place: Place::At(loc.clone()), message: msg.into() }
+        Self {
+            place: Place::At(loc.clone()),
+            message: msg.into(),
+        }
     }
 
     /// An error about a whole file, without a line (e.g. a mesh file failed to parse).
     pub fn in_file(path: &Path, msg: impl Into<String>) -> Self {
-        Self { place: Place::File(path.to_path_buf()), message: msg.into() }
+        Self {
+            place: Place::File(path.to_path_buf()),
+            message: msg.into(),
+        }
     }
 
     /// The position the error refers to, if it has one.

@@ -32,7 +32,7 @@ pub const INTEGRATION_STEPS: usize = 1000;
 
 /// Normalisation of the CIE ȳ curve so that a unit spectrum integrates to luminance 1
 /// (Mitsuba 3's `MI_CIE_Y_NORMALIZATION`).
-pub const CIE_Y_NORMALIZATION: f64 = 1.0 / 106.750_259_399_414_062_5;
+pub const CIE_Y_NORMALIZATION: f64 = 1.0 / 106.750_259_399_414_06;
 
 /// Normalisation of the tabulated D65 illuminant so that it integrates to luminance 1
 /// (Mitsuba 3's `MI_CIE_D65_NORMALIZATION`).
@@ -49,7 +49,8 @@ fn lerp_table(table: &[f32; cie::CIE_SAMPLES], wavelength: f64) -> f64 {
     if !(cie::CIE_MIN..=cie::CIE_MAX).contains(&wavelength) {
         return 0.0;
     }
-    let t = (wavelength - cie::CIE_MIN) * ((cie::CIE_SAMPLES - 1) as f64 / (cie::CIE_MAX - cie::CIE_MIN));
+    let t = (wavelength - cie::CIE_MIN)
+        * ((cie::CIE_SAMPLES - 1) as f64 / (cie::CIE_MAX - cie::CIE_MIN));
     // t >= 0 here; truncation is floor.
     let i0 = (t as usize).min(cie::CIE_SAMPLES - 2);
     let w1 = t - i0 as f64;
@@ -98,21 +99,32 @@ pub fn spectrum_list_to_srgb(wavelengths: &[f64], values: &[f64], bounded: bool,
     let (first, last) = (wavelengths[0], wavelengths[n - 1]);
     let mut xyz = DVec3::ZERO;
     for i in 0..INTEGRATION_STEPS {
-        let w = cie::CIE_MIN + (i as f64 / (INTEGRATION_STEPS - 1) as f64) * (cie::CIE_MAX - cie::CIE_MIN);
+        let w = cie::CIE_MIN
+            + (i as f64 / (INTEGRATION_STEPS - 1) as f64) * (cie::CIE_MAX - cie::CIE_MIN);
         if w < first || w > last {
             continue;
         }
         // Largest index in [0, n-2] with wavelengths[index] <= w.
-        let index = wavelengths[..n - 1].partition_point(|&x| x <= w).saturating_sub(1);
+        let index = wavelengths[..n - 1]
+            .partition_point(|&x| x <= w)
+            .saturating_sub(1);
         let (w0, w1) = (wavelengths[index], wavelengths[index + 1]);
         let (v0, v1) = (values[index], values[index + 1]);
-        let v = if w1 == w0 { v1 } else { ((w - w1) * v0 + (w0 - w) * v1) / (w0 - w1) };
+        let v = if w1 == w0 {
+            v1
+        } else {
+            ((w - w1) * v0 + (w0 - w) * v1) / (w0 - w1)
+        };
         let weight = if d65 { cie_d65(w) } else { 1.0 };
         xyz += cie1931_xyz(w) * (v * weight);
     }
     xyz *= (cie::CIE_MAX - cie::CIE_MIN) * CIE_Y_NORMALIZATION / INTEGRATION_STEPS as f64;
     let mut rgb = xyz_to_srgb(xyz);
-    rgb = if bounded { rgb.clamp(DVec3::ZERO, DVec3::ONE) } else { rgb.max(DVec3::ZERO) };
+    rgb = if bounded {
+        rgb.clamp(DVec3::ZERO, DVec3::ONE)
+    } else {
+        rgb.max(DVec3::ZERO)
+    };
     if !rgb.is_finite() {
         rgb = DVec3::ZERO;
     }
@@ -160,7 +172,10 @@ mod tests {
         for k in 0..3 {
             let (g, w) = (f64::from(got[k]), want[k]);
             let rel = (g - w).abs() / w.abs().max(1e-6);
-            assert!(rel < 1e-4, "channel {k}: got {g}, Mitsuba {w} (rel err {rel:e}); full {got:?} vs {want:?}");
+            assert!(
+                rel < 1e-4,
+                "channel {k}: got {g}, Mitsuba {w} (rel err {rel:e}); full {got:?} vs {want:?}"
+            );
         }
     }
 
@@ -173,11 +188,35 @@ mod tests {
     #[test]
     fn cbox_spectra_match_mitsuba_scalar_rgb() {
         let cases: [(&str, bool, [f64; 3]); 5] = [
-            (BOX, false, [0.7350130081176758, 0.7356246113777161, 0.7362643480300903]),
-            (RED, false, [0.49132004380226135, 0.04922810569405556, 0.05092189833521843]),
-            (GREEN, false, [0.06828253716230392, 0.39776018261909485, 0.0862908735871315]),
-            ("400:0.78, 500:0.78, 600:0.78, 700:0.78", false, [0.7763667702674866, 0.7798100113868713, 0.776029109954834]),
-            ("400:0, 500:8, 600:15.6, 700:18.4", true, [20.71083641052246, 10.854634284973145, 2.7711520195007324]),
+            (
+                BOX,
+                false,
+                [0.7350130081176758, 0.7356246113777161, 0.7362643480300903],
+            ),
+            (
+                RED,
+                false,
+                [
+                    0.49132004380226135,
+                    0.04922810569405556,
+                    0.05092189833521843,
+                ],
+            ),
+            (
+                GREEN,
+                false,
+                [0.06828253716230392, 0.39776018261909485, 0.0862908735871315],
+            ),
+            (
+                "400:0.78, 500:0.78, 600:0.78, 700:0.78",
+                false,
+                [0.7763667702674866, 0.7798100113868713, 0.776029109954834],
+            ),
+            (
+                "400:0, 500:8, 600:15.6, 700:18.4",
+                true,
+                [20.71083641052246, 10.854634284973145, 2.7711520195007324],
+            ),
         ];
         for (s, emitter, want) in cases {
             let (w, v) = parse_pairs(s);
@@ -190,10 +229,19 @@ mod tests {
     #[test]
     fn misc_spectra_match_mitsuba_scalar_rgb() {
         let (w, v) = parse_pairs("450:1.5, 550:0.9, 650:0.2");
-        assert_close(spectrum_to_rgb(&w, &v, false), [0.153700590133667, 1.0, 0.7615941166877747]);
+        assert_close(
+            spectrum_to_rgb(&w, &v, false),
+            [0.153700590133667, 1.0, 0.7615941166877747],
+        );
         let (w, v) = parse_pairs("450:1, 550:2, 650:0.5");
-        assert_close(spectrum_to_rgb(&w, &v, true), [0.9865774512290955, 1.811263084411621, 0.434847354888916]);
-        assert_close(constant_spectrum_to_rgb(2.5, true), [3.0119848251342773, 2.3707275390625, 2.2722902297973633]);
+        assert_close(
+            spectrum_to_rgb(&w, &v, true),
+            [0.9865774512290955, 1.811263084411621, 0.434847354888916],
+        );
+        assert_close(
+            constant_spectrum_to_rgb(2.5, true),
+            [3.0119848251342773, 2.3707275390625, 2.2722902297973633],
+        );
         assert_close(constant_spectrum_to_rgb(0.3, false), [0.3, 0.3, 0.3]);
     }
 
@@ -205,7 +253,10 @@ mod tests {
         let c = spectrum_to_rgb(&[500.0, 500.0, 600.0], &[1.0, 2.0, 3.0], true);
         assert!(c.is_finite());
         // Entirely outside the CIE range → black.
-        assert_eq!(spectrum_to_rgb(&[900.0, 1000.0], &[1.0, 1.0], true), Rgb::ZERO);
+        assert_eq!(
+            spectrum_to_rgb(&[900.0, 1000.0], &[1.0, 1.0], true),
+            Rgb::ZERO
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@ pub mod node;
 pub mod parser;
 pub mod transform;
 pub mod upgrade;
+mod values;
 
 pub use node::{Node, Tag, Value};
 pub use parser::{parse_file, parse_str};

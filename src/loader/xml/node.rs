@@ -145,7 +145,12 @@ pub(crate) struct Prop {
 
 impl Prop {
     pub(crate) fn new(name: String, value: Value, loc: Location) -> Self {
-        Self { name, value, loc, used: AtomicBool::new(false) }
+        Self {
+            name,
+            value,
+            loc,
+            used: AtomicBool::new(false),
+        }
     }
 }
 
@@ -163,11 +168,21 @@ pub(crate) struct Child {
 
 impl Child {
     pub(crate) fn new(node: Arc<Node>, loc: Location) -> Self {
-        Self { slot: OnceLock::from(node), pending: None, loc, used: AtomicBool::new(false) }
+        Self {
+            slot: OnceLock::from(node),
+            pending: None,
+            loc,
+            used: AtomicBool::new(false),
+        }
     }
 
     pub(crate) fn reference(id: String, name: Option<String>, loc: Location) -> Self {
-        Self { slot: OnceLock::new(), pending: Some((id, name)), loc, used: AtomicBool::new(false) }
+        Self {
+            slot: OnceLock::new(),
+            pending: Some((id, name)),
+            loc,
+            used: AtomicBool::new(false),
+        }
     }
 
     /// The node (`None` only for a reference not resolved yet).
@@ -242,7 +257,11 @@ impl Clone for Node {
             id: self.id.clone(),
             name: self.name.clone(),
             loc: self.loc.clone(),
-            props: self.props.iter().map(|p| Prop::new(p.name.clone(), p.value.clone(), p.loc.clone())).collect(),
+            props: self
+                .props
+                .iter()
+                .map(|p| Prop::new(p.name.clone(), p.value.clone(), p.loc.clone()))
+                .collect(),
             children: self.children.clone(),
             search_paths: self.search_paths.clone(),
             included: self.included.clone(),
@@ -251,8 +270,24 @@ impl Clone for Node {
 }
 
 impl Node {
-    pub(crate) fn new(tag: Tag, plugin: String, id: Option<String>, name: Option<String>, loc: Location) -> Self {
-        Node { tag, plugin, id, name, loc, props: Vec::new(), children: Vec::new(), search_paths: Vec::new(), included: Vec::new() }
+    pub(crate) fn new(
+        tag: Tag,
+        plugin: String,
+        id: Option<String>,
+        name: Option<String>,
+        loc: Location,
+    ) -> Self {
+        Node {
+            tag,
+            plugin,
+            id,
+            name,
+            loc,
+            props: Vec::new(),
+            children: Vec::new(),
+            search_paths: Vec::new(),
+            included: Vec::new(),
+        }
     }
 
     /// A description for messages: `bsdf 'diffuse'`.
@@ -285,7 +320,12 @@ impl Node {
     fn wrong_type(&self, p: &Prop, expected: &str) -> LoadError {
         LoadError::at(
             &p.loc,
-            format!("property '{}' of {}: expected {expected}, found {}", p.name, self.describe(), p.value.kind()),
+            format!(
+                "property '{}' of {}: expected {expected}, found {}",
+                p.name,
+                self.describe(),
+                p.value.kind()
+            ),
         )
     }
 
@@ -294,7 +334,10 @@ impl Node {
         if f.is_finite() {
             Ok(f)
         } else {
-            Err(LoadError::at(&p.loc, format!("property '{}': value {v} is out of range", p.name)))
+            Err(LoadError::at(
+                &p.loc,
+                format!("property '{}': value {v} is out of range", p.name),
+            ))
         }
     }
 
@@ -305,7 +348,9 @@ impl Node {
 
     /// A float property (an integer is accepted too), or `None` if absent.
     pub fn float_opt(&self, name: &str) -> Result<Option<f32>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Float(v) => self.to_f32(p, v).map(Some),
@@ -316,7 +361,9 @@ impl Node {
 
     /// An integer property; `default` if absent.
     pub fn int(&self, name: &str, default: i64) -> Result<i64, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Integer(v) => Ok(v),
@@ -326,7 +373,9 @@ impl Node {
 
     /// A boolean property; `default` if absent.
     pub fn bool(&self, name: &str, default: bool) -> Result<bool, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Boolean(v) => Ok(v),
@@ -336,12 +385,16 @@ impl Node {
 
     /// A string property; `default` if absent.
     pub fn string(&self, name: &str, default: &str) -> Result<String, LoadError> {
-        Ok(self.string_opt(name)?.unwrap_or_else(|| default.to_string()))
+        Ok(self
+            .string_opt(name)?
+            .unwrap_or_else(|| default.to_string()))
     }
 
     /// A string property, or `None` if absent.
     pub fn string_opt(&self, name: &str) -> Result<Option<String>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match &p.value {
             Value::String(s) => Ok(Some(s.clone())),
@@ -351,12 +404,16 @@ impl Node {
 
     /// A point or vector property; `default` if absent.
     pub fn point(&self, name: &str, default: Vec3) -> Result<Vec3, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
-            Value::Point(v) | Value::Vector(v) => {
-                Ok(Vec3::new(self.to_f32(p, v.x)?, self.to_f32(p, v.y)?, self.to_f32(p, v.z)?))
-            }
+            Value::Point(v) | Value::Vector(v) => Ok(Vec3::new(
+                self.to_f32(p, v.x)?,
+                self.to_f32(p, v.y)?,
+                self.to_f32(p, v.z)?,
+            )),
             _ => Err(self.wrong_type(p, "point")),
         }
     }
@@ -365,7 +422,9 @@ impl Node {
     /// (gray). `None` if absent. Nested `<texture>` children are not looked at (use
     /// [`Node::named_child`]).
     pub fn color_opt(&self, name: &str) -> Result<Option<Rgb>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Color(c) => Ok(Some(c)),
@@ -377,7 +436,9 @@ impl Node {
 
     /// A transform property; the identity if absent.
     pub fn transform(&self, name: &str) -> Result<Mat4, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(Mat4::IDENTITY) };
+        let Some(p) = self.find(name) else {
+            return Ok(Mat4::IDENTITY);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Transform(m) => Ok(m),
@@ -424,22 +485,35 @@ impl Node {
     /// The child whose `name` attribute is `name` (e.g. a texture named `reflectance`);
     /// marks it used.
     pub fn named_child(&self, name: &str) -> Option<&Node> {
-        self.children.iter().find(|c| c.name() == Some(name)).and_then(|c| c.mark().map(|n| n.as_ref()))
+        self.children
+            .iter()
+            .find(|c| c.name() == Some(name))
+            .and_then(|c| c.mark().map(|n| n.as_ref()))
     }
 
     /// Errors for the first property or child that no getter has read:
     /// `unknown parameter 'foo' for bsdf 'diffuse'` at its line.
     pub fn finish(&self) -> Result<(), LoadError> {
         if let Some(p) = self.props.iter().find(|p| !p.used.load(Ordering::Relaxed)) {
-            return Err(LoadError::at(&p.loc, format!("unknown parameter '{}' for {}", p.name, self.describe())));
+            return Err(LoadError::at(
+                &p.loc,
+                format!("unknown parameter '{}' for {}", p.name, self.describe()),
+            ));
         }
-        if let Some(c) = self.children.iter().find(|c| !c.used.load(Ordering::Relaxed)) {
+        if let Some(c) = self
+            .children
+            .iter()
+            .find(|c| !c.used.load(Ordering::Relaxed))
+        {
             let desc = c.node().map(|n| n.describe()).unwrap_or_default();
             let what = match c.name() {
                 Some(n) => format!("unknown parameter '{n}' ({desc})"),
                 None => format!("unexpected nested {desc}"),
             };
-            return Err(LoadError::at(&c.loc, format!("{what} for {}", self.describe())));
+            return Err(LoadError::at(
+                &c.loc,
+                format!("{what} for {}", self.describe()),
+            ));
         }
         Ok(())
     }
@@ -465,7 +539,11 @@ impl Node {
 }
 
 /// Shared resolver used by the parser (for includes) and [`Node::resolve_path`].
-pub(crate) fn resolve_in(filename: &str, loc: &Location, search: &[PathBuf]) -> Result<PathBuf, LoadError> {
+pub(crate) fn resolve_in(
+    filename: &str,
+    loc: &Location,
+    search: &[PathBuf],
+) -> Result<PathBuf, LoadError> {
     let p = Path::new(filename);
     if filename.is_empty() {
         return Err(LoadError::at(loc, "empty file name"));
@@ -483,5 +561,11 @@ pub(crate) fn resolve_in(filename: &str, loc: &Location, search: &[PathBuf]) -> 
             return Ok(cand);
         }
     }
-    Err(LoadError::at(loc, format!("file '{filename}' not found (searched next to {} and in the search paths)", loc.file.display())))
+    Err(LoadError::at(
+        loc,
+        format!(
+            "file '{filename}' not found (searched next to {} and in the search paths)",
+            loc.file.display()
+        ),
+    ))
 }

@@ -21,14 +21,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam::{DMat4, DVec3};
-
-use super::node::{resolve_in, Child, Node, Prop, Tag, Value};
-use super::transform;
+use super::node::{resolve_in, Child, Node, Prop, Tag};
 use super::upgrade::{self, SNAKE_CASE_VERSION};
 use crate::loader::error::{LoadError, Location};
-use crate::math::Rgb;
-use crate::spectrum;
 
 /// Maximum include nesting depth (guards against pathological inputs).
 const MAX_INCLUDE_DEPTH: usize = 64;
@@ -38,8 +33,10 @@ const MAX_ELEMENT_DEPTH: usize = 256;
 /// Parses the scene file at `path`. `defines` are command-line parameters (`-D name=value`),
 /// which take precedence over `<default>`s. Returns the root node (tag [`Tag::Scene`]).
 pub fn parse_file(path: &Path, defines: &[(String, String)]) -> Result<Node, LoadError> {
-    let bytes = std::fs::read(path).map_err(|e| LoadError::in_file(path, format!("cannot read scene file: {e}")))?;
-    let text = String::from_utf8(bytes).map_err(|_| LoadError::in_file(path, "scene file is not valid UTF-8"))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| LoadError::in_file(path, format!("cannot read scene file: {e}")))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| LoadError::in_file(path, "scene file is not valid UTF-8"))?;
     parse_str(&text, path, defines)
 }
 
@@ -55,7 +52,13 @@ pub fn parse_str(text: &str, path: &Path, defines: &[(String, String)]) -> Resul
         included: Vec::new(),
     };
     let file = Arc::new(path.to_path_buf());
-    let mut root = Node::new(Tag::Scene, "scene".into(), None, None, Location::new(file.clone(), 1, 1));
+    let mut root = Node::new(
+        Tag::Scene,
+        "scene".into(),
+        None,
+        None,
+        Location::new(file.clone(), 1, 1),
+    );
     p.document(text, &file, &mut root, true, 0)?;
     let mut state = HashMap::new();
     p.resolve_refs(&root, &mut state)?;
@@ -69,8 +72,9 @@ fn canonical(path: &Path) -> PathBuf {
 }
 
 /// Splits a list of numbers separated by commas and/or whitespace.
-fn tokens(s: &str) -> impl Iterator<Item = &str> {
-    s.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty())
+pub(super) fn tokens(s: &str) -> impl Iterator<Item = &str> {
+    s.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|t| !t.is_empty())
 }
 
 /// Parses a finite number.
@@ -78,33 +82,36 @@ pub(crate) fn parse_f64(s: &str, loc: &Location) -> Result<f64, LoadError> {
     let t = s.trim();
     match t.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        Ok(_) => Err(LoadError::at(loc, format!("expected a finite number, found '{t}'"))),
+        Ok(_) => Err(LoadError::at(
+            loc,
+            format!("expected a finite number, found '{t}'"),
+        )),
         Err(_) => Err(LoadError::at(loc, format!("could not parse number '{t}'"))),
     }
 }
 
-fn parse_list(s: &str, loc: &Location) -> Result<Vec<f64>, LoadError> {
+pub(super) fn parse_list(s: &str, loc: &Location) -> Result<Vec<f64>, LoadError> {
     tokens(s).map(|t| parse_f64(t, loc)).collect()
 }
 
 /// State shared across the main file and its includes.
-struct Parser {
+pub(super) struct Parser {
     params: HashMap<String, String>,
     ids: HashMap<String, Arc<Node>>,
-    search_paths: Vec<PathBuf>,
+    pub(super) search_paths: Vec<PathBuf>,
     include_stack: Vec<PathBuf>,
     included: Vec<PathBuf>,
 }
 
 /// One XML element with the context needed to read it.
-struct El<'a, 'i> {
-    node: roxmltree::Node<'a, 'i>,
-    loc: Location,
-    old: bool,
+pub(super) struct El<'a, 'i> {
+    pub(super) node: roxmltree::Node<'a, 'i>,
+    pub(super) loc: Location,
+    pub(super) old: bool,
 }
 
 impl El<'_, '_> {
-    fn tag(&self) -> String {
+    pub(super) fn tag(&self) -> String {
         let n = self.node.tag_name().name();
         if self.old && n == "lookAt" {
             "lookat".to_string()
@@ -122,7 +129,12 @@ impl Parser {
         let key = node as *const Node as usize;
         match state.get(&key) {
             Some(true) => return Ok(()),
-            Some(false) => return Err(LoadError::at(&node.loc, format!("reference cycle through {}", node.describe()))),
+            Some(false) => {
+                return Err(LoadError::at(
+                    &node.loc,
+                    format!("reference cycle through {}", node.describe()),
+                ))
+            }
             None => {}
         }
         state.insert(key, false);
@@ -134,12 +146,14 @@ impl Parser {
                     }
                 }
                 Some((id, name)) => {
-                    let target = self
-                        .ids
-                        .get(id)
-                        .ok_or_else(|| LoadError::at(&c.loc, format!("reference to unknown id '{id}'")))?;
+                    let target = self.ids.get(id).ok_or_else(|| {
+                        LoadError::at(&c.loc, format!("reference to unknown id '{id}'"))
+                    })?;
                     if state.get(&(Arc::as_ptr(target) as usize)) == Some(&false) {
-                        return Err(LoadError::at(&c.loc, format!("reference cycle: '{id}' refers to itself")));
+                        return Err(LoadError::at(
+                            &c.loc,
+                            format!("reference cycle: '{id}' refers to itself"),
+                        ));
                     }
                     self.resolve_refs(target, state)?;
                     let resolved = if target.name == *name {
@@ -178,13 +192,18 @@ impl Parser {
                     rest = &after[k.len()..];
                 }
                 None => {
-                    let ident: String =
-                        after.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                    let ident: String = after
+                        .chars()
+                        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                        .collect();
                     if ident.is_empty() {
                         out.push('$');
                         rest = after;
                     } else {
-                        return Err(LoadError::at(loc, format!("undefined parameter '${ident}'")));
+                        return Err(LoadError::at(
+                            loc,
+                            format!("undefined parameter '${ident}'"),
+                        ));
                     }
                 }
             }
@@ -194,25 +213,35 @@ impl Parser {
     }
 
     /// An attribute after `$` substitution.
-    fn attr(&self, el: &El, name: &str) -> Result<Option<String>, LoadError> {
-        el.node.attribute(name).map(|v| self.substitute(v, &el.loc)).transpose()
+    pub(super) fn attr(&self, el: &El, name: &str) -> Result<Option<String>, LoadError> {
+        el.node
+            .attribute(name)
+            .map(|v| self.substitute(v, &el.loc))
+            .transpose()
     }
 
-    fn req_attr(&self, el: &El, name: &str) -> Result<String, LoadError> {
-        self.attr(el, name)?
-            .ok_or_else(|| LoadError::at(&el.loc, format!("<{}> is missing the attribute '{name}'", el.tag())))
+    pub(super) fn req_attr(&self, el: &El, name: &str) -> Result<String, LoadError> {
+        self.attr(el, name)?.ok_or_else(|| {
+            LoadError::at(
+                &el.loc,
+                format!("<{}> is missing the attribute '{name}'", el.tag()),
+            )
+        })
     }
 
-    fn check_attrs(&self, el: &El, allowed: &[&str]) -> Result<(), LoadError> {
+    pub(super) fn check_attrs(&self, el: &El, allowed: &[&str]) -> Result<(), LoadError> {
         for a in el.node.attributes() {
             if !allowed.contains(&a.name()) {
-                return Err(LoadError::at(&el.loc, format!("unexpected attribute '{}' in <{}>", a.name(), el.tag())));
+                return Err(LoadError::at(
+                    &el.loc,
+                    format!("unexpected attribute '{}' in <{}>", a.name(), el.tag()),
+                ));
             }
         }
         Ok(())
     }
 
-    fn no_children(&self, el: &El) -> Result<(), LoadError> {
+    pub(super) fn no_children(&self, el: &El) -> Result<(), LoadError> {
         match el.node.children().find(|c| c.is_element()) {
             Some(c) => Err(LoadError::at(
                 &loc_of(&el.loc.file, c),
@@ -223,8 +252,17 @@ impl Parser {
     }
 
     /// The property name of a value/object element (upgraded in old files).
-    fn prop_name(&self, el: &El, parent: &Node, required: bool) -> Result<Option<String>, LoadError> {
-        let name = if required { Some(self.req_attr(el, "name")?) } else { self.attr(el, "name")? };
+    fn prop_name(
+        &self,
+        el: &El,
+        parent: &Node,
+        required: bool,
+    ) -> Result<Option<String>, LoadError> {
+        let name = if required {
+            Some(self.req_attr(el, "name")?)
+        } else {
+            self.attr(el, "name")?
+        };
         Ok(name.map(|n| {
             if el.old {
                 upgrade::rename_property(parent.tag, &parent.plugin, upgrade::camel_to_snake(&n))
@@ -235,46 +273,89 @@ impl Parser {
     }
 
     /// Parses one file's text and merges its `<scene>` contents into `target`.
-    fn document(&mut self, text: &str, file: &Arc<PathBuf>, target: &mut Node, is_root: bool, depth: usize) -> Result<(), LoadError> {
-        let opts = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
+    fn document(
+        &mut self,
+        text: &str,
+        file: &Arc<PathBuf>,
+        target: &mut Node,
+        is_root: bool,
+        depth: usize,
+    ) -> Result<(), LoadError> {
+        let opts = roxmltree::ParsingOptions {
+            allow_dtd: false,
+            ..Default::default()
+        };
         let doc = roxmltree::Document::parse_with_options(text, opts).map_err(|e| {
             let (row, col) = match e {
                 // roxmltree places these at 1:1; the file was cut off, so point at its end.
-                roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => end_pos(text),
+                roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => {
+                    end_pos(text)
+                }
                 _ => (e.pos().row, e.pos().col),
             };
-            LoadError::at(&Location::new(file.clone(), row, col), format!("malformed XML: {e}"))
+            LoadError::at(
+                &Location::new(file.clone(), row, col),
+                format!("malformed XML: {e}"),
+            )
         })?;
         let root = doc.root_element();
         let loc = loc_of(file, root);
         if root.tag_name().name() != "scene" {
-            return Err(LoadError::at(&loc, format!("expected <scene> as the root element, found <{}>", root.tag_name().name())));
+            return Err(LoadError::at(
+                &loc,
+                format!(
+                    "expected <scene> as the root element, found <{}>",
+                    root.tag_name().name()
+                ),
+            ));
         }
-        let pre = El { node: root, loc: loc.clone(), old: false };
+        let pre = El {
+            node: root,
+            loc: loc.clone(),
+            old: false,
+        };
         self.check_attrs(&pre, &["version", "type"])?;
         let version = self.req_attr(&pre, "version")?;
-        let v = upgrade::parse_version(&version)
-            .ok_or_else(|| LoadError::at(&loc, format!("invalid version '{version}' (expected e.g. \"3.0.0\")")))?;
+        let v = upgrade::parse_version(&version).ok_or_else(|| {
+            LoadError::at(
+                &loc,
+                format!("invalid version '{version}' (expected e.g. \"3.0.0\")"),
+            )
+        })?;
         if is_root {
             target.loc = loc;
         }
         let old = v < SNAKE_CASE_VERSION;
         for c in root.children().filter(|c| c.is_element()) {
-            let el = El { node: c, loc: loc_of(file, c), old };
+            let el = El {
+                node: c,
+                loc: loc_of(file, c),
+                old,
+            };
             self.element(&el, file, target, depth, 1)?;
         }
         Ok(())
     }
 
     /// Handles a child element of an object (or of the scene).
-    fn element(&mut self, el: &El, file: &Arc<PathBuf>, parent: &mut Node, inc_depth: usize, depth: usize) -> Result<(), LoadError> {
+    fn element(
+        &mut self,
+        el: &El,
+        file: &Arc<PathBuf>,
+        parent: &mut Node,
+        inc_depth: usize,
+        depth: usize,
+    ) -> Result<(), LoadError> {
         if depth > MAX_ELEMENT_DEPTH {
             return Err(LoadError::at(&el.loc, "elements nested too deeply"));
         }
         let tag = el.tag();
         if let Some(t) = Tag::from_xml(&tag) {
             if t == Tag::Scene {
-                return Err(LoadError::at(&el.loc, "<scene> cannot be nested (use <include>)"));
+                return Err(LoadError::at(
+                    &el.loc,
+                    "<scene> cannot be nested (use <include>)",
+                ));
             }
             let node = self.object(el, t, file, parent, inc_depth, depth)?;
             let node = Arc::new(node);
@@ -296,7 +377,9 @@ impl Parser {
                         return Err(dup_error(parent, n, &el.loc, &first));
                     }
                 }
-                parent.children.push(Child::reference(id, name, el.loc.clone()));
+                parent
+                    .children
+                    .push(Child::reference(id, name, el.loc.clone()));
                 Ok(())
             }
             "include" => {
@@ -325,7 +408,10 @@ impl Parser {
                     dir = file.parent().map(|d| d.join(&dir)).unwrap_or(dir);
                 }
                 if !dir.is_dir() {
-                    return Err(LoadError::at(&el.loc, format!("search path '{value}' is not a directory")));
+                    return Err(LoadError::at(
+                        &el.loc,
+                        format!("search path '{value}' is not a directory"),
+                    ));
                 }
                 self.search_paths.insert(0, dir);
                 Ok(())
@@ -334,18 +420,18 @@ impl Parser {
                 self.check_attrs(el, &["id", "as"])?;
                 let id = self.req_attr(el, "id")?;
                 let alias = self.req_attr(el, "as")?;
-                let node = self
-                    .ids
-                    .get(&id)
-                    .cloned()
-                    .ok_or_else(|| LoadError::at(&el.loc, format!("alias of unknown id '{id}'")))?;
+                let node =
+                    self.ids.get(&id).cloned().ok_or_else(|| {
+                        LoadError::at(&el.loc, format!("alias of unknown id '{id}'"))
+                    })?;
                 if self.ids.contains_key(&alias) {
                     return Err(LoadError::at(&el.loc, format!("duplicate id '{alias}'")));
                 }
                 self.ids.insert(alias, node);
                 Ok(())
             }
-            "float" | "integer" | "boolean" | "string" | "point" | "vector" | "rgb" | "spectrum" | "transform" => {
+            "float" | "integer" | "boolean" | "string" | "point" | "vector" | "rgb"
+            | "spectrum" | "transform" => {
                 let name = self.prop_name(el, parent, true)?.unwrap_or_default();
                 let value = self.value(el, &tag, &name, parent.tag == Tag::Emitter, file)?;
                 add_prop(parent, Prop::new(name, value, el.loc.clone()))
@@ -354,7 +440,15 @@ impl Parser {
         }
     }
 
-    fn object(&mut self, el: &El, tag: Tag, file: &Arc<PathBuf>, parent: &Node, inc_depth: usize, depth: usize) -> Result<Node, LoadError> {
+    fn object(
+        &mut self,
+        el: &El,
+        tag: Tag,
+        file: &Arc<PathBuf>,
+        parent: &Node,
+        inc_depth: usize,
+        depth: usize,
+    ) -> Result<Node, LoadError> {
         self.check_attrs(el, &["type", "id", "name"])?;
         let plugin = self.req_attr(el, "type")?;
         let id = self.attr(el, "id")?;
@@ -364,7 +458,11 @@ impl Parser {
         let name = self.prop_name(el, parent, false)?;
         let mut node = Node::new(tag, plugin, id, name, el.loc.clone());
         for c in el.node.children().filter(|c| c.is_element()) {
-            let child = El { node: c, loc: loc_of(file, c), old: el.old };
+            let child = El {
+                node: c,
+                loc: loc_of(file, c),
+                old: el.old,
+            };
             self.element(&child, file, &mut node, inc_depth, depth + 1)?;
         }
         if el.old {
@@ -373,7 +471,13 @@ impl Parser {
         Ok(node)
     }
 
-    fn include(&mut self, el: &El, filename: &str, parent: &mut Node, inc_depth: usize) -> Result<(), LoadError> {
+    fn include(
+        &mut self,
+        el: &El,
+        filename: &str,
+        parent: &mut Node,
+        inc_depth: usize,
+    ) -> Result<(), LoadError> {
         if inc_depth >= MAX_INCLUDE_DEPTH {
             return Err(LoadError::at(&el.loc, "includes nested too deeply"));
         }
@@ -385,12 +489,23 @@ impl Parser {
                 .chain(std::iter::once(&canon))
                 .map(|p| p.display().to_string())
                 .collect();
-            return Err(LoadError::at(&el.loc, format!("include cycle: {}", chain.join(" -> "))));
+            return Err(LoadError::at(
+                &el.loc,
+                format!("include cycle: {}", chain.join(" -> ")),
+            ));
         }
-        let bytes = std::fs::read(&path)
-            .map_err(|e| LoadError::at(&el.loc, format!("cannot read included file '{}': {e}", path.display())))?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| LoadError::at(&el.loc, format!("included file '{}' is not valid UTF-8", path.display())))?;
+        let bytes = std::fs::read(&path).map_err(|e| {
+            LoadError::at(
+                &el.loc,
+                format!("cannot read included file '{}': {e}", path.display()),
+            )
+        })?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            LoadError::at(
+                &el.loc,
+                format!("included file '{}' is not valid UTF-8", path.display()),
+            )
+        })?;
         self.include_stack.push(canon);
         self.included.push(path.clone());
         let file = Arc::new(path);
@@ -398,186 +513,19 @@ impl Parser {
         self.include_stack.pop();
         r
     }
-
-    /// Parses a value element into a [`Value`].
-    fn value(&self, el: &El, tag: &str, name: &str, within_emitter: bool, file: &Arc<PathBuf>) -> Result<Value, LoadError> {
-        let loc = &el.loc;
-        if tag == "transform" {
-            self.check_attrs(el, &["name"])?;
-            return self.transform(el, file).map(|m| Value::Transform(m.as_mat4()));
-        }
-        self.no_children(el)?;
-        match tag {
-            "float" | "integer" | "boolean" | "string" => {
-                self.check_attrs(el, &["name", "value"])?;
-                let v = self.req_attr(el, "value")?;
-                Ok(match tag {
-                    "float" => Value::Float(parse_f64(&v, loc)?),
-                    "integer" => Value::Integer(
-                        v.trim()
-                            .parse::<i64>()
-                            .map_err(|_| LoadError::at(loc, format!("could not parse integer '{}'", v.trim())))?,
-                    ),
-                    "boolean" => match v.trim().to_ascii_lowercase().as_str() {
-                        "true" => Value::Boolean(true),
-                        "false" => Value::Boolean(false),
-                        _ => return Err(LoadError::at(loc, format!("expected 'true' or 'false', found '{v}'"))),
-                    },
-                    _ => Value::String(v),
-                })
-            }
-            "point" | "vector" => {
-                self.check_attrs(el, &["name", "value", "x", "y", "z"])?;
-                let v = self.xyz(el, 0.0)?;
-                Ok(if tag == "point" { Value::Point(v) } else { Value::Vector(v) })
-            }
-            "rgb" => {
-                self.check_attrs(el, &["name", "value"])?;
-                let v = parse_list(&self.req_attr(el, "value")?, loc)?;
-                match v[..] {
-                    [g] => Ok(Value::Color(Rgb::splat(g as f32))),
-                    [r, g, b] => Ok(Value::Color(Rgb::new(r as f32, g as f32, b as f32))),
-                    _ => Err(LoadError::at(loc, format!("<rgb> needs one or three values, found {}", v.len()))),
-                }
-            }
-            "spectrum" => {
-                self.check_attrs(el, &["name", "value", "filename"])?;
-                self.spectrum(el, name, within_emitter).map(Value::Color)
-            }
-            _ => Err(LoadError::at(loc, format!("unknown tag <{tag}>"))),
-        }
-    }
-
-    fn spectrum(&self, el: &El, name: &str, within_emitter: bool) -> Result<Rgb, LoadError> {
-        let loc = &el.loc;
-        let (w, v) = match (self.attr(el, "value")?, self.attr(el, "filename")?) {
-            (Some(value), None) => {
-                let toks: Vec<&str> = tokens(&value).collect();
-                if let [single] = toks[..] {
-                    if !single.contains(':') {
-                        let c = parse_f64(single, loc)?;
-                        let emitter_white = within_emitter && !spectrum::is_unbounded_spectrum(name);
-                        return Ok(spectrum::constant_spectrum_to_rgb(c, emitter_white));
-                    }
-                }
-                let mut w = Vec::with_capacity(toks.len());
-                let mut v = Vec::with_capacity(toks.len());
-                for t in toks {
-                    let (a, b) = t
-                        .split_once(':')
-                        .ok_or_else(|| LoadError::at(loc, format!("expected wavelength:value pairs, found '{t}'")))?;
-                    w.push(parse_f64(a, loc)?);
-                    v.push(parse_f64(b, loc)?);
-                }
-                (w, v)
-            }
-            (None, Some(filename)) => {
-                let path = resolve_in(&filename, loc, &self.search_paths)?;
-                read_spd(&path)?
-            }
-            _ => return Err(LoadError::at(loc, "<spectrum> needs exactly one of 'value' or 'filename'")),
-        };
-        if w.len() < 2 {
-            return Err(LoadError::at(loc, "a sampled spectrum needs at least two wavelength:value pairs"));
-        }
-        if w.windows(2).any(|p| p[1] < p[0]) {
-            return Err(LoadError::at(loc, "spectrum wavelengths must be given in increasing order"));
-        }
-        Ok(if within_emitter {
-            spectrum::spectrum_to_rgb(&w, &v, true)
-        } else if spectrum::is_unbounded_spectrum(name) {
-            spectrum::spectrum_list_to_srgb(&w, &v, false, true)
-        } else {
-            spectrum::spectrum_to_rgb(&w, &v, false)
-        })
-    }
-
-    /// Reads `x`/`y`/`z` attributes (missing ones = `default`) or a `value` of 1 or 3 numbers.
-    fn xyz(&self, el: &El, default: f64) -> Result<DVec3, LoadError> {
-        let loc = &el.loc;
-        let (x, y, z) = (self.attr(el, "x")?, self.attr(el, "y")?, self.attr(el, "z")?);
-        if let Some(value) = self.attr(el, "value")? {
-            if x.is_some() || y.is_some() || z.is_some() {
-                return Err(LoadError::at(loc, "cannot mix 'value' and 'x'/'y'/'z' attributes"));
-            }
-            let v = parse_list(&value, loc)?;
-            return match v[..] {
-                [a] => Ok(DVec3::splat(a)),
-                [a, b, c] => Ok(DVec3::new(a, b, c)),
-                _ => Err(LoadError::at(loc, format!("'value' needs one or three numbers, found {}", v.len()))),
-            };
-        }
-        let get = |s: Option<String>| s.map(|s| parse_f64(&s, loc)).transpose().map(|o| o.unwrap_or(default));
-        Ok(DVec3::new(get(x)?, get(y)?, get(z)?))
-    }
-
-    fn vec3_attr(&self, el: &El, name: &str) -> Result<DVec3, LoadError> {
-        let v = parse_list(&self.req_attr(el, name)?, &el.loc)?;
-        match v[..] {
-            [a, b, c] => Ok(DVec3::new(a, b, c)),
-            _ => Err(LoadError::at(&el.loc, format!("'{name}' needs three numbers, found {}", v.len()))),
-        }
-    }
-
-    /// Composes the operations inside a `<transform>` (each left-multiplied).
-    fn transform(&self, el: &El, file: &Arc<PathBuf>) -> Result<DMat4, LoadError> {
-        let mut m = DMat4::IDENTITY;
-        for c in el.node.children().filter(|c| c.is_element()) {
-            let op = El { node: c, loc: loc_of(file, c), old: el.old };
-            let tag = op.tag();
-            self.no_children(&op)?;
-            let loc = &op.loc;
-            let t = match tag.as_str() {
-                "translate" => {
-                    self.check_attrs(&op, &["x", "y", "z", "value"])?;
-                    transform::translate(self.xyz(&op, 0.0)?)
-                }
-                "scale" => {
-                    self.check_attrs(&op, &["x", "y", "z", "value"])?;
-                    transform::scale(self.xyz(&op, 1.0)?)
-                }
-                "rotate" => {
-                    self.check_attrs(&op, &["x", "y", "z", "value", "angle"])?;
-                    let axis = self.xyz(&op, 0.0)?;
-                    let angle = parse_f64(&self.req_attr(&op, "angle")?, loc)?;
-                    transform::rotate(axis, angle).ok_or_else(|| LoadError::at(loc, "rotation axis must be non-zero"))?
-                }
-                "lookat" => {
-                    self.check_attrs(&op, &["origin", "target", "up"])?;
-                    let origin = self.vec3_attr(&op, "origin")?;
-                    let target = self.vec3_attr(&op, "target")?;
-                    let up = match op.node.attribute("up") {
-                        Some(_) => self.vec3_attr(&op, "up")?,
-                        None => DVec3::Y,
-                    };
-                    transform::look_at(origin, target, up).ok_or_else(|| {
-                        LoadError::at(loc, "degenerate lookat (origin equals target, or up is parallel to the view direction)")
-                    })?
-                }
-                "matrix" => {
-                    self.check_attrs(&op, &["value"])?;
-                    let v = parse_list(&self.req_attr(&op, "value")?, loc)?;
-                    transform::matrix_from_row_major(&v, loc)?
-                }
-                _ => return Err(LoadError::at(loc, format!("unknown transform operation <{tag}>"))),
-            };
-            m = t * m;
-        }
-        if !m.is_finite() {
-            return Err(LoadError::at(&el.loc, "transform is not finite"));
-        }
-        Ok(m)
-    }
 }
 
 /// Line and column just past the end of `text`.
 fn end_pos(text: &str) -> (u32, u32) {
     let line = text.matches('\n').count() + 1;
     let col = text.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (u32::try_from(line).unwrap_or(u32::MAX), u32::try_from(col).unwrap_or(u32::MAX))
+    (
+        u32::try_from(line).unwrap_or(u32::MAX),
+        u32::try_from(col).unwrap_or(u32::MAX),
+    )
 }
 
-fn loc_of(file: &Arc<PathBuf>, node: roxmltree::Node) -> Location {
+pub(super) fn loc_of(file: &Arc<PathBuf>, node: roxmltree::Node) -> Location {
     let pos = node.document().text_pos_at(node.range().start);
     Location::new(file.clone(), pos.row, pos.col)
 }
@@ -586,11 +534,21 @@ fn duplicate(parent: &Node, name: &str) -> Option<Location> {
     if let Some(p) = parent.props.iter().find(|p| p.name == name) {
         return Some(p.loc.clone());
     }
-    parent.children.iter().find(|c| c.name() == Some(name)).map(|c| c.loc.clone())
+    parent
+        .children
+        .iter()
+        .find(|c| c.name() == Some(name))
+        .map(|c| c.loc.clone())
 }
 
 fn dup_error(parent: &Node, name: &str, here: &Location, first: &Location) -> LoadError {
-    LoadError::at(here, format!("parameter '{name}' of {} specified twice (first at {first})", parent.describe()))
+    LoadError::at(
+        here,
+        format!(
+            "parameter '{name}' of {} specified twice (first at {first})",
+            parent.describe()
+        ),
+    )
 }
 
 fn add_prop(parent: &mut Node, prop: Prop) -> Result<(), LoadError> {
@@ -609,28 +567,4 @@ fn add_child(parent: &mut Node, node: Arc<Node>, loc: Location) -> Result<(), Lo
     }
     parent.children.push(Child::new(node, loc));
     Ok(())
-}
-
-/// Reads a `.spd` file: one `wavelength value` pair per line, `#` starts a comment.
-fn read_spd(path: &Path) -> Result<(Vec<f64>, Vec<f64>), LoadError> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    if ext != "spd" {
-        return Err(LoadError::in_file(path, "spectrum files must have the extension .spd"));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| LoadError::in_file(path, format!("cannot read: {e}")))?;
-    let (mut w, mut v) = (Vec::new(), Vec::new());
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("");
-        let nums: Vec<&str> = line.split_whitespace().collect();
-        let loc = Location::new(Arc::new(path.to_path_buf()), i as u32 + 1, 1);
-        match nums[..] {
-            [] => {}
-            [a, b] => {
-                w.push(parse_f64(a, &loc)?);
-                v.push(parse_f64(b, &loc)?);
-            }
-            _ => return Err(LoadError::at(&loc, "expected 'wavelength value' on each line")),
-        }
-    }
-    Ok((w, v))
 }

@@ -24,7 +24,10 @@ fn expect_err(r: Result<Node, LoadError>, file: &str, line: u32, needle: &str) {
         Err(e) => {
             let s = e.to_string();
             assert!(s.contains(file), "{s}");
-            assert!(s.contains(&format!(":{line}:")), "expected line {line}: {s}");
+            assert!(
+                s.contains(&format!(":{line}:")),
+                "expected line {line}: {s}"
+            );
             assert!(s.contains(needle), "expected '{needle}': {s}");
         }
     }
@@ -51,7 +54,10 @@ fn tmpdir(tag: &str) -> PathBuf {
 fn mat_close(a: Mat4, b: DMat4) {
     let (a, b) = (a.to_cols_array(), b.as_mat4().to_cols_array());
     for i in 0..16 {
-        assert!((a[i] - b[i]).abs() < 1e-4 * (1.0 + b[i].abs()), "{a:?} vs {b:?}");
+        assert!(
+            (a[i] - b[i]).abs() < 1e-4 * (1.0 + b[i].abs()),
+            "{a:?} vs {b:?}"
+        );
     }
 }
 
@@ -75,7 +81,10 @@ fn all_value_kinds() {
     ))
     .unwrap();
     let b = root.children().next().unwrap();
-    assert_eq!((b.tag, b.plugin.as_str(), b.id.as_deref()), (Tag::Bsdf, "test", Some("b")));
+    assert_eq!(
+        (b.tag, b.plugin.as_str(), b.id.as_deref()),
+        (Tag::Bsdf, "test", Some("b"))
+    );
     assert_eq!(b.float("f", 0.0).unwrap(), 1.5);
     assert_eq!(b.float("i", 0.0).unwrap(), -7.0);
     assert_eq!(b.int("i", 0).unwrap(), -7);
@@ -91,7 +100,12 @@ fn all_value_kinds() {
     assert_eq!(b.color_opt("f").unwrap(), Some(Vec3::splat(1.5)));
     let sl = b.color_opt("sl").unwrap().unwrap();
     // Mitsuba 3.9.1 scalar_rgb: [0.77636677, 0.77981001, 0.77602911].
-    assert!((sl - Vec3::new(0.776_366_77, 0.779_810_0, 0.776_029_1)).abs().max_element() < 1e-4);
+    assert!(
+        (sl - Vec3::new(0.776_366_8, 0.779_81, 0.776_029_1))
+            .abs()
+            .max_element()
+            < 1e-4
+    );
     // Defaults for absent properties.
     assert_eq!(b.float("absent", 2.0).unwrap(), 2.0);
     assert_eq!(b.float_opt("absent").unwrap(), None);
@@ -117,9 +131,19 @@ fn emitter_spectra_follow_mitsuba() {
     let e = root.children().next().unwrap();
     // Mitsuba 3.9.1 scalar_rgb values (see spectrum tests).
     let r = e.color_opt("radiance").unwrap().unwrap();
-    assert!((r - Vec3::new(20.710_836, 10.854_634, 2.771_152)).abs().max_element() < 2e-3);
+    assert!(
+        (r - Vec3::new(20.710_836, 10.854_634, 2.771_152))
+            .abs()
+            .max_element()
+            < 2e-3
+    );
     let c = e.color_opt("irradiance").unwrap().unwrap();
-    assert!((c - Vec3::new(3.011_985, 2.370_727_5, 2.272_290_2)).abs().max_element() < 1e-4);
+    assert!(
+        (c - Vec3::new(3.011_985, 2.370_727_5, 2.272_290_2))
+            .abs()
+            .max_element()
+            < 1e-4
+    );
 }
 
 #[test]
@@ -138,7 +162,10 @@ fn defaults_overrides_and_substitution() {
     assert_eq!(i.plugin, "path");
     assert_eq!(i.int("max_depth", 0).unwrap(), 16);
     assert_eq!(i.string("label", "").unwrap(), "x64-16$$");
-    let defs = vec![("spp".to_string(), "128".to_string()), ("integrator".to_string(), "volpath".to_string())];
+    let defs = vec![
+        ("spp".to_string(), "128".to_string()),
+        ("integrator".to_string(), "volpath".to_string()),
+    ];
     let root = parse_str(&text, Path::new("test.xml"), &defs).unwrap();
     let i = root.children().next().unwrap();
     assert_eq!(i.plugin, "volpath");
@@ -168,7 +195,10 @@ fn refs_and_named_children() {
     let s = shapes[0];
     assert!(s.has("interior") && s.has("reflectance"));
     let m = s.named_child("interior").unwrap();
-    assert_eq!((m.tag, m.plugin.as_str(), m.id.as_deref()), (Tag::Medium, "homogeneous", Some("fog")));
+    assert_eq!(
+        (m.tag, m.plugin.as_str(), m.id.as_deref()),
+        (Tag::Medium, "homogeneous", Some("fog"))
+    );
     let t = s.named_child("reflectance").unwrap();
     assert_eq!(t.color_opt("color0").unwrap(), Some(Vec3::splat(0.1)));
     t.finish().unwrap();
@@ -182,11 +212,22 @@ fn refs_and_named_children() {
     assert!(std::sync::Arc::ptr_eq(a, b));
     // Forward reference, renamed by the ref.
     let fwd = shapes[1].named_child("exterior").unwrap();
-    assert_eq!((fwd.tag, fwd.id.as_deref(), fwd.name.as_deref()), (Tag::Medium, Some("later"), Some("exterior")));
+    assert_eq!(
+        (fwd.tag, fwd.id.as_deref(), fwd.name.as_deref()),
+        (Tag::Medium, Some("later"), Some("exterior"))
+    );
     // Unread child → finish() error at the child's line.
-    let root = parse(&scene("<shape type=\"sphere\">\n<bsdf type=\"diffuse\"/>\n</shape>")).unwrap();
+    let root = parse(&scene(
+        "<shape type=\"sphere\">\n<bsdf type=\"diffuse\"/>\n</shape>",
+    ))
+    .unwrap();
     let s = root.children().next().unwrap();
-    expect_err(s.finish().map(|_| root.clone()), "test.xml", 3, "shape 'sphere'");
+    expect_err(
+        s.finish().map(|_| root.clone()),
+        "test.xml",
+        3,
+        "shape 'sphere'",
+    );
 }
 
 #[test]
@@ -248,11 +289,24 @@ fn old_version_upgrade() {
     assert_eq!(kids[0].int("max_depth", 0).unwrap(), 4);
     assert_eq!(kids[1].string("fov_axis", "").unwrap(), "x");
     assert_eq!(kids[1].transform("to_world").unwrap(), Mat4::IDENTITY);
-    assert_eq!(kids[1].children().next().unwrap().int("sample_count", 0).unwrap(), 8);
-    assert_eq!(kids[2].color_opt("reflectance").unwrap(), Some(Vec3::splat(0.5)));
+    assert_eq!(
+        kids[1]
+            .children()
+            .next()
+            .unwrap()
+            .int("sample_count", 0)
+            .unwrap(),
+        8
+    );
+    assert_eq!(
+        kids[2].color_opt("reflectance").unwrap(),
+        Some(Vec3::splat(0.5))
+    );
     assert_eq!(kids[3].float("int_ior", 0.0).unwrap(), 1.5);
     let uv = kids[4].transform("to_uv").unwrap();
-    assert!((uv.transform_point3(Vec3::new(1.0, 1.0, 0.0)) - Vec3::new(2.0, 4.0, 0.0)).length() < 1e-6);
+    assert!(
+        (uv.transform_point3(Vec3::new(1.0, 1.0, 0.0)) - Vec3::new(2.0, 4.0, 0.0)).length() < 1e-6
+    );
     assert!(!kids[4].has("uscale"));
 }
 
@@ -261,41 +315,153 @@ fn getter_type_errors_and_finish() {
     let root = parse(&scene("<bsdf type=\"diffuse\">\n<string name=\"alpha\" value=\"x\"/>\n<float name=\"foo\" value=\"1\"/>\n</bsdf>")).unwrap();
     let b = root.children().next().unwrap();
     let e = b.float("alpha", 0.0).unwrap_err().to_string();
-    assert!(e.contains("test.xml:3:") && e.contains("expected float, found string"), "{e}");
+    assert!(
+        e.contains("test.xml:3:") && e.contains("expected float, found string"),
+        "{e}"
+    );
     let e = b.int("foo", 0).unwrap_err().to_string();
-    assert!(e.contains("test.xml:4:") && e.contains("expected integer, found float"), "{e}");
-    let root2 = parse(&scene("<bsdf type=\"diffuse\">\n<float name=\"foo\" value=\"1\"/>\n</bsdf>")).unwrap();
+    assert!(
+        e.contains("test.xml:4:") && e.contains("expected integer, found float"),
+        "{e}"
+    );
+    let root2 = parse(&scene(
+        "<bsdf type=\"diffuse\">\n<float name=\"foo\" value=\"1\"/>\n</bsdf>",
+    ))
+    .unwrap();
     let b = root2.children().next().unwrap();
     let e = b.finish().unwrap_err().to_string();
-    assert!(e.contains("test.xml:3:") && e.contains("unknown parameter 'foo' for bsdf 'diffuse'"), "{e}");
+    assert!(
+        e.contains("test.xml:3:") && e.contains("unknown parameter 'foo' for bsdf 'diffuse'"),
+        "{e}"
+    );
 }
 
 #[test]
 fn malformed_inputs_name_file_and_line() {
     // Truncated files: the error points at the end of the text.
-    expect_err(parse("<scene version=\"3.0.0\">\n<bsdf type=\"x\">\n"), "test.xml", 3, "malformed XML");
-    expect_err(parse("<scene version=\"3.0.0\">\n<bsdf type=\"x\">\n<float name=\"a\" val"), "test.xml", 3, "malformed XML");
-    expect_err(parse(&scene("<shape type=\"s\" id=\"a\">\n<ref id=\"a\"/></shape>")), "test.xml", 3, "cycle");
-    expect_err(parse(&scene("\n<foo/>")), "test.xml", 3, "unknown tag <foo>");
-    expect_err(parse(&scene("<float name=\"a\"\n value=\"$undefined\"/>")), "test.xml", 2, "undefined parameter '$undefined'");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<float name=\"a\" value=\"nan\"/></bsdf>")), "test.xml", 3, "expected a finite number");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<float name=\"a\" value=\"inf\"/></bsdf>")), "test.xml", 3, "expected a finite number");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<float name=\"a\" value=\"1.2.3\"/></bsdf>")), "test.xml", 3, "could not parse number");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<rgb name=\"a\" value=\"1, nan, 2\"/></bsdf>")), "test.xml", 3, "finite");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<integer name=\"a\" value=\"1.5\"/></bsdf>")), "test.xml", 3, "integer");
-    expect_err(parse(&scene("\n<include filename=\"missing.xml\"/>")), "test.xml", 3, "missing.xml");
-    expect_err(parse(&scene("<shape type=\"s\">\n<ref id=\"nope\"/></shape>")), "test.xml", 3, "unknown id 'nope'");
+    expect_err(
+        parse("<scene version=\"3.0.0\">\n<bsdf type=\"x\">\n"),
+        "test.xml",
+        3,
+        "malformed XML",
+    );
+    expect_err(
+        parse("<scene version=\"3.0.0\">\n<bsdf type=\"x\">\n<float name=\"a\" val"),
+        "test.xml",
+        3,
+        "malformed XML",
+    );
+    expect_err(
+        parse(&scene(
+            "<shape type=\"s\" id=\"a\">\n<ref id=\"a\"/></shape>",
+        )),
+        "test.xml",
+        3,
+        "cycle",
+    );
+    expect_err(
+        parse(&scene("\n<foo/>")),
+        "test.xml",
+        3,
+        "unknown tag <foo>",
+    );
+    expect_err(
+        parse(&scene("<float name=\"a\"\n value=\"$undefined\"/>")),
+        "test.xml",
+        2,
+        "undefined parameter '$undefined'",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<float name=\"a\" value=\"nan\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "expected a finite number",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<float name=\"a\" value=\"inf\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "expected a finite number",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<float name=\"a\" value=\"1.2.3\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "could not parse number",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<rgb name=\"a\" value=\"1, nan, 2\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "finite",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<integer name=\"a\" value=\"1.5\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "integer",
+    );
+    expect_err(
+        parse(&scene("\n<include filename=\"missing.xml\"/>")),
+        "test.xml",
+        3,
+        "missing.xml",
+    );
+    expect_err(
+        parse(&scene("<shape type=\"s\">\n<ref id=\"nope\"/></shape>")),
+        "test.xml",
+        3,
+        "unknown id 'nope'",
+    );
     expect_err(
         parse(&scene("<bsdf type=\"d\">\n<float name=\"a\" value=\"1\"/>\n<rgb name=\"a\" value=\"1\"/></bsdf>")),
         "test.xml",
         4,
         "specified twice",
     );
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<float name=\"a\" valeu=\"1\"/></bsdf>")), "test.xml", 3, "unexpected attribute 'valeu'");
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<float name=\"a\" valeu=\"1\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "unexpected attribute 'valeu'",
+    );
     expect_err(parse(&scene("\n<bsdf id=\"x\"/>")), "test.xml", 3, "'type'");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<spectrum name=\"a\" value=\"500:1, 400:2\"/></bsdf>")), "test.xml", 3, "increasing");
-    expect_err(parse(&scene("<bsdf type=\"d\">\n<spectrum name=\"a\" value=\"500:1\"/></bsdf>")), "test.xml", 3, "two");
-    expect_err(parse(&scene("<shape type=\"d\"><transform name=\"t\">\n<rotate angle=\"3\"/></transform></shape>")), "test.xml", 3, "axis");
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<spectrum name=\"a\" value=\"500:1, 400:2\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "increasing",
+    );
+    expect_err(
+        parse(&scene(
+            "<bsdf type=\"d\">\n<spectrum name=\"a\" value=\"500:1\"/></bsdf>",
+        )),
+        "test.xml",
+        3,
+        "two",
+    );
+    expect_err(
+        parse(&scene(
+            "<shape type=\"d\"><transform name=\"t\">\n<rotate angle=\"3\"/></transform></shape>",
+        )),
+        "test.xml",
+        3,
+        "axis",
+    );
     expect_err(parse(&scene("<shape type=\"d\"><transform name=\"t\">\n<lookat origin=\"0 0 0\" target=\"0 0 0\"/></transform></shape>")), "test.xml", 3, "lookat");
     expect_err(parse("<scene>\n</scene>"), "test.xml", 1, "version");
     expect_err(parse("<bsdf type=\"x\"/>"), "test.xml", 1, "<scene>");
@@ -315,7 +481,9 @@ fn random_bytes_do_not_panic() {
             state
         };
         let text: String = if round % 2 == 0 {
-            (0..(next() % 200)).map(|_| alphabet[(next() % alphabet.len() as u64) as usize] as char).collect()
+            (0..(next() % 200))
+                .map(|_| alphabet[(next() % alphabet.len() as u64) as usize] as char)
+                .collect()
         } else {
             // Mutate a valid scene.
             let mut b: Vec<char> = base.chars().collect();
@@ -344,7 +512,11 @@ fn includes_paths_and_cycles() {
     let d = tmpdir("inc");
     std::fs::create_dir_all(d.join("sub")).unwrap();
     std::fs::create_dir_all(d.join("lib")).unwrap();
-    std::fs::write(d.join("sub/a.xml"), scene("<default name=\"v\" value=\"7\"/>\n<bsdf type=\"diffuse\" id=\"w\"/>")).unwrap();
+    std::fs::write(
+        d.join("sub/a.xml"),
+        scene("<default name=\"v\" value=\"7\"/>\n<bsdf type=\"diffuse\" id=\"w\"/>"),
+    )
+    .unwrap();
     std::fs::write(d.join("lib/b.xml"), scene("<integrator type=\"path\"/>")).unwrap();
     std::fs::write(d.join("lib/mesh.obj"), "").unwrap();
     std::fs::write(
@@ -359,19 +531,48 @@ fn includes_paths_and_cycles() {
     let s = root.children_with_tag(Tag::Shape)[0];
     assert_eq!(s.int("n", 0).unwrap(), 7);
     let f = s.string("filename", "").unwrap();
-    assert_eq!(root.resolve_path(&f, s.prop_loc("filename")).unwrap(), d.join("lib/mesh.obj"));
-    let e = root.resolve_path("nothere.obj", s.prop_loc("filename")).unwrap_err().to_string();
-    assert!(e.contains("main.xml:5:") && e.contains("nothere.obj"), "{e}");
+    assert_eq!(
+        root.resolve_path(&f, s.prop_loc("filename")).unwrap(),
+        d.join("lib/mesh.obj")
+    );
+    let e = root
+        .resolve_path("nothere.obj", s.prop_loc("filename"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("main.xml:5:") && e.contains("nothere.obj"),
+        "{e}"
+    );
     // Errors inside an included file name that file.
-    std::fs::write(d.join("bad.xml"), scene("\n\n<float name=\"x\" value=\"nan\"/>")).unwrap();
-    std::fs::write(d.join("inc_bad.xml"), scene("<include filename=\"bad.xml\"/>")).unwrap();
-    expect_err(parse_file(&d.join("inc_bad.xml"), &[]), "bad.xml", 4, "finite");
+    std::fs::write(
+        d.join("bad.xml"),
+        scene("\n\n<float name=\"x\" value=\"nan\"/>"),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("inc_bad.xml"),
+        scene("<include filename=\"bad.xml\"/>"),
+    )
+    .unwrap();
+    expect_err(
+        parse_file(&d.join("inc_bad.xml"), &[]),
+        "bad.xml",
+        4,
+        "finite",
+    );
     // Cycle a → b → a.
     std::fs::write(d.join("c1.xml"), scene("<include filename=\"c2.xml\"/>")).unwrap();
     std::fs::write(d.join("c2.xml"), scene("\n<include filename=\"c1.xml\"/>")).unwrap();
-    expect_err(parse_file(&d.join("c1.xml"), &[]), "c2.xml", 3, "include cycle");
+    expect_err(
+        parse_file(&d.join("c1.xml"), &[]),
+        "c2.xml",
+        3,
+        "include cycle",
+    );
     // Missing main file.
-    let e = parse_file(&d.join("none.xml"), &[]).unwrap_err().to_string();
+    let e = parse_file(&d.join("none.xml"), &[])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("none.xml"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -390,17 +591,28 @@ fn cbox_rgb_with_includes() {
     let bsdfs = root.children_with_tag(Tag::Bsdf);
     assert!(bsdfs.len() >= 4);
     let emitter = root.children_with_tag(Tag::Emitter)[0];
-    assert_eq!(emitter.color_opt("radiance").unwrap(), Some(Vec3::new(18.387, 10.9873, 2.75357)));
+    assert_eq!(
+        emitter.color_opt("radiance").unwrap(),
+        Some(Vec3::new(18.387, 10.9873, 2.75357))
+    );
     // Sanity: the RGB fragment's colours are close to the spectral ones of cbox.xml.
     let spectral = parse_file(&shared.join("scenes/cbox/cbox.xml"), &[]).unwrap();
-    let find = |r: &Node, id: &str| r.children_with_tag(Tag::Bsdf).into_iter().find(|b| b.id.as_deref() == Some(id)).and_then(|b| b.color_opt("reflectance").ok().flatten());
+    let find = |r: &Node, id: &str| {
+        r.children_with_tag(Tag::Bsdf)
+            .into_iter()
+            .find(|b| b.id.as_deref() == Some(id))
+            .and_then(|b| b.color_opt("reflectance").ok().flatten())
+    };
     for id in ["white", "red", "green"] {
         let (a, b) = (find(&root, id), find(&spectral, id));
         if let (Some(a), Some(b)) = (a, b) {
             // The hand-picked RGB fragment is only loosely similar (white: rgb 0.886, 0.699, 0.666
             // vs spectral 0.735, 0.736, 0.736).
             eprintln!("{id}: rgb {a:?} vs spectral {b:?}");
-            assert!((a - b).abs().max_element() < 0.2, "{id}: rgb {a:?} vs spectral {b:?}");
+            assert!(
+                (a - b).abs().max_element() < 0.2,
+                "{id}: rgb {a:?} vs spectral {b:?}"
+            );
         }
     }
 }
@@ -409,7 +621,9 @@ fn cbox_rgb_with_includes() {
 fn all_shared_scenes_parse() {
     let Some(shared) = shared() else { return };
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-        let Ok(rd) = std::fs::read_dir(dir) else { return };
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
         for e in rd.flatten() {
             let p = e.path();
             if p.is_dir() {
@@ -429,7 +643,11 @@ fn all_shared_scenes_parse() {
     for f in &files {
         let r = parse_file(f, &[]);
         if let Ok(root) = &r {
-            included.extend(root.included_files().iter().filter_map(|p| std::fs::canonicalize(p).ok()));
+            included.extend(
+                root.included_files()
+                    .iter()
+                    .filter_map(|p| std::fs::canonicalize(p).ok()),
+            );
         }
         results.push((f, r));
     }
@@ -442,5 +660,11 @@ fn all_shared_scenes_parse() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} of {} files failed:\n{}", failures.len(), files.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} files failed:\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n")
+    );
 }

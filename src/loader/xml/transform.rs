@@ -39,7 +39,12 @@ pub fn look_at(origin: DVec3, target: DVec3, up: DVec3) -> Option<DMat4> {
     let dir = (target - origin).try_normalize()?;
     let left = up.cross(dir).try_normalize()?;
     let new_up = dir.cross(left);
-    Some(DMat4::from_cols(left.extend(0.0), new_up.extend(0.0), dir.extend(0.0), origin.extend(1.0)))
+    Some(DMat4::from_cols(
+        left.extend(0.0),
+        new_up.extend(0.0),
+        dir.extend(0.0),
+        origin.extend(1.0),
+    ))
 }
 
 /// A matrix from 16 (row-major 4×4) or 9 (row-major 3×3) numbers.
@@ -55,7 +60,10 @@ pub fn matrix_from_row_major(values: &[f64], loc: &Location) -> Result<DMat4, Lo
             a.copy_from_slice(values);
             Ok(DMat4::from_mat3(DMat3::from_cols_array(&a).transpose()))
         }
-        n => Err(LoadError::at(loc, format!("'matrix' needs 16 or 9 values, found {n}"))),
+        n => Err(LoadError::at(
+            loc,
+            format!("'matrix' needs 16 or 9 values, found {n}"),
+        )),
     }
 }
 
@@ -69,7 +77,12 @@ mod tests {
 
     #[test]
     fn lookat_convention() {
-        let m = look_at(DVec3::new(278.0, 273.0, -800.0), DVec3::new(278.0, 273.0, -799.0), DVec3::Y).unwrap_or_default();
+        let m = look_at(
+            DVec3::new(278.0, 273.0, -800.0),
+            DVec3::new(278.0, 273.0, -799.0),
+            DVec3::Y,
+        )
+        .unwrap_or_default();
         // Camera z axis looks at +z, x = cross(up, z) = +x... for up=Y, dir=Z: cross(Y, Z) = X.
         assert!(close(m.x_axis.truncate(), DVec3::X));
         assert!(close(m.y_axis.truncate(), DVec3::Y));

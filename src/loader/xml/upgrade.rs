@@ -70,8 +70,12 @@ pub fn rename_property(tag: Tag, plugin: &str, name: String) -> String {
 /// from 1 (a quirk kept for identical results).
 pub fn upgrade_uv(node: &mut Node) {
     let keys = ["uoffset", "voffset", "uscale", "vscale"];
-    let is_uv = |p: &Prop| keys.contains(&p.name.as_str()) && matches!(p.value, Value::Float(_) | Value::Integer(_));
-    let Some(first) = node.props.iter().find(|p| is_uv(p)).map(|p| p.loc.clone()) else { return };
+    let is_uv = |p: &Prop| {
+        keys.contains(&p.name.as_str()) && matches!(p.value, Value::Float(_) | Value::Integer(_))
+    };
+    let Some(first) = node.props.iter().find(|p| is_uv(p)).map(|p| p.loc.clone()) else {
+        return;
+    };
     let (mut offset, mut scale) = ([0.0f64; 2], [1.0f64; 2]);
     for p in node.props.iter().filter(|p| is_uv(p)) {
         let v = match p.value {
@@ -95,7 +99,11 @@ pub fn upgrade_uv(node: &mut Node) {
         m = DMat4::from_scale(DVec3::new(scale[0], scale[1], 1.0)) * m;
     }
     if !node.props.iter().any(|p| p.name == "to_uv") {
-        node.props.push(Prop::new("to_uv".to_string(), Value::Transform(m.as_mat4()), first));
+        node.props.push(Prop::new(
+            "to_uv".to_string(),
+            Value::Transform(m.as_mat4()),
+            first,
+        ));
     }
 }
 
