@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use glam::{DVec3, Mat4, Vec3};
 
@@ -145,14 +145,22 @@ pub(crate) struct Prop {
 
 impl Prop {
     pub(crate) fn new(name: String, value: Value, loc: Location) -> Self {
-        Self { name, value, loc, used: AtomicBool::new(false) }
+        Self {
+            name,
+            value,
+            loc,
+            used: AtomicBool::new(false),
+        }
     }
 }
 
-/// A nested object or resolved reference, as seen from its parent.
+/// A nested object or reference, as seen from its parent. References are resolved after the
+/// whole file is read (Mitsuba allows references to objects declared later).
 #[derive(Debug)]
 pub(crate) struct Child {
-    pub(crate) node: Arc<Node>,
+    slot: OnceLock<Arc<Node>>,
+    /// For a `<ref>`: the referenced id and the ref's `name` attribute.
+    pub(crate) pending: Option<(String, Option<String>)>,
     /// Where the child (or the `<ref>`) appears in the parent.
     pub(crate) loc: Location,
     used: AtomicBool,
@@ -160,7 +168,58 @@ pub(crate) struct Child {
 
 impl Child {
     pub(crate) fn new(node: Arc<Node>, loc: Location) -> Self {
-        Self { node, loc, used: AtomicBool::new(false) }
+        Self {
+            slot: OnceLock::from(node),
+            pending: None,
+            loc,
+            used: AtomicBool::new(false),
+        }
+    }
+
+    pub(crate) fn reference(id: String, name: Option<String>, loc: Location) -> Self {
+        Self {
+            slot: OnceLock::new(),
+            pending: Some((id, name)),
+            loc,
+            used: AtomicBool::new(false),
+        }
+    }
+
+    /// The node (`None` only for a reference not resolved yet).
+    pub(crate) fn node(&self) -> Option<&Arc<Node>> {
+        self.slot.get()
+    }
+
+    pub(crate) fn resolve(&self, node: Arc<Node>) {
+        let _ = self.slot.set(node);
+    }
+
+    /// The name under which the parent sees this child.
+    pub(crate) fn name(&self) -> Option<&str> {
+        match &self.pending {
+            Some((_, name)) => name.as_deref(),
+            None => self.node().and_then(|n| n.name.as_deref()),
+        }
+    }
+
+    fn mark(&self) -> Option<&Arc<Node>> {
+        self.used.store(true, Ordering::Relaxed);
+        self.node()
+    }
+}
+
+impl Clone for Child {
+    fn clone(&self) -> Self {
+        let c = Child {
+            slot: OnceLock::new(),
+            pending: self.pending.clone(),
+            loc: self.loc.clone(),
+            used: AtomicBool::new(false),
+        };
+        if let Some(n) = self.node() {
+            c.resolve(n.clone());
+        }
+        c
     }
 }
 
@@ -185,6 +244,8 @@ pub struct Node {
     pub(crate) children: Vec<Child>,
     /// Search directories in search order (only set on the root).
     pub(crate) search_paths: Vec<PathBuf>,
+    /// Files pulled in by `<include>` (only set on the root).
+    pub(crate) included: Vec<PathBuf>,
 }
 
 impl Clone for Node {
@@ -196,16 +257,37 @@ impl Clone for Node {
             id: self.id.clone(),
             name: self.name.clone(),
             loc: self.loc.clone(),
-            props: self.props.iter().map(|p| Prop::new(p.name.clone(), p.value.clone(), p.loc.clone())).collect(),
-            children: self.children.iter().map(|c| Child::new(c.node.clone(), c.loc.clone())).collect(),
+            props: self
+                .props
+                .iter()
+                .map(|p| Prop::new(p.name.clone(), p.value.clone(), p.loc.clone()))
+                .collect(),
+            children: self.children.clone(),
             search_paths: self.search_paths.clone(),
+            included: self.included.clone(),
         }
     }
 }
 
 impl Node {
-    pub(crate) fn new(tag: Tag, plugin: String, id: Option<String>, name: Option<String>, loc: Location) -> Self {
-        Node { tag, plugin, id, name, loc, props: Vec::new(), children: Vec::new(), search_paths: Vec::new() }
+    pub(crate) fn new(
+        tag: Tag,
+        plugin: String,
+        id: Option<String>,
+        name: Option<String>,
+        loc: Location,
+    ) -> Self {
+        Node {
+            tag,
+            plugin,
+            id,
+            name,
+            loc,
+            props: Vec::new(),
+            children: Vec::new(),
+            search_paths: Vec::new(),
+            included: Vec::new(),
+        }
     }
 
     /// A description for messages: `bsdf 'diffuse'`.
@@ -238,7 +320,12 @@ impl Node {
     fn wrong_type(&self, p: &Prop, expected: &str) -> LoadError {
         LoadError::at(
             &p.loc,
-            format!("property '{}' of {}: expected {expected}, found {}", p.name, self.describe(), p.value.kind()),
+            format!(
+                "property '{}' of {}: expected {expected}, found {}",
+                p.name,
+                self.describe(),
+                p.value.kind()
+            ),
         )
     }
 
@@ -247,7 +334,10 @@ impl Node {
         if f.is_finite() {
             Ok(f)
         } else {
-            Err(LoadError::at(&p.loc, format!("property '{}': value {v} is out of range", p.name)))
+            Err(LoadError::at(
+                &p.loc,
+                format!("property '{}': value {v} is out of range", p.name),
+            ))
         }
     }
 
@@ -258,7 +348,9 @@ impl Node {
 
     /// A float property (an integer is accepted too), or `None` if absent.
     pub fn float_opt(&self, name: &str) -> Result<Option<f32>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Float(v) => self.to_f32(p, v).map(Some),
@@ -269,7 +361,9 @@ impl Node {
 
     /// An integer property; `default` if absent.
     pub fn int(&self, name: &str, default: i64) -> Result<i64, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Integer(v) => Ok(v),
@@ -279,7 +373,9 @@ impl Node {
 
     /// A boolean property; `default` if absent.
     pub fn bool(&self, name: &str, default: bool) -> Result<bool, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Boolean(v) => Ok(v),
@@ -289,12 +385,16 @@ impl Node {
 
     /// A string property; `default` if absent.
     pub fn string(&self, name: &str, default: &str) -> Result<String, LoadError> {
-        Ok(self.string_opt(name)?.unwrap_or_else(|| default.to_string()))
+        Ok(self
+            .string_opt(name)?
+            .unwrap_or_else(|| default.to_string()))
     }
 
     /// A string property, or `None` if absent.
     pub fn string_opt(&self, name: &str) -> Result<Option<String>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match &p.value {
             Value::String(s) => Ok(Some(s.clone())),
@@ -304,12 +404,16 @@ impl Node {
 
     /// A point or vector property; `default` if absent.
     pub fn point(&self, name: &str, default: Vec3) -> Result<Vec3, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(default) };
+        let Some(p) = self.find(name) else {
+            return Ok(default);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
-            Value::Point(v) | Value::Vector(v) => {
-                Ok(Vec3::new(self.to_f32(p, v.x)?, self.to_f32(p, v.y)?, self.to_f32(p, v.z)?))
-            }
+            Value::Point(v) | Value::Vector(v) => Ok(Vec3::new(
+                self.to_f32(p, v.x)?,
+                self.to_f32(p, v.y)?,
+                self.to_f32(p, v.z)?,
+            )),
             _ => Err(self.wrong_type(p, "point")),
         }
     }
@@ -318,7 +422,9 @@ impl Node {
     /// (gray). `None` if absent. Nested `<texture>` children are not looked at (use
     /// [`Node::named_child`]).
     pub fn color_opt(&self, name: &str) -> Result<Option<Rgb>, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(None) };
+        let Some(p) = self.find(name) else {
+            return Ok(None);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Color(c) => Ok(Some(c)),
@@ -330,7 +436,9 @@ impl Node {
 
     /// A transform property; the identity if absent.
     pub fn transform(&self, name: &str) -> Result<Mat4, LoadError> {
-        let Some(p) = self.find(name) else { return Ok(Mat4::IDENTITY) };
+        let Some(p) = self.find(name) else {
+            return Ok(Mat4::IDENTITY);
+        };
         p.used.store(true, Ordering::Relaxed);
         match p.value {
             Value::Transform(m) => Ok(m),
@@ -340,7 +448,7 @@ impl Node {
 
     /// Whether a property or a child with that `name` exists (does not mark anything used).
     pub fn has(&self, name: &str) -> bool {
-        self.find(name).is_some() || self.children.iter().any(|c| c.node.name.as_deref() == Some(name))
+        self.find(name).is_some() || self.children.iter().any(|c| c.name() == Some(name))
     }
 
     /// The position of a property (or of a named child), else this node's own position.
@@ -348,7 +456,7 @@ impl Node {
         if let Some(p) = self.find(name) {
             return &p.loc;
         }
-        match self.children.iter().find(|c| c.node.name.as_deref() == Some(name)) {
+        match self.children.iter().find(|c| c.name() == Some(name)) {
             Some(c) => &c.loc,
             None => &self.loc,
         }
@@ -362,45 +470,50 @@ impl Node {
     /// Like [`Node::children`] but yields the shared handles, so that a builder can recognise
     /// an object referenced from several places (`Arc::ptr_eq`). Marks them used.
     pub fn shared_children(&self) -> impl Iterator<Item = &Arc<Node>> {
-        self.children.iter().map(|c| {
-            c.used.store(true, Ordering::Relaxed);
-            &c.node
-        })
+        self.children.iter().filter_map(|c| c.mark())
     }
 
     /// The children with the given tag, in document order; marks them used.
     pub fn children_with_tag(&self, tag: Tag) -> Vec<&Node> {
         self.children
             .iter()
-            .filter(|c| c.node.tag == tag)
-            .map(|c| {
-                c.used.store(true, Ordering::Relaxed);
-                c.node.as_ref()
-            })
+            .filter(|c| c.node().is_some_and(|n| n.tag == tag))
+            .filter_map(|c| c.mark().map(|n| n.as_ref()))
             .collect()
     }
 
     /// The child whose `name` attribute is `name` (e.g. a texture named `reflectance`);
     /// marks it used.
     pub fn named_child(&self, name: &str) -> Option<&Node> {
-        self.children.iter().find(|c| c.node.name.as_deref() == Some(name)).map(|c| {
-            c.used.store(true, Ordering::Relaxed);
-            c.node.as_ref()
-        })
+        self.children
+            .iter()
+            .find(|c| c.name() == Some(name))
+            .and_then(|c| c.mark().map(|n| n.as_ref()))
     }
 
     /// Errors for the first property or child that no getter has read:
     /// `unknown parameter 'foo' for bsdf 'diffuse'` at its line.
     pub fn finish(&self) -> Result<(), LoadError> {
         if let Some(p) = self.props.iter().find(|p| !p.used.load(Ordering::Relaxed)) {
-            return Err(LoadError::at(&p.loc, format!("unknown parameter '{}' for {}", p.name, self.describe())));
+            return Err(LoadError::at(
+                &p.loc,
+                format!("unknown parameter '{}' for {}", p.name, self.describe()),
+            ));
         }
-        if let Some(c) = self.children.iter().find(|c| !c.used.load(Ordering::Relaxed)) {
-            let what = match &c.node.name {
-                Some(n) => format!("unknown parameter '{n}' ({})", c.node.describe()),
-                None => format!("unexpected nested {}", c.node.describe()),
+        if let Some(c) = self
+            .children
+            .iter()
+            .find(|c| !c.used.load(Ordering::Relaxed))
+        {
+            let desc = c.node().map(|n| n.describe()).unwrap_or_default();
+            let what = match c.name() {
+                Some(n) => format!("unknown parameter '{n}' ({desc})"),
+                None => format!("unexpected nested {desc}"),
             };
-            return Err(LoadError::at(&c.loc, format!("{what} for {}", self.describe())));
+            return Err(LoadError::at(
+                &c.loc,
+                format!("{what} for {}", self.describe()),
+            ));
         }
         Ok(())
     }
@@ -412,6 +525,11 @@ impl Node {
         &self.search_paths
     }
 
+    /// Every file read through `<include>`, in reading order (root node only).
+    pub fn included_files(&self) -> &[PathBuf] {
+        &self.included
+    }
+
     /// Resolves a file name given in the scene (mesh, texture, …): absolute paths as they are;
     /// relative ones against the directory of the file containing `loc`, then the
     /// [`Node::search_paths`]. Errors (at `loc`) if no candidate exists.
@@ -421,7 +539,11 @@ impl Node {
 }
 
 /// Shared resolver used by the parser (for includes) and [`Node::resolve_path`].
-pub(crate) fn resolve_in(filename: &str, loc: &Location, search: &[PathBuf]) -> Result<PathBuf, LoadError> {
+pub(crate) fn resolve_in(
+    filename: &str,
+    loc: &Location,
+    search: &[PathBuf],
+) -> Result<PathBuf, LoadError> {
     let p = Path::new(filename);
     if filename.is_empty() {
         return Err(LoadError::at(loc, "empty file name"));
@@ -439,5 +561,11 @@ pub(crate) fn resolve_in(filename: &str, loc: &Location, search: &[PathBuf]) -> 
             return Ok(cand);
         }
     }
-    Err(LoadError::at(loc, format!("file '{filename}' not found (searched next to {} and in the search paths)", loc.file.display())))
+    Err(LoadError::at(
+        loc,
+        format!(
+            "file '{filename}' not found (searched next to {} and in the search paths)",
+            loc.file.display()
+        ),
+    ))
 }
