@@ -6,7 +6,11 @@ use std::process::ExitCode;
 mod cli;
 
 #[derive(Parser, Debug)]
-#[command(name = "pathspace", version, about = "Light transport through surfaces and participating media")]
+#[command(
+    name = "pathspace",
+    version,
+    about = "Light transport through surfaces and participating media"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -76,7 +76,12 @@ fn tiles(x0: u32, y0: u32, w: u32, h: u32) -> Vec<Tile> {
     while y < h {
         let mut x = 0;
         while x < w {
-            out.push(Tile { x0: x0 + x, y0: y0 + y, w: TILE.min(w - x), h: TILE.min(h - y) });
+            out.push(Tile {
+                x0: x0 + x,
+                y0: y0 + y,
+                w: TILE.min(w - x),
+                h: TILE.min(h - y),
+            });
             x += TILE;
         }
         y += TILE;
@@ -92,7 +97,16 @@ struct Counters {
 }
 
 /// Renders samples `[s0, s1)` of every pixel of `tile` into a tile-sized film.
-fn render_tile(scene: &Scene, integrator: &Integrator, tile: &Tile, s0: u32, s1: u32, seed: u64, cancel: &AtomicBool, counters: &Counters) -> Film {
+fn render_tile(
+    scene: &Scene,
+    integrator: &Integrator,
+    tile: &Tile,
+    s0: u32,
+    s1: u32,
+    seed: u64,
+    cancel: &AtomicBool,
+    counters: &Counters,
+) -> Film {
     let mut film = Film::new(tile.w, tile.h);
     let mut pc = PathCounters::default();
     let mut invalid = 0u64;
@@ -116,7 +130,9 @@ fn render_tile(scene: &Scene, integrator: &Integrator, tile: &Tile, s0: u32, s1:
         }
     }
     counters.rays.fetch_add(pc.rays, Ordering::Relaxed);
-    counters.shadow_rays.fetch_add(pc.shadow_rays, Ordering::Relaxed);
+    counters
+        .shadow_rays
+        .fetch_add(pc.shadow_rays, Ordering::Relaxed);
     counters.invalid.fetch_add(invalid, Ordering::Relaxed);
     film
 }
@@ -124,11 +140,21 @@ fn render_tile(scene: &Scene, integrator: &Integrator, tile: &Tile, s0: u32, s1:
 /// One estimate for pixel (px, py): a film position drawn from the reconstruction filter, a
 /// camera ray through it, and the integrator's radiance along it.
 #[inline]
-fn sample_pixel(scene: &Scene, integrator: &Integrator, px: u32, py: u32, sampler: &mut IndependentSampler, pc: &mut PathCounters) -> Rgb {
+fn sample_pixel(
+    scene: &Scene,
+    integrator: &Integrator,
+    px: u32,
+    py: u32,
+    sampler: &mut IndependentSampler,
+    pc: &mut PathCounters,
+) -> Rgb {
     use crate::samplers::Sampler;
     let u = sampler.next_2d();
     let f = &scene.film.filter;
-    let pos = Vec2::new(px as f32 + 0.5 + f.sample_1d(u.x), py as f32 + 0.5 + f.sample_1d(u.y));
+    let pos = Vec2::new(
+        px as f32 + 0.5 + f.sample_1d(u.x),
+        py as f32 + 0.5 + f.sample_1d(u.y),
+    );
     let ray = scene.camera.generate_ray(pos);
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
@@ -137,11 +163,21 @@ fn sample_pixel(scene: &Scene, integrator: &Integrator, px: u32, py: u32, sample
 
 /// Renders `scene` with `integrator`. Returns the film (full size; pixels outside the crop
 /// window stay empty) and the statistics.
-pub fn render(scene: &Scene, integrator: &Integrator, opts: &RenderOptions, cancel: &AtomicBool, progress: &ProgressFn) -> (Film, RenderStats) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build();
+pub fn render(
+    scene: &Scene,
+    integrator: &Integrator,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &ProgressFn,
+) -> (Film, RenderStats) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build();
     let pool = match pool {
         Ok(p) => p,
-        Err(_) => rayon::ThreadPoolBuilder::new().build().expect("rayon pool with default settings"),
+        Err(_) => rayon::ThreadPoolBuilder::new()
+            .build()
+            .expect("rayon pool with default settings"),
     };
     let threads = pool.current_num_threads();
     let (cx, cy, cw, ch) = scene.film.crop;
@@ -179,7 +215,9 @@ pub fn render(scene: &Scene, integrator: &Integrator, opts: &RenderOptions, canc
                     if fit < 1.0 {
                         break;
                     }
-                    ((fit * 0.5).max(1.0) as u32).min(1 << 16).min(done.max(1) * 4)
+                    ((fit * 0.5).max(1.0) as u32)
+                        .min(1 << 16)
+                        .min(done.max(1) * 4)
                 }
             }
         };

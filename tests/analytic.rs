@@ -44,7 +44,11 @@ fn mean_and_sigma(film: &Film) -> (f64, f64) {
     let m: f64 = img.iter().map(|p| (p.x + p.y + p.z) as f64).sum::<f64>() / n;
     // Pixels are independent; channels of one pixel are not (same path), so bound the variance of
     // the channel sum by 3·Σ var (Cauchy–Schwarz) instead of assuming independence.
-    let v: f64 = var.iter().map(|p| 3.0 * (p.x + p.y + p.z) as f64).sum::<f64>() / (n * n);
+    let v: f64 = var
+        .iter()
+        .map(|p| 3.0 * (p.x + p.y + p.z) as f64)
+        .sum::<f64>()
+        / (n * n);
     (m, v.sqrt())
 }
 
@@ -57,15 +61,24 @@ fn furnace_between_emitting_spheres_gives_le_over_one_minus_rho() {
         let (m, sigma) = mean_and_sigma(&film);
         let expected = (le / (1.0 - rho)) as f64;
         // k = 5 standard errors, σ measured from the render's own per-pixel variance.
-        assert!((m - expected).abs() < 5.0 * sigma, "rho {rho}: mean {m}, expected {expected}, sigma {sigma}");
-        assert!(sigma < 0.02 * expected, "the test would be too weak: sigma {sigma}");
+        assert!(
+            (m - expected).abs() < 5.0 * sigma,
+            "rho {rho}: mean {m}, expected {expected}, sigma {sigma}"
+        );
+        assert!(
+            sigma < 0.02 * expected,
+            "the test would be too weak: sigma {sigma}"
+        );
         // No pixel may stray beyond 6σ of its own estimate either.
         let img = film.image();
         let var = film.variance_of_mean();
         for (p, v) in img.iter().zip(&var) {
             for c in 0..3 {
                 let s = v[c].sqrt() as f64;
-                assert!((p[c] as f64 - expected).abs() < 6.0 * s + 1e-3, "pixel {p} vs {expected} (σ {s})");
+                assert!(
+                    (p[c] as f64 - expected).abs() < 6.0 * s + 1e-3,
+                    "pixel {p} vs {expected} (σ {s})"
+                );
             }
         }
     }
@@ -76,13 +89,19 @@ fn max_depth_one_shows_only_emission() {
     let dir = tempfile::tempdir().unwrap();
     let p = furnace_scene(dir.path(), 0.5, 1.0);
     let mut scene = common::load(&p, &[]);
-    scene.integrator.params.insert("max_depth".into(), "1".into());
+    scene
+        .integrator
+        .params
+        .insert("max_depth".into(), "1".into());
     let film = common::render_spp(&scene, 4, 1, 0);
     for px in film.image() {
         assert!((px - glam::Vec3::ONE).abs().max_element() < 1e-5, "{px}");
     }
     // max_depth 2: emission + one bounce of direct light = Le (1 + ρ) in expectation.
-    scene.integrator.params.insert("max_depth".into(), "2".into());
+    scene
+        .integrator
+        .params
+        .insert("max_depth".into(), "2".into());
     let film = common::render_spp(&scene, 64, 1, 0);
     let (m, sigma) = mean_and_sigma(&film);
     assert!((m - 1.5).abs() < 5.0 * sigma, "mean {m} sigma {sigma}");

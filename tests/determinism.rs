@@ -6,7 +6,10 @@ use pathspace::film::output::write_exr;
 
 #[test]
 fn one_and_two_threads_write_identical_exr_bytes() {
-    let scene = common::load(&common::repo_path("scenes/cornell-glass.xml"), &[("res", "64")]);
+    let scene = common::load(
+        &common::repo_path("scenes/cornell-glass.xml"),
+        &[("res", "64")],
+    );
     let dir = tempfile::tempdir().unwrap();
     let mut files = Vec::new();
     for threads in [1usize, 2] {

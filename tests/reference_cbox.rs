@@ -13,7 +13,9 @@ use pathspace::film::output::read_exr;
 
 #[test]
 fn cbox_matches_mitsuba3() {
-    let Some(shared) = common::shared_dir() else { return };
+    let Some(shared) = common::shared_dir() else {
+        return;
+    };
     let scene = common::load(&shared.join("scenes/cbox/cbox.xml"), &[("res", "256")]);
     let film = common::render_spp(&scene, 256, 1, 0);
     let (w, h) = (film.width, film.height);
@@ -31,7 +33,12 @@ fn cbox_matches_mitsuba3() {
             let sigma = (v[c] + rv[c]).sqrt();
             let z = (m[c] - rm[c]).abs() / sigma.max(1e-12);
             worst = worst.max(z);
-            assert!(z < 4.5, "block {i} channel {c}: ours {} vs Mitsuba {} ({z:.2} σ, σ = {sigma})", m[c], rm[c]);
+            assert!(
+                z < 4.5,
+                "block {i} channel {c}: ours {} vs Mitsuba {} ({z:.2} σ, σ = {sigma})",
+                m[c],
+                rm[c]
+            );
         }
     }
     let n = (w * h) as f32;
@@ -40,7 +47,12 @@ fn cbox_matches_mitsuba3() {
     let rv: glam::Vec3 = rvar.iter().copied().sum::<glam::Vec3>() / (n * n);
     for c in 0..3 {
         let z = (m[c] - rm[c]).abs() / (v[c] + rv[c]).sqrt();
-        assert!(z < 4.0, "image mean channel {c}: ours {} vs Mitsuba {} ({z:.2} σ)", m[c], rm[c]);
+        assert!(
+            z < 4.0,
+            "image mean channel {c}: ours {} vs Mitsuba {} ({z:.2} σ)",
+            m[c],
+            rm[c]
+        );
     }
     println!("cbox: worst block {worst:.2} σ; mean ours {m} vs Mitsuba {rm}");
 }

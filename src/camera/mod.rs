@@ -35,7 +35,15 @@ pub struct PerspectiveCamera {
 }
 
 impl PerspectiveCamera {
-    pub fn new(to_world: Mat4, fov_deg: f32, axis: FovAxis, width: u32, height: u32, near_clip: f32, far_clip: f32) -> Self {
+    pub fn new(
+        to_world: Mat4,
+        fov_deg: f32,
+        axis: FovAxis,
+        width: u32,
+        height: u32,
+        near_clip: f32,
+        far_clip: f32,
+    ) -> Self {
         let aspect = width as f32 / height as f32;
         let axis = match axis {
             FovAxis::Smaller => {
@@ -81,7 +89,11 @@ impl PerspectiveCamera {
     pub fn local_direction(&self, film: Vec2) -> Vec3 {
         let sx = film.x / self.width as f32;
         let sy = film.y / self.height as f32;
-        Vec3::new((1.0 - 2.0 * sx) * self.tan_half_x, (1.0 - 2.0 * sy) * self.tan_half_y, 1.0)
+        Vec3::new(
+            (1.0 - 2.0 * sx) * self.tan_half_x,
+            (1.0 - 2.0 * sy) * self.tan_half_y,
+            1.0,
+        )
     }
 
     /// Primary ray through film position `film` (pixels). The direction is unit length and the
@@ -92,7 +104,12 @@ impl PerspectiveCamera {
         let inv_len = 1.0 / dl.length();
         let d = self.to_world.transform_vector3(dl * inv_len).normalize();
         // dl·inv_len has z = inv_len: distance along the ray to the plane z = c is c / inv_len.
-        Ray { o: self.origin, d, tmin: self.near_clip / inv_len, tmax: self.far_clip / inv_len }
+        Ray {
+            o: self.origin,
+            d,
+            tmin: self.near_clip / inv_len,
+            tmax: self.far_clip / inv_len,
+        }
     }
 }
 

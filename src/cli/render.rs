@@ -67,7 +67,13 @@ fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
 pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     let defines = parse_defines(&args.define)?;
     let t_load = Instant::now();
-    let scene = load_scene(&args.scene, &LoadOptions { defines: defines.clone() }).map_err(|e| e.to_string())?;
+    let scene = load_scene(
+        &args.scene,
+        &LoadOptions {
+            defines: defines.clone(),
+        },
+    )
+    .map_err(|e| e.to_string())?;
     let load_seconds = t_load.elapsed().as_secs_f64();
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -77,19 +83,28 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         if *name != spec.name {
             // A different integrator does not inherit the scene's parameters that it does not know.
             spec.name = name.clone();
-            spec.params.retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
+            spec.params
+                .retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
         }
     }
     let integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
     let budget = match (args.spp, args.time) {
-        (_, Some(t)) if !(t > 0.0 && t.is_finite()) => return Err(format!("--time must be a positive number of seconds, got {t}")),
+        (_, Some(t)) if !(t > 0.0 && t.is_finite()) => {
+            return Err(format!(
+                "--time must be a positive number of seconds, got {t}"
+            ))
+        }
         (_, Some(t)) => Budget::Time(t),
         (Some(0), _) => return Err("--spp must be at least 1".into()),
         (Some(n), _) => Budget::Spp(n),
         (None, None) => Budget::Spp(scene.spp),
     };
     let output = args.output.clone().unwrap_or_else(|| {
-        let stem = args.scene.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "out".into());
+        let stem = args
+            .scene
+            .file_stem()
+            .map(|s| s.to_os_string())
+            .unwrap_or_else(|| "out".into());
         PathBuf::from(stem).with_extension("exr")
     });
 
@@ -105,7 +120,11 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         });
     }
 
-    let opts = RenderOptions { budget, seed: args.seed, threads: args.threads };
+    let opts = RenderOptions {
+        budget,
+        seed: args.seed,
+        threads: args.threads,
+    };
     if !args.quiet {
         eprintln!(
             "pathspace: {} ({}x{}, {} shapes, {} emitters) with '{}', {}, loaded in {:.2} s",
@@ -134,7 +153,9 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             Budget::Spp(_) => "{bar:40} {pos}/{len} spp  {elapsed_precise} eta {eta}",
             Budget::Time(_) => "{bar:40} {msg}  {elapsed_precise}",
         };
-        pb.set_style(ProgressStyle::with_template(style).unwrap_or_else(|_| ProgressStyle::default_bar()));
+        pb.set_style(
+            ProgressStyle::with_template(style).unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
         Some(pb)
     };
     let last_line = Mutex::new(Instant::now());
@@ -152,7 +173,14 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
             if last.elapsed().as_secs_f64() > 5.0 || (target > 0 && spp == target) {
                 *last = Instant::now();
-                eprintln!("progress: {spp}{} spp, {elapsed:.1} s", if target > 0 { format!("/{target}") } else { String::new() });
+                eprintln!(
+                    "progress: {spp}{} spp, {elapsed:.1} s",
+                    if target > 0 {
+                        format!("/{target}")
+                    } else {
+                        String::new()
+                    }
+                );
             }
         }
     };
@@ -166,7 +194,8 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     write_png(&png, film.width, film.height, &image, args.exposure).map_err(|e| e.to_string())?;
     if args.variance {
         let var_path = output.with_extension("var.exr");
-        write_exr(&var_path, film.width, film.height, &film.variance_of_mean()).map_err(|e| e.to_string())?;
+        write_exr(&var_path, film.width, film.height, &film.variance_of_mean())
+            .map_err(|e| e.to_string())?;
     }
     if !args.quiet {
         print_summary(&stats, &output);
@@ -189,7 +218,11 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    Ok(if stats.partial { ExitCode::from(130) } else { ExitCode::SUCCESS })
+    Ok(if stats.partial {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn print_summary(s: &RenderStats, output: &std::path::Path) {
@@ -197,10 +230,22 @@ fn print_summary(s: &RenderStats, output: &std::path::Path) {
         "{}: {:.2} s, {} spp, {:.3} M samples/s, {:.2} M rays/s{}{}",
         output.display(),
         s.seconds,
-        if s.spp_min == s.spp_max { s.spp_min.to_string() } else { format!("{}–{}", s.spp_min, s.spp_max) },
+        if s.spp_min == s.spp_max {
+            s.spp_min.to_string()
+        } else {
+            format!("{}–{}", s.spp_min, s.spp_max)
+        },
         s.samples_per_second / 1e6,
         s.rays_per_second / 1e6,
-        if s.invalid_samples > 0 { format!(", {} invalid samples dropped", s.invalid_samples) } else { String::new() },
-        if s.partial { " (partial: interrupted)" } else { "" }
+        if s.invalid_samples > 0 {
+            format!(", {} invalid samples dropped", s.invalid_samples)
+        } else {
+            String::new()
+        },
+        if s.partial {
+            " (partial: interrupted)"
+        } else {
+            ""
+        }
     );
 }

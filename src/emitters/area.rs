@@ -38,7 +38,15 @@ impl AreaEmitter {
             return None;
         }
         let li = self.eval(s.ns, s.uv, -wi);
-        Some(LightSample { p: s.p, ng: s.ng, wi, dist, li, pdf: s.pdf_area * dist2 / cos_l, is_delta: false })
+        Some(LightSample {
+            p: s.p,
+            ng: s.ng,
+            wi,
+            dist,
+            li,
+            pdf: s.pdf_area * dist2 / cos_l,
+            is_delta: false,
+        })
     }
 
     pub fn pdf_li_solid_angle(&self, shape: &Shape, p_ref: Vec3, p: Vec3, ng: Vec3) -> f32 {

@@ -45,7 +45,13 @@ impl Emitter {
 
     /// Samples a point on the emitter for next-event estimation from `p_ref`. The returned
     /// density does not include the probability of having chosen this emitter.
-    pub fn sample_li(&self, shapes: &[Shape], p_ref: Vec3, u1: f32, u: Vec2) -> Option<LightSample> {
+    pub fn sample_li(
+        &self,
+        shapes: &[Shape],
+        p_ref: Vec3,
+        u1: f32,
+        u: Vec2,
+    ) -> Option<LightSample> {
         match self {
             Emitter::Area(a) => a.sample_li(&shapes[a.shape as usize], p_ref, u1, u),
             Emitter::Point(pt) => pt.sample_li(p_ref),

@@ -34,7 +34,11 @@ impl Filter {
             FilterKind::Tent { radius } => radius,
             FilterKind::Gaussian { stddev } => 4.0 * stddev,
         };
-        let mut f = Filter { kind, radius, cdf: Vec::new() };
+        let mut f = Filter {
+            kind,
+            radius,
+            cdf: Vec::new(),
+        };
         let n = TABLE_SIZE;
         let mut cdf = vec![0.0f64; n + 1];
         for i in 0..n {
@@ -95,12 +99,18 @@ mod tests {
 
     #[test]
     fn sampled_offsets_follow_the_filter() {
-        for kind in [FilterKind::Box, FilterKind::Tent { radius: 1.0 }, FilterKind::Gaussian { stddev: 0.5 }] {
+        for kind in [
+            FilterKind::Box,
+            FilterKind::Tent { radius: 1.0 },
+            FilterKind::Gaussian { stddev: 0.5 },
+        ] {
             let f = Filter::new(kind.clone());
             // The pdf integrates to 1.
             let n = 20_000;
             let dx = 2.0 * f.radius / n as f32;
-            let integral: f32 = (0..n).map(|i| f.pdf_1d(-f.radius + (i as f32 + 0.5) * dx) * dx).sum();
+            let integral: f32 = (0..n)
+                .map(|i| f.pdf_1d(-f.radius + (i as f32 + 0.5) * dx) * dx)
+                .sum();
             assert!((integral - 1.0).abs() < 1e-3, "{kind:?}: {integral}");
             // Stratified u's map to offsets whose histogram matches the pdf (no randomness: exact
             // up to table resolution).
@@ -110,13 +120,19 @@ mod tests {
             for i in 0..m {
                 let x = f.sample_1d((i as f32 + 0.5) / m as f32);
                 assert!(x.abs() <= f.radius);
-                hist[(((x + f.radius) / (2.0 * f.radius) * bins as f32) as usize).min(bins - 1)] += 1;
+                hist[(((x + f.radius) / (2.0 * f.radius) * bins as f32) as usize).min(bins - 1)] +=
+                    1;
             }
             for (b, &h) in hist.iter().enumerate() {
                 let lo = -f.radius + b as f32 * 2.0 * f.radius / bins as f32;
                 let w = 2.0 * f.radius / bins as f32;
-                let expect: f32 = (0..100).map(|k| f.pdf_1d(lo + (k as f32 + 0.5) * w / 100.0) * w / 100.0).sum();
-                assert!((h as f32 / m as f32 - expect).abs() < 2e-3, "{kind:?} bin {b}");
+                let expect: f32 = (0..100)
+                    .map(|k| f.pdf_1d(lo + (k as f32 + 0.5) * w / 100.0) * w / 100.0)
+                    .sum();
+                assert!(
+                    (h as f32 / m as f32 - expect).abs() < 2e-3,
+                    "{kind:?} bin {b}"
+                );
             }
         }
     }

@@ -12,7 +12,10 @@ pub enum ImageError {
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> ImageError {
-    ImageError::Io { path: path.display().to_string(), message: e.to_string() }
+    ImageError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// Writes a float RGB EXR.
@@ -28,7 +31,11 @@ pub fn write_exr(path: &Path, width: u32, height: u32, pixels: &[Rgb]) -> Result
             (p.x, p.y, p.z)
         }),
     );
-    Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| err(path, e))
+    Image::from_layer(layer)
+        .write()
+        .non_parallel()
+        .to_file(path)
+        .map_err(|e| err(path, e))
 }
 
 /// Reads the first RGB(A) layer of an EXR. Returns (width, height, row-major pixels).
@@ -58,13 +65,23 @@ pub fn linear_to_srgb(v: f32) -> f32 {
 }
 
 /// Writes an 8-bit sRGB PNG of `pixels` scaled by 2^exposure. Non-finite values show as black.
-pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[Rgb], exposure: f32) -> Result<(), ImageError> {
+pub fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    pixels: &[Rgb],
+    exposure: f32,
+) -> Result<(), ImageError> {
     let scale = 2f32.powf(exposure);
     let mut bytes = Vec::with_capacity(pixels.len() * 3);
     for p in pixels {
         for c in 0..3 {
             let v = p[c] * scale;
-            let v = if v.is_finite() { linear_to_srgb(v.clamp(0.0, 1.0)) } else { 0.0 };
+            let v = if v.is_finite() {
+                linear_to_srgb(v.clamp(0.0, 1.0))
+            } else {
+                0.0
+            };
             bytes.push((v * 255.0 + 0.5) as u8);
         }
     }

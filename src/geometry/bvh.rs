@@ -13,7 +13,7 @@ use super::{Hit, Ray};
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
-use obvhs::{BvhBuildParams, Boundable};
+use obvhs::{Boundable, BvhBuildParams};
 use std::time::Duration;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,21 +75,48 @@ impl Accel {
                     for t in 0..m.indices.len() {
                         let (a, b, c) = m.vertices(t);
                         let (lo, hi) = padded(a.min(b).min(c), a.max(b).max(c));
-                        prims.push(Prim { p0: a, p1: b, p2: c, shape: si, index: t as u32, kind: Kind::Triangle, lo, hi });
+                        prims.push(Prim {
+                            p0: a,
+                            p1: b,
+                            p2: c,
+                            shape: si,
+                            index: t as u32,
+                            kind: Kind::Triangle,
+                            lo,
+                            hi,
+                        });
                     }
                 }
                 Geometry::Sphere(s) => {
                     let r = Vec3::splat(s.radius);
                     let (lo, hi) = padded(s.center - r, s.center + r);
                     let p1 = Vec3::new(s.radius, 0.0, 0.0);
-                    prims.push(Prim { p0: s.center, p1, p2: Vec3::ZERO, shape: si, index: 0, kind: Kind::Sphere, lo, hi });
+                    prims.push(Prim {
+                        p0: s.center,
+                        p1,
+                        p2: Vec3::ZERO,
+                        shape: si,
+                        index: 0,
+                        kind: Kind::Sphere,
+                        lo,
+                        hi,
+                    });
                 }
                 Geometry::Disk(d) => {
                     let (lo, hi) = d.bounds();
                     let (lo, hi) = padded(lo, hi);
                     let index = disks.len() as u32;
                     disks.push(*d);
-                    prims.push(Prim { p0: Vec3::ZERO, p1: Vec3::ZERO, p2: Vec3::ZERO, shape: si, index, kind: Kind::Disk, lo, hi });
+                    prims.push(Prim {
+                        p0: Vec3::ZERO,
+                        p1: Vec3::ZERO,
+                        p2: Vec3::ZERO,
+                        shape: si,
+                        index,
+                        kind: Kind::Disk,
+                        lo,
+                        hi,
+                    });
                 }
             }
         }
@@ -98,14 +125,26 @@ impl Accel {
         let bvh = if prims.is_empty() {
             CwBvh::default()
         } else {
-            obvhs::cwbvh::builder::build_cwbvh(&prims, BvhBuildParams::medium_build(), &mut Duration::default())
+            obvhs::cwbvh::builder::build_cwbvh(
+                &prims,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            )
         };
         let ordered = if prims.is_empty() {
             Vec::new()
         } else {
-            bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect()
+            bvh.primitive_indices
+                .iter()
+                .map(|&i| prims[i as usize])
+                .collect()
         };
-        Accel { bvh, prims: ordered, disks, build_seconds: start.elapsed().as_secs_f64() }
+        Accel {
+            bvh,
+            prims: ordered,
+            disks,
+            build_seconds: start.elapsed().as_secs_f64(),
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -118,14 +157,27 @@ impl Accel {
     }
 
     #[inline]
-    fn intersect_prim(&self, p: &Prim, wr: &WatertightRay, ray: &Ray, tmax: f32) -> Option<(f32, Vec2)> {
+    fn intersect_prim(
+        &self,
+        p: &Prim,
+        wr: &WatertightRay,
+        ray: &Ray,
+        tmax: f32,
+    ) -> Option<(f32, Vec2)> {
         match p.kind {
             Kind::Triangle => intersect_triangle(wr, ray.tmin, tmax, p.p0, p.p1, p.p2),
             Kind::Sphere => {
-                let s = super::sphere::Sphere { center: p.p0, radius: p.p1.x, flip_normals: false };
-                s.intersect(ray.o, ray.d, ray.tmin, tmax).map(|t| (t, Vec2::ZERO))
+                let s = super::sphere::Sphere {
+                    center: p.p0,
+                    radius: p.p1.x,
+                    flip_normals: false,
+                };
+                s.intersect(ray.o, ray.d, ray.tmin, tmax)
+                    .map(|t| (t, Vec2::ZERO))
             }
-            Kind::Disk => self.disks[p.index as usize].intersect(ray.o, ray.d, ray.tmin, tmax).map(|t| (t, Vec2::ZERO)),
+            Kind::Disk => self.disks[p.index as usize]
+                .intersect(ray.o, ray.d, ray.tmin, tmax)
+                .map(|t| (t, Vec2::ZERO)),
         }
     }
 
@@ -137,22 +189,29 @@ impl Accel {
         let wr = WatertightRay::new(ray);
         let mut hit = obvhs::ray::RayHit::none();
         let mut bary = Vec2::ZERO;
-        let found = self.bvh.ray_traverse(Self::obvhs_ray(ray), &mut hit, |r, id| {
-            let p = &self.prims[id];
-            match self.intersect_prim(p, &wr, ray, r.tmax) {
-                Some((t, b)) => {
-                    bary = b;
-                    t
+        let found = self
+            .bvh
+            .ray_traverse(Self::obvhs_ray(ray), &mut hit, |r, id| {
+                let p = &self.prims[id];
+                match self.intersect_prim(p, &wr, ray, r.tmax) {
+                    Some((t, b)) => {
+                        bary = b;
+                        t
+                    }
+                    None => f32::INFINITY,
                 }
-                None => f32::INFINITY,
-            }
-        });
+            });
         if !found {
             return None;
         }
         let p = &self.prims[hit.primitive_id as usize];
         let index = if p.kind == Kind::Triangle { p.index } else { 0 };
-        Some(Hit { t: hit.t, shape: p.shape, index, bary })
+        Some(Hit {
+            t: hit.t,
+            shape: p.shape,
+            index,
+            bary,
+        })
     }
 
     /// True if anything blocks the ray within `(tmin, tmax)`.

@@ -20,7 +20,11 @@ impl Disk {
     pub fn new(to_world: Mat4, flip_normals: bool) -> Disk {
         let ex = to_world.transform_vector3(Vec3::X);
         let ey = to_world.transform_vector3(Vec3::Y);
-        let n = to_world.inverse().transpose().transform_vector3(Vec3::Z).normalize_or(Vec3::Z);
+        let n = to_world
+            .inverse()
+            .transpose()
+            .transform_vector3(Vec3::Z)
+            .normalize_or(Vec3::Z);
         Disk {
             to_world,
             to_local: to_world.inverse(),
@@ -37,7 +41,9 @@ impl Disk {
             return None;
         }
         let t = -ol.z / dl.z;
-        if !(t > tmin && t < tmax) {
+        // A hit within rounding error of the origin is the disk the ray starts on.
+        let t_err = 16.0 * f32::EPSILON * ol.abs().max_element().max(1.0) / dl.z.abs();
+        if !(t > tmin.max(t_err) && t < tmax) {
             return None;
         }
         let p = ol + dl * t;
@@ -53,7 +59,12 @@ impl Disk {
         if phi < 0.0 {
             phi += 2.0 * PI;
         }
-        (p, self.normal, Frame::from_normal(self.normal), Vec2::new(r, phi / (2.0 * PI)))
+        (
+            p,
+            self.normal,
+            Frame::from_normal(self.normal),
+            Vec2::new(r, phi / (2.0 * PI)),
+        )
     }
 
     /// Uniform point by area (an affine map keeps area ratios); density `1 / area`.

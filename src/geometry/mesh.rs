@@ -39,10 +39,21 @@ impl Mesh {
             let nm = to_world.inverse().transpose();
             for n in ns.iter_mut() {
                 let t = nm.transform_vector3(*n);
-                *n = if t.length_squared() > 0.0 { t.normalize() } else { Vec3::Z };
+                *n = if t.length_squared() > 0.0 {
+                    t.normalize()
+                } else {
+                    Vec3::Z
+                };
             }
         }
-        let mut mesh = Mesh { positions, normals, uvs, indices, flip_normals, area_cdf: Vec::new() };
+        let mut mesh = Mesh {
+            positions,
+            normals,
+            uvs,
+            indices,
+            flip_normals,
+            area_cdf: Vec::new(),
+        };
         let mut acc = 0.0f64;
         mesh.area_cdf = (0..mesh.indices.len())
             .map(|i| {
@@ -56,7 +67,11 @@ impl Mesh {
     #[inline]
     pub fn vertices(&self, tri: usize) -> (Vec3, Vec3, Vec3) {
         let [a, b, c] = self.indices[tri];
-        (self.positions[a as usize], self.positions[b as usize], self.positions[c as usize])
+        (
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        )
     }
 
     pub fn triangle_area(&self, tri: usize) -> f32 {
@@ -76,11 +91,19 @@ impl Mesh {
         let b0 = 1.0 - bary.x - bary.y;
         let p = a * b0 + b * bary.x + c * bary.y;
         let cr = (b - a).cross(c - a);
-        let mut ng = if cr.length_squared() > 0.0 { cr.normalize() } else { Vec3::Z };
+        let mut ng = if cr.length_squared() > 0.0 {
+            cr.normalize()
+        } else {
+            Vec3::Z
+        };
         let mut ns = match &self.normals {
             Some(n) => {
                 let v = n[i0 as usize] * b0 + n[i1 as usize] * bary.x + n[i2 as usize] * bary.y;
-                if v.length_squared() > 0.0 { v.normalize() } else { ng }
+                if v.length_squared() > 0.0 {
+                    v.normalize()
+                } else {
+                    ng
+                }
             }
             None => ng,
         };
@@ -100,7 +123,10 @@ impl Mesh {
     pub fn sample_area(&self, u_tri: f32, u: Vec2) -> (usize, Vec2) {
         let total = self.area();
         let target = u_tri * total;
-        let tri = self.area_cdf.partition_point(|&c| c <= target).min(self.indices.len() - 1);
+        let tri = self
+            .area_cdf
+            .partition_point(|&c| c <= target)
+            .min(self.indices.len() - 1);
         let (b0, b1) = warp::sample_uniform_triangle(u);
         (tri, Vec2::new(b1, 1.0 - b0 - b1))
     }

@@ -29,7 +29,12 @@ pub struct Ray {
 impl Ray {
     #[inline]
     pub fn new(o: Vec3, d: Vec3) -> Self {
-        Ray { o, d, tmin: 0.0, tmax: f32::INFINITY }
+        Ray {
+            o,
+            d,
+            tmin: 0.0,
+            tmax: f32::INFINITY,
+        }
     }
 
     #[inline]

@@ -51,7 +51,14 @@ impl Shape {
             Geometry::Sphere(s) => s.interaction(ray.at(hit.t)),
             Geometry::Disk(d) => d.interaction(ray.at(hit.t)),
         };
-        SurfaceInteraction { p, ng, frame, uv, shape: hit.shape, t: hit.t }
+        SurfaceInteraction {
+            p,
+            ng,
+            frame,
+            uv,
+            shape: hit.shape,
+            t: hit.t,
+        }
     }
 
     /// Uniform point on the surface by area. Uses `u1` to choose a triangle on meshes.
@@ -61,15 +68,33 @@ impl Shape {
             Geometry::Mesh(m) => {
                 let (tri, b) = m.sample_area(u1, u);
                 let (p, ng, frame, uv) = m.interaction(tri, b);
-                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+                AreaSample {
+                    p,
+                    ng,
+                    ns: frame.n,
+                    uv,
+                    pdf_area,
+                }
             }
             Geometry::Sphere(s) => {
                 let (p, ng, frame, uv) = s.interaction(s.sample_area(u));
-                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+                AreaSample {
+                    p,
+                    ng,
+                    ns: frame.n,
+                    uv,
+                    pdf_area,
+                }
             }
             Geometry::Disk(d) => {
                 let (p, ng, frame, uv) = d.interaction(d.sample_area(u));
-                AreaSample { p, ng, ns: frame.n, uv, pdf_area }
+                AreaSample {
+                    p,
+                    ng,
+                    ns: frame.n,
+                    uv,
+                    pdf_area,
+                }
             }
         }
     }

@@ -33,6 +33,9 @@ impl Sphere {
         if t0 > t1 {
             std::mem::swap(&mut t0, &mut t1);
         }
+        // Roots within rounding error of the origin are the surface the ray starts on.
+        let t_err = 16.0 * f32::EPSILON * (f.abs().max_element() + self.radius) / a.sqrt();
+        let tmin = tmin.max(t_err);
         if t0 > tmin && t0 < tmax {
             Some(t0)
         } else if t1 > tmin && t1 < tmax {
@@ -57,7 +60,12 @@ impl Sphere {
         }
         let theta = dir.z.clamp(-1.0, 1.0).acos();
         let n = if self.flip_normals { -dir } else { dir };
-        (p, n, Frame::from_normal(n), Vec2::new(phi / (2.0 * PI), theta / PI))
+        (
+            p,
+            n,
+            Frame::from_normal(n),
+            Vec2::new(phi / (2.0 * PI), theta / PI),
+        )
     }
 
     /// Uniform point on the sphere; density `1 / area()` in the area measure.

@@ -3,6 +3,12 @@
 //! triangle's 2D edge functions then decide the hit exactly consistently for triangles that share
 //! an edge or vertex, so rays cannot slip between neighbours. Edge functions that evaluate to
 //! exactly zero in single precision are recomputed in double precision, as the paper prescribes.
+//!
+//! The distance is accepted only if it exceeds its own rounding-error bound (the conservative
+//! test of pbrt-v3, §3.9.6), so a ray leaving a surface cannot re-hit that surface at a tiny
+//! positive `t` produced by rounding: the error of the sheared coordinates grows with the
+//! triangle's distance from the ray origin, which no per-coordinate origin offset can cover
+//! (a wall through x = 0 with y, z ≈ 500 defeats one).
 
 use super::Ray;
 use glam::{Vec2, Vec3};
@@ -24,7 +30,17 @@ impl WatertightRay {
     pub fn new(ray: &Ray) -> Self {
         let d = ray.d;
         let ad = d.abs();
-        let mut kz = if ad.x > ad.y { if ad.x > ad.z { 0 } else { 2 } } else if ad.y > ad.z { 1 } else { 2 };
+        let mut kz = if ad.x > ad.y {
+            if ad.x > ad.z {
+                0
+            } else {
+                2
+            }
+        } else if ad.y > ad.z {
+            1
+        } else {
+            2
+        };
         if !(ad[kz] > 0.0) {
             kz = 2;
         }
@@ -35,7 +51,15 @@ impl WatertightRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let inv = 1.0 / d[kz];
-        WatertightRay { o: ray.o, kx, ky, kz, sx: d[kx] * inv, sy: d[ky] * inv, sz: inv }
+        WatertightRay {
+            o: ray.o,
+            kx,
+            ky,
+            kz,
+            sx: d[kx] * inv,
+            sy: d[ky] * inv,
+            sz: inv,
+        }
     }
 }
 
@@ -84,8 +108,29 @@ pub fn intersect_triangle(
     if !(t > tmin && t < tmax) {
         return None;
     }
+    // Conservative lower bound on t (pbrt-v3 §3.9.6): reject hits within rounding error of 0.
+    let max_zt = az.abs().max(bz.abs()).max(cz.abs());
+    let delta_z = gamma(3) * max_zt;
+    let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
+    let max_yt = ay.abs().max(by.abs()).max(cy.abs());
+    let delta_x = gamma(5) * (max_xt + max_zt);
+    let delta_y = gamma(5) * (max_yt + max_zt);
+    let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+    let max_e = u.abs().max(v.abs()).max(w.abs());
+    let delta_t =
+        3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
+    if t <= delta_t {
+        return None;
+    }
     // u weights p0, v weights p1, w weights p2.
     Some((t, Vec2::new(v * inv_det, w * inv_det)))
+}
+
+/// Bound on the relative error of `n` chained floating-point operations (Higham's γ_n).
+#[inline]
+pub const fn gamma(n: i32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    n as f32 * e / (1.0 - n as f32 * e)
 }
 
 /// Area of the triangle (p0, p1, p2).
@@ -107,7 +152,25 @@ mod tests {
         assert!((t - 1.0).abs() < 1e-6);
         assert!((b - Vec2::new(0.25, 0.25)).length() < 1e-6);
         let ray = Ray::new(Vec3::new(0.75, 0.75, 1.0), Vec3::new(0.0, 0.0, -1.0));
-        assert!(intersect_triangle(&WatertightRay::new(&ray), 0.0, f32::INFINITY, p0, p1, p2).is_none());
+        assert!(
+            intersect_triangle(&WatertightRay::new(&ray), 0.0, f32::INFINITY, p0, p1, p2).is_none()
+        );
+    }
+
+    #[test]
+    fn a_ray_leaving_a_large_triangle_at_the_origin_does_not_rehit_it() {
+        // The plane x = 0 with coordinates of several hundred (cbox's green wall).
+        let (p0, p1, p2) = (
+            Vec3::new(0.0, 0.0, 559.2),
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.0, 548.8, 0.0),
+        );
+        let o = Vec3::new(1.0 / 65536.0, 211.97559, 172.04932);
+        for i in 0..1000 {
+            let target = Vec3::new(213.0 + 0.13 * i as f32, 548.3, 227.0 + 0.105 * i as f32);
+            let ray = Ray::new(o, target - o);
+            assert!(intersect_triangle(&WatertightRay::new(&ray), 0.0, 1.0, p0, p1, p2).is_none());
+        }
     }
 
     #[test]

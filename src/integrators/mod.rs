@@ -4,18 +4,18 @@
 
 pub mod path;
 
-use crate::loader::LoadError;
+use crate::loader::{LoadError, Location};
 use std::collections::BTreeMap;
 
 /// The integrator a scene file asks for: plugin name and its raw parameters, interpreted when
 /// the integrator is constructed (so the CLI can override the name and parameters).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct IntegratorSpec {
     pub name: String,
     /// Parameters as strings (numbers printed in full precision).
     pub params: BTreeMap<String, String>,
-    /// Where the `<integrator>` was declared, for error messages ("file:line:col").
-    pub location: String,
+    /// Where the `<integrator>` was declared (or the scene's root when absent), for errors.
+    pub location: Location,
 }
 
 /// A configured estimator.
@@ -28,11 +28,13 @@ impl Integrator {
     /// Builds the integrator named `name` from parameters, rejecting unknown parameters.
     pub fn from_spec(spec: &IntegratorSpec) -> Result<Integrator, LoadError> {
         match spec.name.as_str() {
-            "path" => Ok(Integrator::Path(path::settings::PathSettings::from_spec(spec)?)),
-            other => Err(LoadError::msg(format!(
-                "{}: unknown integrator '{other}' (supported: path)",
-                spec.location
-            ))),
+            "path" => Ok(Integrator::Path(path::settings::PathSettings::from_spec(
+                spec,
+            )?)),
+            other => Err(LoadError::at(
+                &spec.location,
+                format!("unknown integrator '{other}' (supported: path)"),
+            )),
         }
     }
 
@@ -44,11 +46,18 @@ impl Integrator {
 }
 
 /// Reads a parameter from a spec, failing with the spec's location on a malformed value.
-pub(crate) fn spec_param<T: std::str::FromStr>(spec: &IntegratorSpec, name: &str, default: T) -> Result<T, LoadError> {
+pub(crate) fn spec_param<T: std::str::FromStr>(
+    spec: &IntegratorSpec,
+    name: &str,
+    default: T,
+) -> Result<T, LoadError> {
     match spec.params.get(name) {
         None => Ok(default),
         Some(v) => v.parse::<T>().map_err(|_| {
-            LoadError::msg(format!("{}: integrator '{}': bad value '{v}' for '{name}'", spec.location, spec.name))
+            LoadError::at(
+                &spec.location,
+                format!("integrator '{}': bad value '{v}' for '{name}'", spec.name),
+            )
         }),
     }
 }
@@ -57,12 +66,14 @@ pub(crate) fn spec_param<T: std::str::FromStr>(spec: &IntegratorSpec, name: &str
 pub(crate) fn spec_check_known(spec: &IntegratorSpec, known: &[&str]) -> Result<(), LoadError> {
     for k in spec.params.keys() {
         if !known.contains(&k.as_str()) {
-            return Err(LoadError::msg(format!(
-                "{}: unknown parameter '{k}' for integrator '{}' (known: {})",
-                spec.location,
-                spec.name,
-                known.join(", ")
-            )));
+            return Err(LoadError::at(
+                &spec.location,
+                format!(
+                    "unknown parameter '{k}' for integrator '{}' (known: {})",
+                    spec.name,
+                    known.join(", ")
+                ),
+            ));
         }
     }
     Ok(())

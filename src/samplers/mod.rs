@@ -40,7 +40,9 @@ pub struct IndependentSampler {
 
 impl IndependentSampler {
     pub fn new(seed: u64) -> Self {
-        IndependentSampler { rng: Pcg32::seed_from_u64(seed) }
+        IndependentSampler {
+            rng: Pcg32::seed_from_u64(seed),
+        }
     }
 
     /// The stream for sample `sample` of pixel `pixel`.

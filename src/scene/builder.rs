@@ -41,7 +41,14 @@ pub struct LoadOptions {
 /// Loads and builds a scene file.
 pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
     let root = parse_file(path, &opts.defines)?;
-    let mut b = Builder { root: &root, bsdf_ids: HashMap::new(), bsdfs: Vec::new(), shapes: Vec::new(), emitters: Vec::new(), warnings: Vec::new() };
+    let mut b = Builder {
+        root: &root,
+        bsdf_ids: HashMap::new(),
+        bsdfs: Vec::new(),
+        shapes: Vec::new(),
+        emitters: Vec::new(),
+        warnings: Vec::new(),
+    };
     b.build(path)
 }
 
@@ -59,7 +66,10 @@ fn finite_positive(node: &Node, name: &str, v: f32) -> Result<f32, LoadError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(LoadError::at(node.prop_loc(name), format!("'{name}' must be a positive number, got {v}")))
+        Err(LoadError::at(
+            node.prop_loc(name),
+            format!("'{name}' must be a positive number, got {v}"),
+        ))
     }
 }
 
@@ -67,7 +77,10 @@ fn nonneg_color(node: &Node, name: &str, c: Rgb) -> Result<Rgb, LoadError> {
     if c.is_finite() && c.min_element() >= 0.0 {
         Ok(c)
     } else {
-        Err(LoadError::at(node.prop_loc(name), format!("'{name}' must be non-negative and finite, got {c}")))
+        Err(LoadError::at(
+            node.prop_loc(name),
+            format!("'{name}' must be non-negative and finite, got {c}"),
+        ))
     }
 }
 
@@ -85,20 +98,30 @@ impl<'a> Builder<'a> {
                 Tag::Emitter => self.scene_emitter(child)?,
                 Tag::Sensor => {
                     if sensor.is_some() {
-                        return Err(child.error("more than one sensor: pathspace renders one sensor per scene"));
+                        return Err(child.error(
+                            "more than one sensor: pathspace renders one sensor per scene",
+                        ));
                     }
                     sensor = Some(child);
                 }
                 Tag::Integrator => integrator = Some(child),
                 Tag::Texture => {}
-                other => return Err(child.error(format!("a {other:?} plugin is not supported at scene level"))),
+                other => {
+                    return Err(child.error(format!(
+                        "a {other:?} plugin is not supported at scene level"
+                    )))
+                }
             }
         }
         let sensor = sensor.ok_or_else(|| root.error("the scene has no <sensor>"))?;
         let (camera, film, spp) = self.sensor(sensor)?;
         let integrator = match integrator {
             Some(n) => self.integrator(n)?,
-            None => IntegratorSpec { name: "path".into(), location: root.loc.to_string(), ..Default::default() },
+            None => IntegratorSpec {
+                name: "path".into(),
+                location: root.loc.clone(),
+                params: Default::default(),
+            },
         };
         // Scene-level BSDFs and textures that nothing referenced are legal in Mitsuba.
         for child in root.children() {
@@ -108,7 +131,10 @@ impl<'a> Builder<'a> {
         }
         root.finish()?;
         if self.emitters.is_empty() {
-            self.warnings.push(format!("{}: the scene has no emitters; the image will be black", path.display()));
+            self.warnings.push(format!(
+                "{}: the scene has no emitters; the image will be black",
+                path.display()
+            ));
         }
         let accel = Accel::build(&self.shapes);
         Ok(Scene {
@@ -144,10 +170,16 @@ impl<'a> Builder<'a> {
                 if (sx - sy).abs() > 1e-4 * sx || (sx - sz).abs() > 1e-4 * sx {
                     return Err(node.error("sphere: to_world must not scale non-uniformly"));
                 }
-                Geometry::Sphere(Sphere { center: c, radius: radius * sx, flip_normals })
+                Geometry::Sphere(Sphere {
+                    center: c,
+                    radius: radius * sx,
+                    flip_normals,
+                })
             }
             "disk" => Geometry::Disk(Disk::new(to_world, flip_normals)),
-            other => return Err(node.error(format!("unknown shape plugin '{other}' (supported: obj, rectangle, cube, sphere, disk)"))),
+            other => return Err(node.error(format!(
+                "unknown shape plugin '{other}' (supported: obj, rectangle, cube, sphere, disk)"
+            ))),
         };
         let shape_index = self.shapes.len() as u32;
         let mut bsdf = None;
@@ -165,26 +197,44 @@ impl<'a> Builder<'a> {
                         return Err(child.error("a shape takes at most one emitter"));
                     }
                     if child.plugin != "area" {
-                        return Err(child.error(format!("emitter '{}' cannot be attached to a shape (only 'area')", child.plugin)));
+                        return Err(child.error(format!(
+                            "emitter '{}' cannot be attached to a shape (only 'area')",
+                            child.plugin
+                        )));
                     }
-                    let radiance = nonneg_color(child, "radiance", child.color_opt("radiance")?.unwrap_or(Rgb::ONE))?;
+                    let radiance = nonneg_color(
+                        child,
+                        "radiance",
+                        child.color_opt("radiance")?.unwrap_or(Rgb::ONE),
+                    )?;
                     child.finish()?;
                     emitter = Some(self.emitters.len() as u32);
-                    self.emitters.push(Emitter::Area(AreaEmitter { shape: shape_index, radiance: Texture::Constant(radiance) }));
+                    self.emitters.push(Emitter::Area(AreaEmitter {
+                        shape: shape_index,
+                        radiance: Texture::Constant(radiance),
+                    }));
                 }
-                other => return Err(child.error(format!("a {other:?} cannot be nested in a shape here"))),
+                other => {
+                    return Err(child.error(format!("a {other:?} cannot be nested in a shape here")))
+                }
             }
         }
         let bsdf = match bsdf {
             Some(b) => b,
             None => {
                 // Mitsuba 3's default material.
-                self.bsdfs.push(Bsdf::Diffuse(bsdfs::diffuse::Diffuse { reflectance: Texture::Constant(Rgb::splat(0.5)) }));
+                self.bsdfs.push(Bsdf::Diffuse(bsdfs::diffuse::Diffuse {
+                    reflectance: Texture::Constant(Rgb::splat(0.5)),
+                }));
                 (self.bsdfs.len() - 1) as u32
             }
         };
         node.finish()?;
-        let shape = Shape { geometry, bsdf, emitter };
+        let shape = Shape {
+            geometry,
+            bsdf,
+            emitter,
+        };
         if !(shape.area() > 0.0) {
             if let Some(e) = emitter {
                 return Err(node.error(format!("emitter {e} sits on a shape with zero area")));
@@ -201,10 +251,21 @@ impl<'a> Builder<'a> {
         }
         let face_normals = node.bool("face_normals", false)?;
         let flip_tex_coords = node.bool("flip_tex_coords", true)?;
-        let path = self.root.resolve_path(&filename, node.prop_loc("filename"))?;
-        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
-        let (models, _materials) = tobj::load_obj(&path, &opts)
-            .map_err(|e| LoadError::at(node.prop_loc("filename"), format!("{}: cannot read OBJ: {e}", path.display())))?;
+        let path = self
+            .root
+            .resolve_path(&filename, node.prop_loc("filename"))?;
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ignore_points: true,
+            ignore_lines: true,
+        };
+        let (models, _materials) = tobj::load_obj(&path, &opts).map_err(|e| {
+            LoadError::at(
+                node.prop_loc("filename"),
+                format!("{}: cannot read OBJ: {e}", path.display()),
+            )
+        })?;
         let mut positions = Vec::new();
         let mut normals = Vec::new();
         let mut uvs = Vec::new();
@@ -216,21 +277,37 @@ impl<'a> Builder<'a> {
             let base = positions.len() as u32;
             let nv = mesh.positions.len() / 3;
             for i in 0..nv {
-                let p = Vec3::new(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
+                let p = Vec3::new(
+                    mesh.positions[3 * i],
+                    mesh.positions[3 * i + 1],
+                    mesh.positions[3 * i + 2],
+                );
                 if !p.is_finite() {
-                    return Err(LoadError::at(node.prop_loc("filename"), format!("{}: vertex {} is not finite", path.display(), i + 1)));
+                    return Err(LoadError::at(
+                        node.prop_loc("filename"),
+                        format!("{}: vertex {} is not finite", path.display(), i + 1),
+                    ));
                 }
                 positions.push(p);
             }
             if mesh.normals.len() == 3 * nv {
-                normals.extend((0..nv).map(|i| Vec3::new(mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2])));
+                normals.extend((0..nv).map(|i| {
+                    Vec3::new(
+                        mesh.normals[3 * i],
+                        mesh.normals[3 * i + 1],
+                        mesh.normals[3 * i + 2],
+                    )
+                }));
             } else {
                 all_normals = false;
             }
             if mesh.texcoords.len() == 2 * nv {
                 uvs.extend((0..nv).map(|i| {
                     let v = mesh.texcoords[2 * i + 1];
-                    Vec2::new(mesh.texcoords[2 * i], if flip_tex_coords { 1.0 - v } else { v })
+                    Vec2::new(
+                        mesh.texcoords[2 * i],
+                        if flip_tex_coords { 1.0 - v } else { v },
+                    )
                 }));
             } else {
                 all_uvs = false;
@@ -238,18 +315,34 @@ impl<'a> Builder<'a> {
             for t in mesh.indices.chunks_exact(3) {
                 for &i in t {
                     if i as usize >= nv {
-                        return Err(LoadError::at(node.prop_loc("filename"), format!("{}: face index {} out of range ({} vertices)", path.display(), i + 1, nv)));
+                        return Err(LoadError::at(
+                            node.prop_loc("filename"),
+                            format!(
+                                "{}: face index {} out of range ({} vertices)",
+                                path.display(),
+                                i + 1,
+                                nv
+                            ),
+                        ));
                     }
                 }
                 indices.push([base + t[0], base + t[1], base + t[2]]);
             }
         }
         if indices.is_empty() {
-            self.warnings.push(format!("{}: OBJ file has no faces", path.display()));
+            self.warnings
+                .push(format!("{}: OBJ file has no faces", path.display()));
         }
         let normals = (all_normals && !face_normals && !normals.is_empty()).then_some(normals);
         let uvs = (all_uvs && !uvs.is_empty()).then_some(uvs);
-        Ok(Mesh::new(positions, normals, uvs, indices, to_world, flip_normals))
+        Ok(Mesh::new(
+            positions,
+            normals,
+            uvs,
+            indices,
+            to_world,
+            flip_normals,
+        ))
     }
 
     // ---------------------------------------------------------------- BSDFs
@@ -274,7 +367,7 @@ impl<'a> Builder<'a> {
             return finite_positive(node, name, v);
         }
         let s = node.string(name, "")?;
-        bsdfs::ior::lookup_ior(&s).ok_or_else(|| LoadError::at(node.prop_loc(name), format!("unknown IOR name '{s}'")))
+        bsdfs::ior::lookup_ior(&s).map_err(|e| LoadError::at(node.prop_loc(name), e.to_string()))
     }
 
     fn bsdf(&mut self, node: &Node) -> Result<Bsdf, LoadError> {
@@ -342,13 +435,22 @@ impl<'a> Builder<'a> {
                 let to_world = node.transform("to_world")?;
                 let local = node.point("position", Vec3::ZERO)?;
                 let position = to_world.transform_point3(local);
-                let intensity = nonneg_color(node, "intensity", node.color_opt("intensity")?.unwrap_or(Rgb::ONE))?;
+                let intensity = nonneg_color(
+                    node,
+                    "intensity",
+                    node.color_opt("intensity")?.unwrap_or(Rgb::ONE),
+                )?;
                 node.finish()?;
-                self.emitters.push(Emitter::Point(PointEmitter { position, intensity }));
+                self.emitters.push(Emitter::Point(PointEmitter {
+                    position,
+                    intensity,
+                }));
                 Ok(())
             }
             "area" => Err(node.error("an area emitter must be nested in a shape")),
-            other => Err(node.error(format!("unknown emitter plugin '{other}' (supported: area, point)"))),
+            other => Err(node.error(format!(
+                "unknown emitter plugin '{other}' (supported: area, point)"
+            ))),
         }
     }
 
@@ -356,12 +458,18 @@ impl<'a> Builder<'a> {
 
     fn sensor(&mut self, node: &Node) -> Result<(PerspectiveCamera, FilmSettings, u32), LoadError> {
         if node.plugin != "perspective" {
-            return Err(node.error(format!("unknown sensor plugin '{}' (supported: perspective)", node.plugin)));
+            return Err(node.error(format!(
+                "unknown sensor plugin '{}' (supported: perspective)",
+                node.plugin
+            )));
         }
         let to_world = node.transform("to_world")?;
         let fov = node.float("fov", 90.0)?;
         if !(fov > 0.0 && fov < 180.0) {
-            return Err(LoadError::at(node.prop_loc("fov"), format!("fov must be in (0, 180) degrees, got {fov}")));
+            return Err(LoadError::at(
+                node.prop_loc("fov"),
+                format!("fov must be in (0, 180) degrees, got {fov}"),
+            ));
         }
         let axis = match node.string("fov_axis", "x")?.as_str() {
             "x" => FovAxis::X,
@@ -369,12 +477,20 @@ impl<'a> Builder<'a> {
             "diagonal" => FovAxis::Diagonal,
             "smaller" => FovAxis::Smaller,
             "larger" => FovAxis::Larger,
-            other => return Err(LoadError::at(node.prop_loc("fov_axis"), format!("fov_axis must be x, y, diagonal, smaller or larger, got '{other}'"))),
+            other => {
+                return Err(LoadError::at(
+                    node.prop_loc("fov_axis"),
+                    format!("fov_axis must be x, y, diagonal, smaller or larger, got '{other}'"),
+                ))
+            }
         };
         let near_clip = finite_positive(node, "near_clip", node.float("near_clip", 0.01)?)?;
         let far_clip = finite_positive(node, "far_clip", node.float("far_clip", 1e4)?)?;
         if far_clip <= near_clip {
-            return Err(LoadError::at(node.prop_loc("far_clip"), "far_clip must exceed near_clip"));
+            return Err(LoadError::at(
+                node.prop_loc("far_clip"),
+                "far_clip must exceed near_clip",
+            ));
         }
         // Read (Mitsuba's projective cameras accept it); a pinhole has no focus.
         let _ = node.float("focus_distance", far_clip)?;
@@ -384,26 +500,47 @@ impl<'a> Builder<'a> {
             match child.tag {
                 Tag::Film => film = Some(self.film(child)?),
                 Tag::Sampler => spp = self.sampler(child)?,
-                other => return Err(child.error(format!("a {other:?} cannot be nested in a sensor"))),
+                other => {
+                    return Err(child.error(format!("a {other:?} cannot be nested in a sensor")))
+                }
             }
         }
         let film = match film {
             Some(f) => f,
-            None => FilmSettings { width: 768, height: 576, crop: (0, 0, 768, 576), filter: Filter::new(FilterKind::Gaussian { stddev: 0.5 }) },
+            None => FilmSettings {
+                width: 768,
+                height: 576,
+                crop: (0, 0, 768, 576),
+                filter: Filter::new(FilterKind::Gaussian { stddev: 0.5 }),
+            },
         };
         node.finish()?;
-        let camera = PerspectiveCamera::new(to_world, fov, axis, film.width, film.height, near_clip, far_clip);
+        let camera = PerspectiveCamera::new(
+            to_world,
+            fov,
+            axis,
+            film.width,
+            film.height,
+            near_clip,
+            far_clip,
+        );
         Ok((camera, film, spp))
     }
 
     fn film(&mut self, node: &Node) -> Result<FilmSettings, LoadError> {
         if node.plugin != "hdrfilm" {
-            return Err(node.error(format!("unknown film plugin '{}' (supported: hdrfilm)", node.plugin)));
+            return Err(node.error(format!(
+                "unknown film plugin '{}' (supported: hdrfilm)",
+                node.plugin
+            )));
         }
         let edge = |name: &str, default: i64| -> Result<u32, LoadError> {
             let v = node.int(name, default)?;
             if v < 1 || v > MAX_FILM_EDGE as i64 {
-                return Err(LoadError::at(node.prop_loc(name), format!("{name} must be in 1..={MAX_FILM_EDGE} pixels, got {v}")));
+                return Err(LoadError::at(
+                    node.prop_loc(name),
+                    format!("{name} must be in 1..={MAX_FILM_EDGE} pixels, got {v}"),
+                ));
             }
             Ok(v as u32)
         };
@@ -413,8 +550,11 @@ impl<'a> Builder<'a> {
         let cy = node.int("crop_offset_y", 0)?;
         let cw = node.int("crop_width", width as i64 - cx)?;
         let ch = node.int("crop_height", height as i64 - cy)?;
-        if cx < 0 || cy < 0 || cw < 1 || ch < 1 || cx + cw > width as i64 || cy + ch > height as i64 {
-            return Err(node.error(format!("crop window {cx},{cy} {cw}x{ch} does not fit in the {width}x{height} film")));
+        if cx < 0 || cy < 0 || cw < 1 || ch < 1 || cx + cw > width as i64 || cy + ch > height as i64
+        {
+            return Err(node.error(format!(
+                "crop window {cx},{cy} {cw}x{ch} does not fit in the {width}x{height} film"
+            )));
         }
         for name in ["pixel_format", "component_format", "file_format"] {
             let _ = node.string_opt(name)?;
@@ -428,9 +568,17 @@ impl<'a> Builder<'a> {
                 Tag::RFilter => {
                     let kind = match child.plugin.as_str() {
                         "box" => FilterKind::Box,
-                        "tent" => FilterKind::Tent { radius: finite_positive(child, "radius", child.float("radius", 1.0)?)? },
-                        "gaussian" => FilterKind::Gaussian { stddev: finite_positive(child, "stddev", child.float("stddev", 0.5)?)? },
-                        other => return Err(child.error(format!("unknown rfilter '{other}' (supported: box, tent, gaussian)"))),
+                        "tent" => FilterKind::Tent {
+                            radius: finite_positive(child, "radius", child.float("radius", 1.0)?)?,
+                        },
+                        "gaussian" => FilterKind::Gaussian {
+                            stddev: finite_positive(child, "stddev", child.float("stddev", 0.5)?)?,
+                        },
+                        other => {
+                            return Err(child.error(format!(
+                                "unknown rfilter '{other}' (supported: box, tent, gaussian)"
+                            )))
+                        }
                     };
                     child.finish()?;
                     filter = Filter::new(kind);
@@ -439,13 +587,21 @@ impl<'a> Builder<'a> {
             }
         }
         node.finish()?;
-        Ok(FilmSettings { width, height, crop: (cx as u32, cy as u32, cw as u32, ch as u32), filter })
+        Ok(FilmSettings {
+            width,
+            height,
+            crop: (cx as u32, cy as u32, cw as u32, ch as u32),
+            filter,
+        })
     }
 
     fn sampler(&mut self, node: &Node) -> Result<u32, LoadError> {
         let spp = node.int("sample_count", 4)?;
         if !(1..=(1 << 24)).contains(&spp) {
-            return Err(LoadError::at(node.prop_loc("sample_count"), format!("sample_count must be in 1..=16777216, got {spp}")));
+            return Err(LoadError::at(
+                node.prop_loc("sample_count"),
+                format!("sample_count must be in 1..=16777216, got {spp}"),
+            ));
         }
         let _ = node.int("seed", 0)?;
         match node.plugin.as_str() {
@@ -453,7 +609,10 @@ impl<'a> Builder<'a> {
             "stratified" | "multijitter" | "orthogonal" | "ldsampler" => {
                 let _ = node.bool("jitter", true)?;
                 let _ = node.int("strength", 2)?;
-                self.warnings.push(format!("{}: sampler '{}' is rendered with independent samples (same expected image)", node.loc, node.plugin));
+                self.warnings.push(format!(
+                    "{}: sampler '{}' is rendered with independent samples (same expected image)",
+                    node.loc, node.plugin
+                ));
             }
             other => return Err(node.error(format!("unknown sampler '{other}'"))),
         }
@@ -464,19 +623,29 @@ impl<'a> Builder<'a> {
     // ---------------------------------------------------------------- integrator
 
     fn integrator(&mut self, node: &Node) -> Result<IntegratorSpec, LoadError> {
-        let mut spec = IntegratorSpec { name: node.plugin.clone(), location: node.loc.to_string(), ..Default::default() };
+        let mut spec = IntegratorSpec {
+            name: node.plugin.clone(),
+            location: node.loc.clone(),
+            params: Default::default(),
+        };
         match node.plugin.as_str() {
             "path" => {
                 for name in ["max_depth", "rr_depth"] {
                     if node.has(name) {
-                        spec.params.insert(name.into(), node.int(name, 0)?.to_string());
+                        spec.params
+                            .insert(name.into(), node.int(name, 0)?.to_string());
                     }
                 }
                 if node.has("hide_emitters") {
-                    spec.params.insert("hide_emitters".into(), node.bool("hide_emitters", false)?.to_string());
+                    spec.params.insert(
+                        "hide_emitters".into(),
+                        node.bool("hide_emitters", false)?.to_string(),
+                    );
                 }
             }
-            other => return Err(node.error(format!("unknown integrator '{other}' (supported: path)"))),
+            other => {
+                return Err(node.error(format!("unknown integrator '{other}' (supported: path)")))
+            }
         }
         node.finish()?;
         Ok(spec)
@@ -485,10 +654,27 @@ impl<'a> Builder<'a> {
 
 /// Mitsuba's `rectangle`: [-1, 1]² in the local xy-plane, normal +z, uv = (x+1)/2, (y+1)/2.
 fn rectangle(to_world: Mat4, flip_normals: bool) -> Mesh {
-    let p = vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
+    let p = vec![
+        Vec3::new(-1.0, -1.0, 0.0),
+        Vec3::new(1.0, -1.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(-1.0, 1.0, 0.0),
+    ];
     let n = vec![Vec3::Z; 4];
-    let uv = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
-    Mesh::new(p, Some(n), Some(uv), vec![[0, 1, 2], [2, 3, 0]], to_world, flip_normals)
+    let uv = vec![
+        Vec2::new(0.0, 0.0),
+        Vec2::new(1.0, 0.0),
+        Vec2::new(1.0, 1.0),
+        Vec2::new(0.0, 1.0),
+    ];
+    Mesh::new(
+        p,
+        Some(n),
+        Some(uv),
+        vec![[0, 1, 2], [2, 3, 0]],
+        to_world,
+        flip_normals,
+    )
 }
 
 /// Mitsuba's `cube`: [-1, 1]³ with outward face normals (24 vertices, 12 triangles).
@@ -503,7 +689,10 @@ fn cube(to_world: Mat4, flip_normals: bool) -> Mesh {
             normal[axis] = sign;
             let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
             let base = p.len() as u32;
-            for (i, (s, t)) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().enumerate() {
+            for (i, (s, t)) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                .iter()
+                .enumerate()
+            {
                 let mut v = normal;
                 v[a] = *s;
                 v[b] = *t;

@@ -67,8 +67,17 @@ impl Scene {
     pub fn occluded(&self, si: &SurfaceInteraction, p: Vec3, ng_p: Vec3) -> bool {
         let d0 = p - si.p;
         let o = spawn_origin(si.p, si.ng, d0);
-        let target = if ng_p == Vec3::ZERO { p } else { spawn_origin(p, ng_p, -d0) };
-        let ray = Ray { o, d: target - o, tmin: 0.0, tmax: 1.0 - SHADOW_EPSILON };
+        let target = if ng_p == Vec3::ZERO {
+            p
+        } else {
+            spawn_origin(p, ng_p, -d0)
+        };
+        let ray = Ray {
+            o,
+            d: target - o,
+            tmin: 0.0,
+            tmax: 1.0 - SHADOW_EPSILON,
+        };
         self.accel.occluded(&ray)
     }
 

@@ -18,7 +18,9 @@ pub fn shared_dir() -> Option<PathBuf> {
     if p.join("scenes").is_dir() {
         Some(p)
     } else {
-        println!("skipping: ../shared not found (it holds the public scenes and Mitsuba 3 references)");
+        println!(
+            "skipping: ../shared not found (it holds the public scenes and Mitsuba 3 references)"
+        );
         None
     }
 }
@@ -28,7 +30,10 @@ pub fn repo_path(rel: &str) -> PathBuf {
 }
 
 pub fn load(path: &Path, defines: &[(&str, &str)]) -> Scene {
-    let defines = defines.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let defines = defines
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     match load_scene(path, &LoadOptions { defines }) {
         Ok(s) => s,
         Err(e) => panic!("loading {}: {e}", path.display()),
@@ -41,11 +46,24 @@ pub fn render_spp(scene: &Scene, spp: u32, seed: u64, threads: usize) -> Film {
     render_with(scene, &integrator, spp, seed, threads)
 }
 
-pub fn render_with(scene: &Scene, integrator: &Integrator, spp: u32, seed: u64, threads: usize) -> Film {
-    let opts = RenderOptions { budget: Budget::Spp(spp), seed, threads };
+pub fn render_with(
+    scene: &Scene,
+    integrator: &Integrator,
+    spp: u32,
+    seed: u64,
+    threads: usize,
+) -> Film {
+    let opts = RenderOptions {
+        budget: Budget::Spp(spp),
+        seed,
+        threads,
+    };
     let cancel = AtomicBool::new(false);
     let (film, stats) = render(scene, integrator, &opts, &cancel, &|_, _, _| {});
-    assert_eq!(stats.invalid_samples, 0, "non-finite or negative samples were produced");
+    assert_eq!(
+        stats.invalid_samples, 0,
+        "non-finite or negative samples were produced"
+    );
     film
 }
 

@@ -17,7 +17,11 @@ pub struct PathSettings {
 
 impl Default for PathSettings {
     fn default() -> Self {
-        PathSettings { max_depth: u32::MAX, rr_depth: 5, hide_emitters: false }
+        PathSettings {
+            max_depth: u32::MAX,
+            rr_depth: 5,
+            hide_emitters: false,
+        }
     }
 }
 
@@ -26,21 +30,32 @@ pub fn depth_from_mitsuba(v: i64, what: &str, spec: &IntegratorSpec) -> Result<u
     match v {
         -1 => Ok(u32::MAX),
         v if (0..=100_000).contains(&v) => Ok(v as u32),
-        v => Err(LoadError::msg(format!(
-            "{}: integrator '{}': {what} must be -1 (unbounded) or in 0..=100000, got {v}",
-            spec.location, spec.name
-        ))),
+        v => Err(LoadError::at(
+            &spec.location,
+            format!(
+                "integrator '{}': {what} must be -1 (unbounded) or in 0..=100000, got {v}",
+                spec.name
+            ),
+        )),
     }
 }
 
 impl PathSettings {
     pub fn from_spec(spec: &IntegratorSpec) -> Result<Self, LoadError> {
         spec_check_known(spec, &["max_depth", "rr_depth", "hide_emitters"])?;
-        let max_depth = depth_from_mitsuba(spec_param(spec, "max_depth", -1i64)?, "max_depth", spec)?;
+        let max_depth =
+            depth_from_mitsuba(spec_param(spec, "max_depth", -1i64)?, "max_depth", spec)?;
         let rr = spec_param(spec, "rr_depth", 5i64)?;
         if rr < 0 {
-            return Err(LoadError::msg(format!("{}: integrator 'path': rr_depth must be ≥ 0", spec.location)));
+            return Err(LoadError::at(
+                &spec.location,
+                "integrator 'path': rr_depth must be ≥ 0",
+            ));
         }
-        Ok(PathSettings { max_depth, rr_depth: rr.min(u32::MAX as i64) as u32, hide_emitters: spec_param(spec, "hide_emitters", false)? })
+        Ok(PathSettings {
+            max_depth,
+            rr_depth: rr.min(u32::MAX as i64) as u32,
+            hide_emitters: spec_param(spec, "hide_emitters", false)?,
+        })
     }
 }

@@ -21,7 +21,13 @@ pub struct PathCounters {
 }
 
 /// Radiance arriving along the camera ray `ray`.
-pub fn trace_path(scene: &Scene, settings: &PathSettings, mut ray: Ray, sampler: &mut impl Sampler, counters: &mut PathCounters) -> Rgb {
+pub fn trace_path(
+    scene: &Scene,
+    settings: &PathSettings,
+    mut ray: Ray,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+) -> Rgb {
     let mut l = Rgb::ZERO;
     let mut beta = Rgb::ONE;
     let mut eta_scale = 1.0f32;
@@ -47,7 +53,8 @@ pub fn trace_path(scene: &Scene, settings: &PathSettings, mut ray: Ray, sampler:
                 let w = if prev_delta {
                     1.0
                 } else {
-                    let pdf_light = select_pdf * emitter.pdf_li_solid_angle(&scene.shapes, prev_p, si.p, si.ng);
+                    let pdf_light =
+                        select_pdf * emitter.pdf_li_solid_angle(&scene.shapes, prev_p, si.p, si.ng);
                     power_heuristic(prev_pdf, pdf_light)
                 };
                 l += beta * le * w;
@@ -66,12 +73,14 @@ pub fn trace_path(scene: &Scene, settings: &PathSettings, mut ray: Ray, sampler:
             let u_sel = sampler.next_1d();
             let u1 = sampler.next_1d();
             let u2 = sampler.next_2d();
-            let idx = ((u_sel * scene.emitters.len() as f32) as usize).min(scene.emitters.len() - 1);
+            let idx =
+                ((u_sel * scene.emitters.len() as f32) as usize).min(scene.emitters.len() - 1);
             let emitter = &scene.emitters[idx];
             if let Some(ls) = emitter.sample_li(&scene.shapes, si.p, u1, u2) {
                 if ls.li != Rgb::ZERO && ls.pdf > 0.0 {
                     let wi_local = si.frame.to_local(ls.wi);
-                    let f = bsdf.eval(wo_local, wi_local, si.uv, TransportMode::Radiance) * wi_local.z.abs();
+                    let f = bsdf.eval(wo_local, wi_local, si.uv, TransportMode::Radiance)
+                        * wi_local.z.abs();
                     if f != Rgb::ZERO {
                         counters.shadow_rays += 1;
                         if !scene.occluded(&si, ls.p, ls.ng) {
@@ -79,7 +88,15 @@ pub fn trace_path(scene: &Scene, settings: &PathSettings, mut ray: Ray, sampler:
                             let w = if ls.is_delta {
                                 1.0
                             } else {
-                                power_heuristic(pdf_light, bsdf.pdf_solid_angle(wo_local, wi_local, si.uv, TransportMode::Radiance))
+                                power_heuristic(
+                                    pdf_light,
+                                    bsdf.pdf_solid_angle(
+                                        wo_local,
+                                        wi_local,
+                                        si.uv,
+                                        TransportMode::Radiance,
+                                    ),
+                                )
                             };
                             l += beta * f * ls.li * (w / pdf_light);
                         }
