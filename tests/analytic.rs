@@ -69,17 +69,13 @@ fn furnace_between_emitting_spheres_gives_le_over_one_minus_rho() {
             sigma < 0.02 * expected,
             "the test would be too weak: sigma {sigma}"
         );
-        // No pixel may stray beyond 6σ of its own estimate either.
+        // Every 8×8 block too (4096 samples each, so the block mean is close to normal; a
+        // per-pixel test at 64 spp is not, since Russian roulette makes the estimate skewed).
         let img = film.image();
         let var = film.variance_of_mean();
-        for (p, v) in img.iter().zip(&var) {
-            for c in 0..3 {
-                let s = v[c].sqrt() as f64;
-                assert!(
-                    (p[c] as f64 - expected).abs() < 6.0 * s + 1e-3,
-                    "pixel {p} vs {expected} (σ {s})"
-                );
-            }
+        for (m, v) in common::block_stats(film.width, film.height, &img, &var, 8) {
+            let s = v.x.sqrt() as f64;
+            assert!((m.x as f64 - expected).abs() < 5.0 * s, "block mean {m} vs {expected} (σ {s})");
         }
     }
 }
