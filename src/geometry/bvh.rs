@@ -10,34 +10,73 @@
 use super::shape::{Geometry, Shape};
 use super::triangle::{intersect_triangle, WatertightRay};
 use super::{Hit, Ray};
-use glam::{Vec2, Vec3, Vec3A};
+use glam::{UVec2, Vec2, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::{Boundable, BvhBuildParams};
 use std::time::Duration;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
 enum Kind {
     Triangle,
     Sphere,
     Disk,
 }
 
-/// One BVH primitive. Triangles store their vertices inline so the hot loop touches one cache
-/// line; spheres store (center, radius) in `p0` and `p1.x`.
+/// One BVH primitive, 64 bytes (one cache line). Triangles store their vertices inline so the
+/// hot loop touches one record, plus their unit plane (`n`, `nd` = n·p0) and coordinate
+/// magnitude for a cheap, conservative plane-distance rejection before the exact watertight
+/// test; spheres store (center, radius) in `p0` and `p1.x`; disks index `Accel::disks`.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Prim {
     p0: Vec3,
     p1: Vec3,
     p2: Vec3,
+    n: Vec3,
+    nd: f32,
+    /// Largest |coordinate| of the vertices (for the plane test's error bound).
+    pmag: f32,
     shape: u32,
     index: u32,
     kind: Kind,
+}
+
+impl Prim {
+    fn new(p0: Vec3, p1: Vec3, p2: Vec3, shape: u32, index: u32, kind: Kind) -> Prim {
+        let n = if kind == Kind::Triangle {
+            (p1 - p0).cross(p2 - p0).normalize_or_zero()
+        } else {
+            Vec3::ZERO
+        };
+        let pmag = p0.abs().max(p1.abs()).max(p2.abs()).max_element();
+        Prim {
+            p0,
+            p1,
+            p2,
+            n,
+            nd: n.dot(p0),
+            pmag,
+            shape,
+            index,
+            kind,
+        }
+    }
+}
+
+/// Relative error allowed for the plane-distance early-out; far above the few ULPs the
+/// computation can lose, so the exact test alone ever decides a hit.
+const PLANE_TEST_EPS: f32 = 1e-5;
+
+/// A primitive with its (padded) bounds, used only while building.
+struct BuildPrim {
+    prim: Prim,
     lo: Vec3,
     hi: Vec3,
 }
 
-impl Boundable for Prim {
+impl Boundable for BuildPrim {
     fn aabb(&self) -> Aabb {
         Aabb::new(Vec3A::from(self.lo), Vec3A::from(self.hi))
     }
@@ -75,13 +114,8 @@ impl Accel {
                     for t in 0..m.indices.len() {
                         let (a, b, c) = m.vertices(t);
                         let (lo, hi) = padded(a.min(b).min(c), a.max(b).max(c));
-                        prims.push(Prim {
-                            p0: a,
-                            p1: b,
-                            p2: c,
-                            shape: si,
-                            index: t as u32,
-                            kind: Kind::Triangle,
+                        prims.push(BuildPrim {
+                            prim: Prim::new(a, b, c, si, t as u32, Kind::Triangle),
                             lo,
                             hi,
                         });
@@ -91,13 +125,8 @@ impl Accel {
                     let r = Vec3::splat(s.radius);
                     let (lo, hi) = padded(s.center - r, s.center + r);
                     let p1 = Vec3::new(s.radius, 0.0, 0.0);
-                    prims.push(Prim {
-                        p0: s.center,
-                        p1,
-                        p2: Vec3::ZERO,
-                        shape: si,
-                        index: 0,
-                        kind: Kind::Sphere,
+                    prims.push(BuildPrim {
+                        prim: Prim::new(s.center, p1, Vec3::ZERO, si, 0, Kind::Sphere),
                         lo,
                         hi,
                     });
@@ -107,13 +136,8 @@ impl Accel {
                     let (lo, hi) = padded(lo, hi);
                     let index = disks.len() as u32;
                     disks.push(*d);
-                    prims.push(Prim {
-                        p0: Vec3::ZERO,
-                        p1: Vec3::ZERO,
-                        p2: Vec3::ZERO,
-                        shape: si,
-                        index,
-                        kind: Kind::Disk,
+                    prims.push(BuildPrim {
+                        prim: Prim::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, si, index, Kind::Disk),
                         lo,
                         hi,
                     });
@@ -136,7 +160,7 @@ impl Accel {
         } else {
             bvh.primitive_indices
                 .iter()
-                .map(|&i| prims[i as usize])
+                .map(|&i| prims[i as usize].prim)
                 .collect()
         };
         Accel {
@@ -156,7 +180,7 @@ impl Accel {
         obvhs::ray::Ray::new(Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax)
     }
 
-    #[inline]
+    #[inline(always)]
     fn intersect_prim(
         &self,
         p: &Prim,
@@ -165,7 +189,19 @@ impl Accel {
         tmax: f32,
     ) -> Option<(f32, Vec2)> {
         match p.kind {
-            Kind::Triangle => intersect_triangle(wr, ray.tmin, tmax, p.p0, p.p1, p.p2),
+            Kind::Triangle => {
+                // Plane distance first: most tested triangles lie behind the origin or beyond
+                // the closest hit so far. Rejects only with a wide error margin.
+                let denom = p.n.dot(ray.d);
+                if denom != 0.0 {
+                    let t_plane = (p.nd - p.n.dot(ray.o)) / denom;
+                    let err = PLANE_TEST_EPS * (p.pmag + wr.o_mag) / denom.abs();
+                    if t_plane + err < ray.tmin || t_plane - err > tmax {
+                        return None;
+                    }
+                }
+                intersect_triangle(wr, ray.tmin, tmax, p.p0, p.p1, p.p2)
+            }
             Kind::Sphere => {
                 let s = super::sphere::Sphere {
                     center: p.p0,
@@ -187,27 +223,29 @@ impl Accel {
             return None;
         }
         let wr = WatertightRay::new(ray);
-        let mut hit = obvhs::ray::RayHit::none();
-        let mut bary = Vec2::ZERO;
-        let found = self
-            .bvh
-            .ray_traverse(Self::obvhs_ray(ray), &mut hit, |r, id| {
-                let p = &self.prims[id];
-                match self.intersect_prim(p, &wr, ray, r.tmax) {
-                    Some((t, b)) => {
-                        bary = b;
-                        t
-                    }
-                    None => f32::INFINITY,
+        let mut traverse_ray = Self::obvhs_ray(ray);
+        let mut state = self.bvh.new_traversal(traverse_ray.direction);
+        let mut node;
+        let mut best: Option<(u32, Vec2)> = None;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            node.intersect_ray(&traverse_ray, state.oct_inv4),
+            {
+                let id = state.primitive_id;
+                let p = &self.prims[id as usize];
+                if let Some((t, b)) = self.intersect_prim(p, &wr, ray, traverse_ray.tmax) {
+                    traverse_ray.tmax = t;
+                    best = Some((id, b));
                 }
-            });
-        if !found {
-            return None;
-        }
-        let p = &self.prims[hit.primitive_id as usize];
+            }
+        );
+        let (id, bary) = best?;
+        let p = &self.prims[id as usize];
         let index = if p.kind == Kind::Triangle { p.index } else { 0 };
         Some(Hit {
-            t: hit.t,
+            t: traverse_ray.tmax,
             shape: p.shape,
             index,
             bary,
@@ -220,11 +258,23 @@ impl Accel {
             return false;
         }
         let wr = WatertightRay::new(ray);
-        !self.bvh.ray_traverse_miss(Self::obvhs_ray(ray), |r, id| {
-            match self.intersect_prim(&self.prims[id], &wr, ray, r.tmax) {
-                Some((t, _)) => t,
-                None => f32::INFINITY,
+        let traverse_ray = Self::obvhs_ray(ray);
+        let mut state = self.bvh.new_traversal(traverse_ray.direction);
+        let mut node;
+        let mut hit = false;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            node.intersect_ray(&traverse_ray, state.oct_inv4),
+            {
+                let p = &self.prims[state.primitive_id as usize];
+                if self.intersect_prim(p, &wr, ray, ray.tmax).is_some() {
+                    hit = true;
+                    break;
+                }
             }
-        })
+        );
+        hit
     }
 }

@@ -17,12 +17,15 @@ use glam::{Vec2, Vec3};
 #[derive(Clone, Copy, Debug)]
 pub struct WatertightRay {
     pub o: Vec3,
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    /// Largest |coordinate| of the origin.
+    pub o_mag: f32,
+    /// The permutation and shear folded into three row vectors: the sheared coordinates of a
+    /// vertex v (relative to the origin) are (mx·v, my·v, mz·v) = (v[kx] − Sx v[kz],
+    /// v[ky] − Sy v[kz], Sz v[kz]). Each row has one ±1 (or Sz) and one −S entry, so the products
+    /// are the paper's, and a shared vertex transforms identically in every triangle.
+    mx: Vec3,
+    my: Vec3,
+    mz: Vec3,
 }
 
 impl WatertightRay {
@@ -51,14 +54,21 @@ impl WatertightRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let inv = 1.0 / d[kz];
+        let (sx, sy) = (d[kx] * inv, d[ky] * inv);
+        let mut mx = Vec3::ZERO;
+        let mut my = Vec3::ZERO;
+        let mut mz = Vec3::ZERO;
+        mx[kx] = 1.0;
+        mx[kz] = -sx;
+        my[ky] = 1.0;
+        my[kz] = -sy;
+        mz[kz] = inv;
         WatertightRay {
             o: ray.o,
-            kx,
-            ky,
-            kz,
-            sx: d[kx] * inv,
-            sy: d[ky] * inv,
-            sz: inv,
+            o_mag: ray.o.abs().max_element(),
+            mx,
+            my,
+            mz,
         }
     }
 }
@@ -77,13 +87,9 @@ pub fn intersect_triangle(
     let a = p0 - wr.o;
     let b = p1 - wr.o;
     let c = p2 - wr.o;
-    let (kx, ky, kz) = (wr.kx, wr.ky, wr.kz);
-    let ax = a[kx] - wr.sx * a[kz];
-    let ay = a[ky] - wr.sy * a[kz];
-    let bx = b[kx] - wr.sx * b[kz];
-    let by = b[ky] - wr.sy * b[kz];
-    let cx = c[kx] - wr.sx * c[kz];
-    let cy = c[ky] - wr.sy * c[kz];
+    let (ax, ay) = (wr.mx.dot(a), wr.my.dot(a));
+    let (bx, by) = (wr.mx.dot(b), wr.my.dot(b));
+    let (cx, cy) = (wr.mx.dot(c), wr.my.dot(c));
     let mut u = cx * by - cy * bx;
     let mut v = ax * cy - ay * cx;
     let mut w = bx * ay - by * ax;
@@ -99,9 +105,9 @@ pub fn intersect_triangle(
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    let az = wr.sz * a[kz];
-    let bz = wr.sz * b[kz];
-    let cz = wr.sz * c[kz];
+    let az = wr.mz.dot(a);
+    let bz = wr.mz.dot(b);
+    let cz = wr.mz.dot(c);
     let t_scaled = u * az + v * bz + w * cz;
     let inv_det = 1.0 / det;
     let t = t_scaled * inv_det;
