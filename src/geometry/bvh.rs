@@ -1,18 +1,19 @@
-//! The scene's acceleration structure: one obvhs compressed wide BVH (CWBVH, Ylitie et al. 2017)
-//! over every triangle and analytic shape, built in parallel with PLOC. obvhs only sees bounding
-//! boxes; the primitive tests are ours: the watertight triangle test of [`super::triangle`] and
-//! the analytic sphere and disk tests. obvhs's box test is not conservative, so leaf bounds are
-//! padded by a few ULPs of their coordinates, and rays fired from inside closed meshes stay in.
+//! The scene's acceleration structure: one BVH over every triangle and analytic shape. obvhs
+//! builds a binary BVH in parallel (PLOC with reinsertion) from padded primitive bounds; we
+//! collapse it into the 4-wide SIMD tree of [`super::bvh4`] and traverse that ourselves. The
+//! primitive tests are ours too: the watertight triangle test of [`super::triangle`] and the
+//! analytic sphere and disk tests. Leaf bounds are padded by a few ULPs of their coordinates,
+//! so rays fired from inside closed meshes stay in.
 //!
-//! Closest-hit queries use `ray_traverse`; shadow rays use the early-out `ray_traverse_miss`
-//! (the any-hit traversal visits every hit and is not used).
+//! Closest-hit queries shrink the interval as hits are found; shadow rays stop at the first
+//! hit.
 
+use super::bvh4::{Bvh4, SlabRay};
 use super::shape::{Geometry, Shape};
 use super::triangle::{intersect_triangle, WatertightRay};
 use super::{Hit, Ray};
-use glam::{UVec2, Vec2, Vec3, Vec3A};
+use glam::{Vec2, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
-use obvhs::cwbvh::CwBvh;
 use obvhs::{Boundable, BvhBuildParams};
 use std::time::Duration;
 
@@ -92,7 +93,7 @@ fn padded(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
 
 /// Bounding volume hierarchy over all shapes of a scene.
 pub struct Accel {
-    bvh: CwBvh,
+    bvh: Bvh4,
     /// Primitives in BVH order (reordered after the build, so `primitive_id` indexes directly).
     prims: Vec<Prim>,
     /// Disk shapes, indexed by `Prim::index` for `Kind::Disk`.
@@ -146,22 +147,18 @@ impl Accel {
         }
         // Drop primitives with non-finite bounds (NaN vertices): they can never be hit.
         prims.retain(|p| p.lo.is_finite() && p.hi.is_finite());
-        let bvh = if prims.is_empty() {
-            CwBvh::default()
+        let (bvh, order) = if prims.is_empty() {
+            (Bvh4::default(), Vec::new())
         } else {
-            obvhs::cwbvh::builder::build_cwbvh(
-                &prims,
-                BvhBuildParams::medium_build(),
-                &mut Duration::default(),
-            )
+            let mut params = BvhBuildParams::medium_build();
+            params.max_prims_per_leaf = 4;
+            let b2 = obvhs::bvh2::builder::build_bvh2(&prims, params, &mut Duration::default());
+            (Bvh4::from_bvh2(&b2), b2.primitive_indices)
         };
         let ordered = if prims.is_empty() {
             Vec::new()
         } else {
-            bvh.primitive_indices
-                .iter()
-                .map(|&i| prims[i as usize].prim)
-                .collect()
+            order.iter().map(|&i| prims[i as usize].prim).collect()
         };
         Accel {
             bvh,
@@ -173,11 +170,6 @@ impl Accel {
 
     pub fn is_empty(&self) -> bool {
         self.prims.is_empty()
-    }
-
-    #[inline]
-    fn obvhs_ray(ray: &Ray) -> obvhs::ray::Ray {
-        obvhs::ray::Ray::new(Vec3A::from(ray.o), Vec3A::from(ray.d), ray.tmin, ray.tmax)
     }
 
     #[inline(always)]
@@ -219,33 +211,26 @@ impl Accel {
 
     /// Closest hit with `t ∈ (tmin, tmax)`.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        if self.prims.is_empty() {
-            return None;
-        }
         let wr = WatertightRay::new(ray);
-        let mut traverse_ray = Self::obvhs_ray(ray);
-        let mut state = self.bvh.new_traversal(traverse_ray.direction);
-        let mut node;
-        let mut best: Option<(u32, Vec2)> = None;
-        obvhs::traverse!(
-            self.bvh,
-            node,
-            state,
-            node.intersect_ray(&traverse_ray, state.oct_inv4),
-            {
-                let id = state.primitive_id;
-                let p = &self.prims[id as usize];
-                if let Some((t, b)) = self.intersect_prim(p, &wr, ray, traverse_ray.tmax) {
-                    traverse_ray.tmax = t;
-                    best = Some((id, b));
+        let slab = SlabRay::new(ray.o, ray.d);
+        let mut best: Option<(u32, f32, Vec2)> = None;
+        let mut tmax = ray.tmax;
+        self.bvh
+            .traverse(&slab, ray.tmin, ray.tmax, |first, count| {
+                for id in first..first + count {
+                    let p = &self.prims[id as usize];
+                    if let Some((t, b)) = self.intersect_prim(p, &wr, ray, tmax) {
+                        tmax = t;
+                        best = Some((id, t, b));
+                    }
                 }
-            }
-        );
-        let (id, bary) = best?;
+                Some(tmax)
+            });
+        let (id, t, bary) = best?;
         let p = &self.prims[id as usize];
         let index = if p.kind == Kind::Triangle { p.index } else { 0 };
         Some(Hit {
-            t: traverse_ray.tmax,
+            t,
             shape: p.shape,
             index,
             bary,
@@ -254,27 +239,22 @@ impl Accel {
 
     /// True if anything blocks the ray within `(tmin, tmax)`.
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.prims.is_empty() {
-            return false;
-        }
         let wr = WatertightRay::new(ray);
-        let traverse_ray = Self::obvhs_ray(ray);
-        let mut state = self.bvh.new_traversal(traverse_ray.direction);
-        let mut node;
+        let slab = SlabRay::new(ray.o, ray.d);
         let mut hit = false;
-        obvhs::traverse!(
-            self.bvh,
-            node,
-            state,
-            node.intersect_ray(&traverse_ray, state.oct_inv4),
-            {
-                let p = &self.prims[state.primitive_id as usize];
-                if self.intersect_prim(p, &wr, ray, ray.tmax).is_some() {
-                    hit = true;
-                    break;
+        self.bvh
+            .traverse(&slab, ray.tmin, ray.tmax, |first, count| {
+                for id in first..first + count {
+                    if self
+                        .intersect_prim(&self.prims[id as usize], &wr, ray, ray.tmax)
+                        .is_some()
+                    {
+                        hit = true;
+                        return None;
+                    }
                 }
-            }
-        );
+                Some(ray.tmax)
+            });
         hit
     }
 }

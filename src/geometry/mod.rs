@@ -6,6 +6,7 @@
 //! is used, by [`shape::Shape::interaction`].
 
 pub mod bvh;
+pub mod bvh4;
 pub mod disk;
 pub mod mesh;
 pub mod offset;

@@ -31,15 +31,15 @@ pub struct WatertightRay {
 impl WatertightRay {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let d = ray.d;
-        let ad = d.abs();
-        let mut kz = if ad.x > ad.y {
-            if ad.x > ad.z {
+        let d = ray.d.to_array();
+        let ad = ray.d.abs().to_array();
+        let mut kz = if ad[0] > ad[1] {
+            if ad[0] > ad[2] {
                 0
             } else {
                 2
             }
-        } else if ad.y > ad.z {
+        } else if ad[1] > ad[2] {
             1
         } else {
             2

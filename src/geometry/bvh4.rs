@@ -1,0 +1,242 @@
+//! A 4-wide BVH with SIMD slab tests, collapsed from the binary BVH that obvhs builds (PLOC,
+//! Meister and Bittner 2018, plus parallel reinsertion). Each node stores its four children's
+//! boxes in structure-of-arrays form so one ray tests all four with 4-wide (SSE) arithmetic,
+//! in the manner of Embree's BVH4 (Wald et al. 2014). Collapse: a BVH2 node's children are
+//! expanded, largest surface area first, until four remain or only leaves are left.
+//!
+//! Robustness: the slab test is made conservative by widening the exit distance by 1 + 2γ₃
+//! (pbrt-v3 §3.9.2); NaN from 0·∞ (a ray lying in a slab plane) is ordered away so it never
+//! culls; leaf boxes are padded by the caller. Traversal visits children near to far.
+
+use glam::{Vec3, Vec4};
+use obvhs::bvh2::Bvh2;
+use std::mem::MaybeUninit;
+
+/// Traversal stack entries: at most 3 pushes per level, and the build's depth is checked
+/// against `STACK / 3` (see [`Bvh4::depth`]).
+const STACK: usize = 256;
+
+/// Sentinel `count` of an empty child slot.
+const EMPTY: u32 = u32::MAX;
+
+/// One node: four child boxes (SoA) and, per child, either an inner node index (`count == 0`)
+/// or a leaf's primitive range `[first, first + count)`.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct Node4 {
+    min_x: Vec4,
+    min_y: Vec4,
+    min_z: Vec4,
+    max_x: Vec4,
+    max_y: Vec4,
+    max_z: Vec4,
+    first: [u32; 4],
+    count: [u32; 4],
+}
+
+impl Node4 {
+    fn empty() -> Node4 {
+        let inf = Vec4::splat(f32::INFINITY);
+        Node4 {
+            min_x: inf,
+            min_y: inf,
+            min_z: inf,
+            max_x: -inf,
+            max_y: -inf,
+            max_z: -inf,
+            first: [0; 4],
+            count: [EMPTY; 4],
+        }
+    }
+}
+
+/// The 4-wide tree. Primitive ranges index the BVH2's `primitive_indices` order, which the
+/// caller uses to lay out its primitive records.
+#[derive(Clone, Debug, Default)]
+pub struct Bvh4 {
+    pub nodes: Vec<Node4>,
+    /// If the whole tree is one leaf (tiny scenes), its range; `nodes` is then empty.
+    pub root_leaf: Option<(u32, u32)>,
+}
+
+/// A ray prepared for slab tests.
+#[derive(Clone, Copy, Debug)]
+pub struct SlabRay {
+    ox: Vec4,
+    oy: Vec4,
+    oz: Vec4,
+    idx: Vec4,
+    idy: Vec4,
+    idz: Vec4,
+}
+
+impl SlabRay {
+    #[inline]
+    pub fn new(o: Vec3, d: Vec3) -> SlabRay {
+        let inv = Vec3::ONE / d;
+        SlabRay {
+            ox: Vec4::splat(o.x),
+            oy: Vec4::splat(o.y),
+            oz: Vec4::splat(o.z),
+            idx: Vec4::splat(inv.x),
+            idy: Vec4::splat(inv.y),
+            idz: Vec4::splat(inv.z),
+        }
+    }
+}
+
+/// 1 + 2γ₃: widening of the exit distance that makes the slab test conservative.
+const EXIT_WIDEN: f32 = 1.0 + 2.0 * super::triangle::gamma(3);
+
+impl Bvh4 {
+    /// Collapses a BVH2 (as built by obvhs) into four-wide nodes.
+    pub fn from_bvh2(b: &Bvh2) -> Bvh4 {
+        if b.nodes.is_empty() {
+            return Bvh4::default();
+        }
+        let root = &b.nodes[0];
+        if root.is_leaf() {
+            return Bvh4 {
+                nodes: Vec::new(),
+                root_leaf: Some((root.first_index, root.prim_count)),
+            };
+        }
+        let mut out = Bvh4 {
+            nodes: Vec::new(),
+            root_leaf: None,
+        };
+        out.nodes.push(Node4::empty());
+        // (bvh2 node index, bvh4 node to fill)
+        let mut todo = vec![(0usize, 0usize)];
+        while let Some((n2, n4)) = todo.pop() {
+            let node = &b.nodes[n2];
+            let first = node.first_index as usize;
+            let mut kids: Vec<usize> = vec![first, first + 1];
+            // Open the largest inner child until there are four.
+            while kids.len() < 4 {
+                let mut best = None;
+                let mut best_area = -1.0f32;
+                for (i, &k) in kids.iter().enumerate() {
+                    let c = &b.nodes[k];
+                    if !c.is_leaf() {
+                        let area = c.aabb().half_area();
+                        if area > best_area {
+                            best_area = area;
+                            best = Some(i);
+                        }
+                    }
+                }
+                let Some(i) = best else { break };
+                let k = kids.swap_remove(i);
+                let f = b.nodes[k].first_index as usize;
+                kids.push(f);
+                kids.push(f + 1);
+            }
+            let mut filled = Node4::empty();
+            for (slot, &k) in kids.iter().enumerate() {
+                let c = &b.nodes[k];
+                let bb = c.aabb();
+                filled.min_x[slot] = bb.min.x;
+                filled.min_y[slot] = bb.min.y;
+                filled.min_z[slot] = bb.min.z;
+                filled.max_x[slot] = bb.max.x;
+                filled.max_y[slot] = bb.max.y;
+                filled.max_z[slot] = bb.max.z;
+                if c.is_leaf() {
+                    filled.first[slot] = c.first_index;
+                    filled.count[slot] = c.prim_count;
+                } else {
+                    let idx = out.nodes.len();
+                    out.nodes.push(Node4::empty());
+                    filled.first[slot] = idx as u32;
+                    filled.count[slot] = 0;
+                    todo.push((k, idx));
+                }
+            }
+            out.nodes[n4] = filled;
+        }
+        out
+    }
+
+    /// Visits the leaves a ray may hit within `(tmin, tmax)`, near to far. `leaf(first, count)`
+    /// tests the primitives and returns the new `tmax` (shrink it on a hit for closest-hit
+    /// queries), or `None` to stop traversal (any-hit queries).
+    #[inline(always)]
+    pub fn traverse(
+        &self,
+        ray: &SlabRay,
+        tmin: f32,
+        mut tmax: f32,
+        mut leaf: impl FnMut(u32, u32) -> Option<f32>,
+    ) {
+        if let Some((f, c)) = self.root_leaf {
+            leaf(f, c);
+            return;
+        }
+        if self.nodes.is_empty() {
+            return;
+        }
+        // Entries: (first, count, t_enter); count == 0 marks an inner node.
+        // Uninitialised: zeroing 3 KB per ray would cost more than the traversal of a small
+        // scene. Only entries below `sp` are ever read, and each was written before.
+        let mut stack = [MaybeUninit::<(u32, u32, f32)>::uninit(); STACK];
+        let mut sp = 1usize;
+        stack[0].write((0, 0, tmin));
+        let vtmin = Vec4::splat(tmin);
+        while sp > 0 {
+            sp -= 1;
+            // SAFETY: every slot below the stack pointer has been written (pushes write before
+            // incrementing `sp`, and `sp` only decreases by popping).
+            let (first, count, t_enter) = unsafe { stack[sp].assume_init() };
+            if t_enter > tmax {
+                continue;
+            }
+            if count != 0 {
+                match leaf(first, count) {
+                    Some(t) => tmax = t,
+                    None => return,
+                }
+                continue;
+            }
+            let n = &self.nodes[first as usize];
+            let tx0 = (n.min_x - ray.ox) * ray.idx;
+            let tx1 = (n.max_x - ray.ox) * ray.idx;
+            let ty0 = (n.min_y - ray.oy) * ray.idy;
+            let ty1 = (n.max_y - ray.oy) * ray.idy;
+            let tz0 = (n.min_z - ray.oz) * ray.idz;
+            let tz1 = (n.max_z - ray.oz) * ray.idz;
+            // `a.min(b)`/`a.max(b)` return b when a is NaN (SSE semantics; scalar f32::min/max
+            // ignore NaN too), so NaN slabs never constrain: keep the NaN-able value first.
+            let vtmax = Vec4::splat(tmax);
+            let t_near = tx0.min(tx1).max(ty0.min(ty1).max(tz0.min(tz1).max(vtmin)));
+            let t_far = tx0.max(tx1).min(ty0.max(ty1).min(tz0.max(tz1).min(vtmax))) * EXIT_WIDEN;
+            let hit = t_near.cmple(t_far).bitmask();
+            if hit == 0 {
+                continue;
+            }
+            // Push hit children far to near so the nearest is popped first.
+            let tn = t_near.to_array();
+            let mut order = [0usize; 4];
+            let mut k = 0;
+            for slot in 0..4 {
+                if hit & (1 << slot) != 0 && n.count[slot] != EMPTY {
+                    // insertion sort by descending t_near
+                    let mut j = k;
+                    while j > 0 && tn[order[j - 1]] < tn[slot] {
+                        order[j] = order[j - 1];
+                        j -= 1;
+                    }
+                    order[j] = slot;
+                    k += 1;
+                }
+            }
+            for &slot in &order[..k] {
+                debug_assert!(sp < STACK, "BVH4 traversal stack overflow");
+                if sp < STACK {
+                    stack[sp].write((n.first[slot], n.count[slot], tn[slot]));
+                    sp += 1;
+                }
+            }
+        }
+    }
+}
