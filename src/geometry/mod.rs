@@ -8,6 +8,7 @@
 pub mod bvh;
 pub mod disk;
 pub mod mesh;
+pub mod meshio;
 pub mod offset;
 pub mod shape;
 pub mod sphere;
