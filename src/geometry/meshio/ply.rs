@@ -446,11 +446,7 @@ impl<const BE: bool> Source for Binary<'_, BE> {
 
     fn capacity(&self, min: usize) -> usize {
         let left = self.data.len().saturating_sub(self.pos);
-        if min == 0 {
-            usize::MAX
-        } else {
-            left / min
-        }
+        left.checked_div(min).unwrap_or(usize::MAX)
     }
 
     fn finish(&mut self) -> Result<(), Fail> {
@@ -1506,6 +1502,23 @@ mod tests {
             msg.contains("missing.ply") && msg.contains("cannot read"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn mutated_files_never_panic() {
+        for enc in ENCODINGS {
+            let (decl, recs) = fixture(V::D);
+            let good = encode(enc, &decl, &recs);
+            assert!(parse_ply(&good).is_ok());
+            for k in 0..good.len() {
+                for x in [0x01u8, 0x80, 0xff] {
+                    let mut bad = good.clone();
+                    bad[k] ^= x;
+                    let _ = parse_ply(&bad);
+                }
+                let _ = parse_ply(&good[..k]);
+            }
+        }
     }
 
     #[test]

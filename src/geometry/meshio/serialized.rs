@@ -411,3 +411,379 @@ fn read_shape<R: Read>(z: &mut Stream<R>, version: u16, compressed: u64) -> Resu
     mesh.indices = indices;
     Ok(mesh)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flate2::write::ZlibEncoder;
+    use flate2::Compression;
+    use std::io::Write;
+    use std::path::PathBuf;
+
+    /// A shape for the test writer.
+    #[derive(Clone, Default)]
+    struct Shape {
+        name: String,
+        positions: Vec<[f64; 3]>,
+        normals: Option<Vec<[f64; 3]>>,
+        uvs: Option<Vec<[f64; 2]>>,
+        colors: bool,
+        double: bool,
+        indices: Vec<[u32; 3]>,
+        /// Overrides the stored vertex / triangle counts.
+        counts: Option<(u64, u64)>,
+    }
+
+    impl Shape {
+        fn payload(&self, version: u16) -> Vec<u8> {
+            let mut flags = if self.double {
+                DOUBLE_PRECISION
+            } else {
+                0x1000
+            };
+            flags |= if self.normals.is_some() {
+                HAS_NORMALS
+            } else {
+                0
+            };
+            flags |= if self.uvs.is_some() { HAS_TEXCOORDS } else { 0 };
+            flags |= if self.colors { HAS_COLORS } else { 0 };
+            let mut out = flags.to_le_bytes().to_vec();
+            if version == 4 {
+                out.extend(self.name.as_bytes());
+                out.push(0);
+            }
+            let (nv, nf) = self
+                .counts
+                .unwrap_or((self.positions.len() as u64, self.indices.len() as u64));
+            out.extend(nv.to_le_bytes());
+            out.extend(nf.to_le_bytes());
+            let double = self.double;
+            let put = |out: &mut Vec<u8>, vals: &[f64]| {
+                for &v in vals {
+                    if double {
+                        out.extend(v.to_le_bytes());
+                    } else {
+                        out.extend((v as f32).to_le_bytes());
+                    }
+                }
+            };
+            for p in &self.positions {
+                put(&mut out, p);
+            }
+            for n in self.normals.iter().flatten() {
+                put(&mut out, n);
+            }
+            for t in self.uvs.iter().flatten() {
+                put(&mut out, t);
+            }
+            if self.colors {
+                for _ in &self.positions {
+                    put(&mut out, &[0.25, 0.5, 0.75]);
+                }
+            }
+            for t in &self.indices {
+                for i in t {
+                    out.extend(i.to_le_bytes());
+                }
+            }
+            out
+        }
+    }
+
+    fn zlib(bytes: &[u8]) -> Vec<u8> {
+        let mut e = ZlibEncoder::new(Vec::new(), Compression::default());
+        e.write_all(bytes).expect("compress");
+        e.finish().expect("compress")
+    }
+
+    /// Writes a `.serialized` file with its end-of-file dictionary.
+    fn write_file(shapes: &[Shape], version: u16) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut offsets = Vec::new();
+        for s in shapes {
+            offsets.push(out.len() as u64);
+            out.extend(MAGIC.to_le_bytes());
+            out.extend(version.to_le_bytes());
+            out.extend(zlib(&s.payload(version)));
+        }
+        for o in &offsets {
+            if version == 4 {
+                out.extend(o.to_le_bytes());
+            } else {
+                out.extend((*o as u32).to_le_bytes());
+            }
+        }
+        out.extend((shapes.len() as u32).to_le_bytes());
+        out
+    }
+
+    fn quad(z: f64) -> Shape {
+        Shape {
+            name: format!("quad at {z}"),
+            positions: vec![[0.0, 0.0, z], [1.0, 0.0, z], [1.0, 1.0, z], [0.0, 1.0, z]],
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+            ..Shape::default()
+        }
+    }
+
+    fn check(shape: &Shape, m: &RawMesh) {
+        let v3 = |a: &[f64; 3]| Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32);
+        let p: Vec<Vec3> = shape.positions.iter().map(v3).collect();
+        assert_eq!(m.positions, p);
+        assert_eq!(
+            m.normals,
+            shape.normals.as_ref().map(|n| n.iter().map(v3).collect())
+        );
+        let uv = |a: &[f64; 2]| Vec2::new(a[0] as f32, a[1] as f32);
+        assert_eq!(
+            m.uvs,
+            shape.uvs.as_ref().map(|t| t.iter().map(uv).collect())
+        );
+        assert_eq!(m.indices, shape.indices);
+    }
+
+    struct Tmp(tempfile::TempDir);
+
+    impl Tmp {
+        fn new() -> Self {
+            Tmp(tempfile::tempdir().expect("temp dir"))
+        }
+
+        fn write(&self, name: &str, bytes: &[u8]) -> PathBuf {
+            let p = self.0.path().join(name);
+            std::fs::write(&p, bytes).expect("write");
+            p
+        }
+
+        fn fail(&self, name: &str, bytes: &[u8], index: u32) -> String {
+            match read_serialized(&self.write(name, bytes), index) {
+                Ok(_) => panic!("{name}: expected an error"),
+                Err(e) => {
+                    let msg = e.to_string();
+                    assert!(msg.contains(name), "message does not name the file: {msg}");
+                    msg
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn single_shape_round_trip() {
+        let t = Tmp::new();
+        for version in [3, 4] {
+            let s = quad(0.5);
+            let p = t.write(
+                "one.serialized",
+                &write_file(std::slice::from_ref(&s), version),
+            );
+            check(&s, &read_serialized(&p, 0).expect("read"));
+        }
+    }
+
+    #[test]
+    fn attributes_and_double_precision() {
+        let t = Tmp::new();
+        let mut s = quad(-2.0);
+        s.normals = Some(vec![[0.0, 0.0, 1.0]; 4]);
+        s.uvs = Some(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+        s.colors = true;
+        for double in [false, true] {
+            s.double = double;
+            s.positions[1] = [1.0 + 1e-9, 1e30, -0.1]; // rounded to f32 on reading
+            let p = t.write("attr.serialized", &write_file(&[s.clone()], 4));
+            let m = read_serialized(&p, 0).expect("read");
+            check(&s, &m);
+            assert_eq!(m.positions[1], Vec3::new(1.0, 1e30, -0.1));
+        }
+    }
+
+    #[test]
+    fn multiple_shapes() {
+        let t = Tmp::new();
+        let mut shapes: Vec<Shape> = (0..4).map(|i| quad(i as f64)).collect();
+        shapes[1].double = true;
+        shapes[2].uvs = Some(vec![[0.5, 0.5]; 4]);
+        shapes[3].indices.push([3, 2, 1]);
+        for version in [3, 4] {
+            let p = t.write("multi.serialized", &write_file(&shapes, version));
+            for (i, s) in shapes.iter().enumerate() {
+                let m = read_serialized(&p, i as u32).expect("read");
+                check(s, &m);
+            }
+            let err = read_serialized(&p, 4).expect_err("out of range");
+            assert!(matches!(
+                err,
+                MeshError::ShapeIndexOutOfRange {
+                    index: 4,
+                    count: 4,
+                    ..
+                }
+            ));
+            let msg = err.to_string();
+            assert!(
+                msg.contains("multi.serialized") && msg.contains("holds 4 shapes"),
+                "{msg}"
+            );
+        }
+        let p = t.write("single.serialized", &write_file(&shapes[..1], 4));
+        let msg = read_serialized(&p, 1).expect_err("range").to_string();
+        assert!(
+            msg.contains("shape index 1") && msg.contains("holds 1 shape"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn bad_magic_version_and_zlib() {
+        let t = Tmp::new();
+        let good = write_file(&[quad(0.0), quad(1.0)], 4);
+        let mut bad = good.clone();
+        bad[0] = 0x1D;
+        let msg = t.fail("magic.serialized", &bad, 0);
+        assert!(
+            msg.contains("format identifier 0x041d") && msg.contains("byte 0"),
+            "{msg}"
+        );
+        let mut bad = good.clone();
+        bad[2] = 5;
+        let msg = t.fail("version.serialized", &bad, 0);
+        assert!(msg.contains("version 5"), "{msg}");
+        // Corrupt the zlib header, then the middle of the deflate data.
+        let mut bad = good.clone();
+        bad[4] ^= 0xff;
+        let msg = t.fail("zlib-header.serialized", &bad, 0);
+        assert!(msg.contains("corrupt zlib stream"), "{msg}");
+        let clen = zlib(&quad(0.0).payload(4)).len();
+        let mut found = false;
+        for k in 6..4 + clen {
+            let mut bad = good.clone();
+            bad[k] ^= 0x55;
+            // Must never panic; most corruptions are detected (zlib has an adler32 trailer).
+            if let Err(e) = read_serialized(&t.write("flip.serialized", &bad), 0) {
+                found |= e.to_string().contains("corrupt zlib stream");
+            }
+        }
+        assert!(found);
+        // The second shape's header is checked too.
+        let mut bad = good.clone();
+        bad[4 + clen] = 0;
+        let msg = t.fail("second.serialized", &bad, 1);
+        assert!(msg.contains(&format!("byte {}", 4 + clen)), "{msg}");
+    }
+
+    #[test]
+    fn truncated_files() {
+        let t = Tmp::new();
+        let good = write_file(&[quad(0.0), quad(1.0)], 4);
+        for n in 0..good.len() {
+            for index in [0, 1, 2] {
+                // Never panics; shape 0 needs its whole stream, the others the dictionary.
+                let r = read_serialized(&t.write("prefix.serialized", &good[..n]), index);
+                if index > 0 {
+                    assert!(r.is_err(), "prefix {n} index {index}");
+                }
+            }
+        }
+        let clen = zlib(&quad(0.0).payload(4)).len();
+        let msg = t.fail("cut.serialized", &good[..4 + clen / 2], 0);
+        assert!(msg.contains("truncated"), "{msg}");
+        let msg = t.fail("tiny.serialized", &good[..3], 0);
+        assert!(msg.contains("truncated"), "{msg}");
+        // Dictionary claiming more shapes than the file can index.
+        let mut bad = good.clone();
+        let n = bad.len();
+        bad[n - 4..].copy_from_slice(&1000u32.to_le_bytes());
+        let msg = t.fail("dict.serialized", &bad, 3);
+        assert!(msg.contains("claims 1000 shapes"), "{msg}");
+        // An offset past the end.
+        let mut bad = good.clone();
+        bad[n - 12..n - 4].copy_from_slice(&u64::MAX.to_le_bytes());
+        let msg = t.fail("offset.serialized", &bad, 1);
+        assert!(msg.contains("offset 18446744073709551615"), "{msg}");
+    }
+
+    #[test]
+    fn absurd_counts_refused_without_allocating() {
+        let t = Tmp::new();
+        for counts in [(1 << 40, 2), (4, 1 << 40), (1 << 31, 0), (4, u64::MAX)] {
+            let mut s = quad(0.0);
+            s.counts = Some(counts);
+            let msg = t.fail("absurd.serialized", &write_file(&[s], 4), 0);
+            assert!(msg.contains("more than"), "{counts:?}: {msg}");
+        }
+        // Plausible-looking counts with missing data: a clean truncation error.
+        let mut s = quad(0.0);
+        s.counts = Some((1000, 10));
+        let msg = t.fail("short.serialized", &write_file(&[s], 4), 0);
+        assert!(
+            msg.contains("truncated") && msg.contains("vertex positions"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn bad_indices_and_positions() {
+        let t = Tmp::new();
+        let mut s = quad(0.0);
+        s.indices[1] = [0, 2, 4];
+        let msg = t.fail("index.serialized", &write_file(&[s], 3), 0);
+        assert!(
+            msg.contains("triangle 1: vertex index 4 is out of range"),
+            "{msg}"
+        );
+        let mut s = quad(0.0);
+        s.positions[2][1] = f64::NAN;
+        let msg = t.fail("nan.serialized", &write_file(&[s.clone()], 4), 0);
+        assert!(msg.contains("vertex 2 has a non-finite position"), "{msg}");
+        s.positions[2][1] = 1e300; // finite in f64, infinite as f32
+        s.double = true;
+        t.fail("huge.serialized", &write_file(&[s], 4), 0);
+        let mut s = quad(0.0);
+        s.name = "x".repeat(MAX_NAME + 10);
+        let msg = t.fail("name.serialized", &write_file(&[s], 4), 0);
+        assert!(msg.contains("shape name"), "{msg}");
+        let missing = t.0.path().join("missing.serialized");
+        let msg = read_serialized(&missing, 0)
+            .expect_err("missing")
+            .to_string();
+        assert!(msg.contains("missing.serialized"), "{msg}");
+    }
+
+    #[test]
+    fn shared_scene_files() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
+        if !root.is_dir() {
+            println!("skipping: {} not found", root.display());
+            return;
+        }
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            let Ok(rd) = std::fs::read_dir(dir) else {
+                return;
+            };
+            for e in rd.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if p.extension().is_some_and(|x| x == "serialized") {
+                    out.push(p);
+                }
+            }
+        }
+        let mut files = Vec::new();
+        walk(&root, &mut files);
+        println!(
+            "checking {} .serialized files under {}",
+            files.len(),
+            root.display()
+        );
+        for f in &files {
+            let data = std::fs::read(f).expect("read");
+            let count = u32_at(&data, data.len() - 4).expect("count");
+            for i in 0..count {
+                let m = read_serialized(f, i).unwrap_or_else(|e| panic!("{e}"));
+                assert!(!m.positions.is_empty(), "{} shape {i}", f.display());
+            }
+        }
+    }
+}
