@@ -958,6 +958,18 @@ fn read_faces<S: Source>(
                         ),
                     )
                 })?;
+            if n == 3 {
+                // Triangles (the common case): decode and check all three at once.
+                let get = |j: usize| items.get(j * isz..).and_then(|b| S::int_at(b, index_t));
+                if let (Some(a), Some(b), Some(c)) = (get(0), get(1), get(2)) {
+                    let vmax = vertex_count as i128;
+                    if (0..vmax).contains(&a) && (0..vmax).contains(&b) && (0..vmax).contains(&c) {
+                        fan.out.push([a as u32, b as u32, c as u32]);
+                        p += items.len();
+                        continue;
+                    }
+                }
+            }
             for (j, b) in items.chunks_exact(isz).enumerate() {
                 let idx = S::int_at(b, index_t).ok_or_else(|| eof(p))?;
                 fan.push(f, j, idx, Position::Byte((base + p + j * isz) as u64))?;
