@@ -9,6 +9,7 @@ pub mod bvh;
 pub mod bvh4;
 pub mod disk;
 pub mod mesh;
+pub mod meshio;
 pub mod offset;
 pub mod shape;
 pub mod sphere;
