@@ -38,11 +38,13 @@ impl Mesh {
         if let Some(ns) = normals.as_mut() {
             let nm = to_world.inverse().transpose();
             for n in ns.iter_mut() {
+                // A zero (or non-finite) normal stays zero; `interaction` then falls back to the
+                // geometric normal.
                 let t = nm.transform_vector3(*n);
-                *n = if t.length_squared() > 0.0 {
-                    t.normalize()
+                *n = if t.is_finite() {
+                    t.normalize_or_zero()
                 } else {
-                    Vec3::Z
+                    Vec3::ZERO
                 };
             }
         }

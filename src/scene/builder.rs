@@ -17,6 +17,7 @@ use crate::film::filter::{Filter, FilterKind};
 use crate::geometry::bvh::Accel;
 use crate::geometry::disk::Disk;
 use crate::geometry::mesh::Mesh;
+use crate::geometry::meshio;
 use crate::geometry::shape::{Geometry, Shape};
 use crate::geometry::sphere::Sphere;
 use crate::integrators::IntegratorSpec;
@@ -158,6 +159,7 @@ impl<'a> Builder<'a> {
         let flip_normals = node.bool("flip_normals", false)?;
         let geometry = match node.plugin.as_str() {
             "obj" => Geometry::Mesh(self.obj(node, to_world, flip_normals)?),
+            "ply" | "serialized" => Geometry::Mesh(self.mesh_file(node, to_world, flip_normals)?),
             "rectangle" => Geometry::Mesh(rectangle(to_world, flip_normals)),
             "cube" => Geometry::Mesh(cube(to_world, flip_normals)),
             "sphere" => {
@@ -179,7 +181,7 @@ impl<'a> Builder<'a> {
             "disk" => Geometry::Disk(Disk::new(to_world, flip_normals)),
             other => {
                 return Err(node.error(format!(
-                "unknown shape plugin '{other}' (supported: obj, rectangle, cube, sphere, disk)"
+                "unknown shape plugin '{other}' (supported: obj, ply, serialized, rectangle, cube, sphere, disk)"
             )))
             }
         };
@@ -244,6 +246,50 @@ impl<'a> Builder<'a> {
         }
         self.shapes.push(shape);
         Ok(())
+    }
+
+    /// `ply` and `serialized` meshes (Mitsuba 3: `filename`, `face_normals`, `flip_normals`,
+    /// `to_world`; `serialized` also `shape_index`, default 0).
+    fn mesh_file(
+        &mut self,
+        node: &Node,
+        to_world: Mat4,
+        flip_normals: bool,
+    ) -> Result<Mesh, LoadError> {
+        let filename = node.string("filename", "")?;
+        if filename.is_empty() {
+            return Err(node.error(format!("{}: missing 'filename'", node.plugin)));
+        }
+        let face_normals = node.bool("face_normals", false)?;
+        let path = self
+            .root
+            .resolve_path(&filename, node.prop_loc("filename"))?;
+        let raw = if node.plugin == "ply" {
+            meshio::read_ply(&path)
+        } else {
+            let index = node.int("shape_index", 0)?;
+            let index = u32::try_from(index).map_err(|_| {
+                LoadError::at(
+                    node.prop_loc("shape_index"),
+                    format!("shape_index must be ≥ 0, got {index}"),
+                )
+            })?;
+            meshio::read_serialized(&path, index)
+        }
+        .map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
+        if raw.indices.is_empty() {
+            self.warnings
+                .push(format!("{}: mesh has no faces", path.display()));
+        }
+        let normals = if face_normals { None } else { raw.normals };
+        Ok(Mesh::new(
+            raw.positions,
+            normals,
+            raw.uvs,
+            raw.indices,
+            to_world,
+            flip_normals,
+        ))
     }
 
     fn obj(&mut self, node: &Node, to_world: Mat4, flip_normals: bool) -> Result<Mesh, LoadError> {
