@@ -75,7 +75,10 @@ fn furnace_between_emitting_spheres_gives_le_over_one_minus_rho() {
         let var = film.variance_of_mean();
         for (m, v) in common::block_stats(film.width, film.height, &img, &var, 8) {
             let s = v.x.sqrt() as f64;
-            assert!((m.x as f64 - expected).abs() < 5.0 * s, "block mean {m} vs {expected} (σ {s})");
+            assert!(
+                (m.x as f64 - expected).abs() < 5.0 * s,
+                "block mean {m} vs {expected} (σ {s})"
+            );
         }
     }
 }

@@ -177,9 +177,11 @@ impl<'a> Builder<'a> {
                 })
             }
             "disk" => Geometry::Disk(Disk::new(to_world, flip_normals)),
-            other => return Err(node.error(format!(
+            other => {
+                return Err(node.error(format!(
                 "unknown shape plugin '{other}' (supported: obj, rectangle, cube, sphere, disk)"
-            ))),
+            )))
+            }
         };
         let shape_index = self.shapes.len() as u32;
         let mut bsdf = None;
