@@ -8,7 +8,13 @@
 //! Run: `cargo bench --bench bvh` (about a minute and a half on 2 cores). Each group measures
 //! for 3 s after a 1 s warm-up with 10 samples; pass a filter to run a subset, e.g.
 //! `cargo bench --bench bvh -- incoherent`.
+//!
+//! On a shared machine wall time measures the other users too. `BVH_BENCH_CLOCK=thread-cpu`
+//! times the (single-threaded) ray queries by the benchmark thread's CPU time instead
+//! (`CLOCK_THREAD_CPUTIME_ID`): time the thread was not scheduled is not counted, though cache
+//! pollution by other processes still is. The build group always uses wall time (it is parallel).
 
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use glam::{Mat4, Vec2, Vec3};
 use pathspace::camera::{FovAxis, PerspectiveCamera};
@@ -164,7 +170,69 @@ fn incoherent_rays(lo: Vec3, hi: Vec3, n: usize, seed: u64) -> Vec<Ray> {
         .collect()
 }
 
-fn configure(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>) {
+/// Wall time, or the calling thread's CPU time (`BVH_BENCH_CLOCK=thread-cpu`).
+#[derive(Clone, Copy, Debug)]
+enum Clock {
+    Wall,
+    ThreadCpu,
+}
+
+impl Clock {
+    fn from_env() -> Clock {
+        match std::env::var("BVH_BENCH_CLOCK").as_deref() {
+            Ok("thread-cpu") => {
+                println!("ray queries timed by thread CPU time (BVH_BENCH_CLOCK=thread-cpu)");
+                Clock::ThreadCpu
+            }
+            Ok("wall") | Err(_) => Clock::Wall,
+            Ok(other) => panic!("BVH_BENCH_CLOCK must be 'wall' or 'thread-cpu', got '{other}'"),
+        }
+    }
+
+    fn thread_cpu_now() -> Duration {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+        Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+    }
+}
+
+impl Measurement for Clock {
+    type Intermediate = (std::time::Instant, Duration);
+    type Value = Duration;
+
+    fn start(&self) -> Self::Intermediate {
+        match self {
+            Clock::Wall => (std::time::Instant::now(), Duration::ZERO),
+            Clock::ThreadCpu => (std::time::Instant::now(), Clock::thread_cpu_now()),
+        }
+    }
+    fn end(&self, (wall, cpu): Self::Intermediate) -> Duration {
+        match self {
+            Clock::Wall => wall.elapsed(),
+            Clock::ThreadCpu => Clock::thread_cpu_now().saturating_sub(cpu),
+        }
+    }
+    fn add(&self, a: &Duration, b: &Duration) -> Duration {
+        *a + *b
+    }
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+    fn to_f64(&self, v: &Duration) -> f64 {
+        v.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        static WALL: WallTime = WallTime;
+        WALL.formatter()
+    }
+}
+
+fn configure<M: Measurement>(g: &mut criterion::BenchmarkGroup<'_, M>) {
     // Flat sampling: every sample runs the same number of iterations, so a slow group (a 1M
     // build, 1M-triangle closest hits on a busy machine) still finishes near its 3 s.
     g.sample_size(10)
@@ -174,7 +242,13 @@ fn configure(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallT
 }
 
 /// Closest-hit and occlusion throughput of `accel` on the two ray sets.
-fn bench_queries(c: &mut Criterion, name: &str, accel: &Accel, coherent: &[Ray], random: &[Ray]) {
+fn bench_queries(
+    c: &mut Criterion<Clock>,
+    name: &str,
+    accel: &Accel,
+    coherent: &[Ray],
+    random: &[Ray],
+) {
     for (kind, rays) in [("coherent", coherent), ("incoherent", random)] {
         let hits = rays.iter().filter(|r| accel.intersect(r).is_some()).count();
         let occl = rays.iter().filter(|r| accel.occluded(r)).count();
@@ -216,7 +290,7 @@ fn bench_build(c: &mut Criterion) {
     g.finish();
 }
 
-fn bench_mesh(c: &mut Criterion) {
+fn bench_mesh(c: &mut Criterion<Clock>) {
     let shapes = mesh_shapes(N_1M);
     let accel = Accel::build(&shapes);
     println!(
@@ -239,7 +313,7 @@ fn bench_mesh(c: &mut Criterion) {
     bench_queries(c, "mesh_1M", &accel, &coherent, &random);
 }
 
-fn bench_cbox(c: &mut Criterion) {
+fn bench_cbox(c: &mut Criterion<Clock>) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/cbox/cbox.xml");
     if !path.exists() {
         println!(
@@ -267,5 +341,10 @@ fn bench_cbox(c: &mut Criterion) {
     bench_queries(c, "cbox", &scene.accel, &coherent, &random);
 }
 
-criterion_group!(benches, bench_mesh, bench_cbox, bench_build);
-criterion_main!(benches);
+criterion_group! {
+    name = queries;
+    config = Criterion::default().with_measurement(Clock::from_env());
+    targets = bench_mesh, bench_cbox
+}
+criterion_group!(build, bench_build);
+criterion_main!(queries, build);
