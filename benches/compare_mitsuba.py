@@ -46,7 +46,8 @@ def cmd_render(a):
         return time.perf_counter() - t, img
 
     out = dict(renderer="mitsuba", variant=a.variant, mitsuba=mi.__version__, spp=a.spp,
-               width=w, height=h, load_seconds=load_s, threads=dr.thread_count())
+               width=w, height=h, load_seconds=load_s, threads=dr.thread_count(),
+               loadavg_before=os.getloadavg()[0])
     jit = not a.variant.startswith("scalar")
     if jit:
         cold_s, _ = timed(a.spp, 0)
@@ -57,6 +58,7 @@ def cmd_render(a):
     else:
         s, img = timed(a.spp, 0)
         out.update(seconds=s)
+    out["loadavg_after"] = os.getloadavg()[0]
     arr = np.array(img, dtype=np.float64)[..., :3]
     out["mean_rgb"] = [float(x) for x in arr.reshape(-1, 3).mean(0)]
     if a.pathspace_exr:
@@ -81,6 +83,8 @@ def cmd_table(a):
     notes = [
         f"pathspace: {st['threads']} threads, {st['rays_per_second'] / 1e6:.2f} M rays/s "
         f"(incl. shadow rays), load {ps['load_seconds']:.2f} s, BVH {ps['bvh_build_seconds'] * 1e3:.1f} ms"
+        + (f"; 1-min load average {a.pathspace_loadavg[0]} before, {a.pathspace_loadavg[1]} after"
+           if a.pathspace_loadavg else "")
     ]
     means = []
     for path in a.mitsuba:
@@ -98,7 +102,8 @@ def cmd_table(a):
             cold = w * h * spp / m["cold_seconds"]
             rows.append((f"Mitsuba {m['mitsuba']}", f"{m['variant']} (cold: first render, JIT compile included)",
                          m["cold_seconds"], cold, f"{ps_rate / cold:.2f}"))
-        notes.append(f"Mitsuba {m['variant']}: {m['threads']} threads, load {m['load_seconds']:.2f} s")
+        notes.append(f"Mitsuba {m['variant']}: {m['threads']} threads, load {m['load_seconds']:.2f} s; "
+                     f"1-min load average {m['loadavg_before']:.2f} before, {m['loadavg_after']:.2f} after")
         means.append((m["variant"], m["mean_rgb"]))
         if "pathspace_mean_rgb" in m and not any(n == "pathspace" for n, _ in means):
             means.insert(0, ("pathspace", m["pathspace_mean_rgb"]))
@@ -133,6 +138,7 @@ def main():
     t = sub.add_parser("table")
     t.add_argument("--pathspace", required=True, help="pathspace's --stats JSON")
     t.add_argument("--scene-label", required=True)
+    t.add_argument("--pathspace-loadavg", nargs=2, help="1-min load average before and after")
     t.add_argument("mitsuba", nargs="*", help="JSON records of `render`")
     a = ap.parse_args()
     cmd_render(a) if a.cmd == "render" else cmd_table(a)

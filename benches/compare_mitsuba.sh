@@ -23,7 +23,9 @@
 #                        when missing and running as root, `apt-get install -y libllvm19`
 #   CARGO_TARGET_DIR     where `cargo build --release` puts pathspace (default target/)
 #
-# Everything rendered goes to a temporary directory that is removed on exit.
+# Everything rendered goes to a temporary directory that is removed on exit. The 1-min load
+# average before and after each renderer is printed: on a shared machine, compare runs with
+# similar load only.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -104,8 +106,10 @@ dargs=()
 for d in "${defines[@]+"${defines[@]}"}"; do dargs+=(-D "$d"); done
 
 echo "pathspace: $spp spp" >&2
+read -r load_before _ </proc/loadavg || load_before="?"
 "$bin" render "$scene" -o "$tmp/pathspace.exr" --spp "$spp" --threads "$threads" \
     --stats "$tmp/pathspace.json" --quiet "${dargs[@]+"${dargs[@]}"}"
+read -r load_after _ </proc/loadavg || load_after="?"
 
 # --- Mitsuba ----------------------------------------------------------------------------------
 records=()
@@ -123,4 +127,4 @@ done
 label="$(realpath --relative-to="$root" "$scene" 2>/dev/null || echo "$scene")"
 for d in "${defines[@]+"${defines[@]}"}"; do label+=" -D $d"; done
 python3 "$here/compare_mitsuba.py" table --pathspace "$tmp/pathspace.json" \
-    --scene-label "$label" "${records[@]+"${records[@]}"}"
+    --scene-label "$label" --pathspace-loadavg "$load_before" "$load_after" "${records[@]+"${records[@]}"}"
