@@ -6,9 +6,10 @@
 //!
 //! Parameters (Mitsuba 3 defaults): `material` ("none": η = 0, k = 1, a 100 % reflecting
 //! mirror), or `eta`/`k` (rgb or float textures; defaults 0 and 1), `specular_reflectance` (1).
-//! Named measured materials (Cu, Au, Ag, Al, …) are not supported yet:
-//! [`Conductor::from_material`] reports them as [`BsdfError::UnknownConductorMaterial`].
+//! Named measured materials (Cu, Au, Ag, Al, …): [`Conductor::from_material`], with the RGB values
+//! Mitsuba 3 renders with ([`super::conductor_materials`]).
 
+use super::conductor_materials::lookup_conductor;
 use super::fresnel::{fresnel_conductor, reflect};
 use super::{BsdfError, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
@@ -50,13 +51,12 @@ impl Conductor {
         }
     }
 
-    /// Conductor from a Mitsuba material name. Only "none" (perfect mirror) is supported so far;
-    /// any other name is an [`BsdfError::UnknownConductorMaterial`].
+    /// Conductor from a Mitsuba material name: "none" (perfect mirror) or one of
+    /// [`CONDUCTOR_MATERIALS`](super::conductor_materials::CONDUCTOR_MATERIALS) (case-sensitive,
+    /// as Mitsuba's file lookup); anything else is [`BsdfError::UnknownConductorMaterial`].
     pub fn from_material(name: &str) -> Result<Conductor, BsdfError> {
-        match name {
-            "none" => Ok(Conductor::default()),
-            _ => Err(BsdfError::UnknownConductorMaterial(name.to_string())),
-        }
+        let (eta, k) = material_eta_k(name)?;
+        Ok(Conductor::new(eta, k))
     }
 
     /// Always zero: the lobe is a Dirac delta.
@@ -97,6 +97,19 @@ impl Conductor {
     }
 }
 
+/// (η, k) textures of a Mitsuba conductor material name ("none": η = 0, k = 1).
+pub fn material_eta_k(name: &str) -> Result<(Texture, Texture), BsdfError> {
+    if name == "none" {
+        return Ok((Texture::gray(0.0), Texture::gray(1.0)));
+    }
+    let (e, k) = lookup_conductor(name)
+        .ok_or_else(|| BsdfError::UnknownConductorMaterial(name.to_string()))?;
+    Ok((
+        Texture::Constant(Rgb::from_array(e)),
+        Texture::Constant(Rgb::from_array(k)),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::fresnel::fresnel_conductor_scalar;
@@ -112,8 +125,12 @@ mod tests {
             Conductor::from_material("none").unwrap(),
             Conductor::default()
         );
-        let e = Conductor::from_material("Cu").unwrap_err();
-        assert_eq!(e.to_string(), "unknown conductor material 'Cu'");
+        let cu = Conductor::from_material("Cu").unwrap();
+        assert_eq!(cu.eta, Texture::Constant(Rgb::new(0.20100547, 0.92374951, 1.1022154)));
+        assert_eq!(cu.k, Texture::Constant(Rgb::new(3.9132621, 2.4530451, 2.1420898)));
+        assert_eq!(cu.specular_reflectance, Texture::gray(1.0));
+        let e = Conductor::from_material("Unobtainium").unwrap_err();
+        assert_eq!(e.to_string(), "unknown conductor material 'Unobtainium'");
     }
 
     #[test]

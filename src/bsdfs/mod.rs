@@ -1,7 +1,8 @@
 //! Bidirectional scattering distribution functions: the closed set of surface scattering
 //! models, dispatched through [`Bsdf`].
 //!
-//! Follows Mitsuba 3's BSDF plugins (`diffuse`, `dielectric`, `conductor`, `twosided`, `null`)
+//! Follows Mitsuba 3's BSDF plugins (`diffuse`, `dielectric`, `thindielectric`,
+//! `roughdielectric`, `conductor`, `roughconductor`, `plastic`, `roughplastic`, `twosided`, `null`)
 //! for the meaning of every parameter and default, with pbrt-v4's calling conventions:
 //! directions are in the local shading frame (normal = +z), both `wo` and `wi` point away from
 //! the surface, `wo` is the direction the path arrived from (towards the camera in
@@ -11,23 +12,42 @@
 //!
 //! Parameters and Mitsuba 3 defaults are listed on each model: [`Diffuse`] (`reflectance` 0.5),
 //! [`Dielectric`] (`int_ior` "bk7", `ext_ior` "air", `specular_reflectance`/`_transmittance`
-//! 1), [`Conductor`] (`material` "none", `specular_reflectance` 1), `twosided` (one or two
-//! nested BSDFs), `null`.
+//! 1), [`ThinDielectric`] (same IOR defaults), [`RoughDielectric`] (plus `distribution`
+//! "beckmann", `alpha` 0.1, `sample_visible` true), [`Conductor`] (`material` "none",
+//! `specular_reflectance` 1; named materials in [`conductor_materials`]), [`RoughConductor`],
+//! [`Plastic`] (`diffuse_reflectance` 0.5, `int_ior` "polypropylene", `nonlinear` false),
+//! [`RoughPlastic`], `twosided` (one or two nested BSDFs), `null`. Rough models share
+//! [`MicrofacetDistribution`].
 
 pub mod conductor;
+pub mod conductor_materials;
 pub mod dielectric;
 pub mod diffuse;
 pub mod fresnel;
 pub mod ior;
+pub mod microfacet;
 pub mod null;
+pub mod plastic;
+pub mod roughconductor;
+pub mod roughdielectric;
+pub mod roughplastic;
+pub mod thindielectric;
 pub mod twosided;
 
+#[cfg(test)]
+mod mitsuba_refs;
 #[cfg(test)]
 mod test_util;
 
 pub use conductor::Conductor;
 pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
+pub use microfacet::{MicrofacetDistribution, MicrofacetKind};
+pub use roughconductor::RoughConductor;
+pub use plastic::Plastic;
+pub use roughdielectric::RoughDielectric;
+pub use roughplastic::RoughPlastic;
+pub use thindielectric::ThinDielectric;
 
 use crate::math::Rgb;
 use glam::{Vec2, Vec3};
@@ -180,6 +200,8 @@ pub enum BsdfError {
     UnknownIor(String),
     #[error("invalid indices of refraction int_ior = {int_ior}, ext_ior = {ext_ior}: both must be positive and finite")]
     InvalidIor { int_ior: f32, ext_ior: f32 },
+    #[error("roughplastic: anisotropic microfacet distributions are not supported")]
+    AnisotropicRoughPlastic,
     #[error("twosided: only materials without a transmission component can be nested")]
     TwoSidedTransmission,
 }
@@ -190,6 +212,11 @@ pub enum Bsdf {
     Diffuse(Diffuse),
     Dielectric(Dielectric),
     Conductor(Conductor),
+    RoughConductor(RoughConductor),
+    RoughDielectric(RoughDielectric),
+    ThinDielectric(ThinDielectric),
+    Plastic(Plastic),
+    RoughPlastic(RoughPlastic),
     /// Front (used for wo.z ≥ 0) and back (wo.z < 0, evaluated in the mirrored frame).
     TwoSided(Box<Bsdf>, Box<Bsdf>),
     /// Index-matched boundary: light passes straight through.
@@ -213,6 +240,11 @@ impl Bsdf {
             Bsdf::Diffuse(b) => b.eval(wo, wi, uv, mode),
             Bsdf::Dielectric(b) => b.eval(wo, wi, uv, mode),
             Bsdf::Conductor(b) => b.eval(wo, wi, uv, mode),
+            Bsdf::RoughConductor(b) => b.eval(wo, wi, uv, mode),
+            Bsdf::RoughDielectric(b) => b.eval(wo, wi, uv, mode),
+            Bsdf::ThinDielectric(b) => b.eval(wo, wi, uv, mode),
+            Bsdf::Plastic(b) => b.eval(wo, wi, uv, mode),
+            Bsdf::RoughPlastic(b) => b.eval(wo, wi, uv, mode),
             Bsdf::TwoSided(front, back) => twosided::eval(front, back, wo, wi, uv, mode),
             Bsdf::Null => null::eval(wo, wi, uv, mode),
         }
@@ -225,6 +257,11 @@ impl Bsdf {
             Bsdf::Diffuse(b) => b.pdf_solid_angle(wo, wi, uv, mode),
             Bsdf::Dielectric(b) => b.pdf_solid_angle(wo, wi, uv, mode),
             Bsdf::Conductor(b) => b.pdf_solid_angle(wo, wi, uv, mode),
+            Bsdf::RoughConductor(b) => b.pdf_solid_angle(wo, wi, uv, mode),
+            Bsdf::RoughDielectric(b) => b.pdf_solid_angle(wo, wi, uv, mode),
+            Bsdf::ThinDielectric(b) => b.pdf_solid_angle(wo, wi, uv, mode),
+            Bsdf::Plastic(b) => b.pdf_solid_angle(wo, wi, uv, mode),
+            Bsdf::RoughPlastic(b) => b.pdf_solid_angle(wo, wi, uv, mode),
             Bsdf::TwoSided(front, back) => twosided::pdf_solid_angle(front, back, wo, wi, uv, mode),
             Bsdf::Null => null::pdf_solid_angle(wo, wi, uv, mode),
         }
@@ -245,6 +282,11 @@ impl Bsdf {
             Bsdf::Diffuse(b) => b.sample(wo, uv, u_lobe, u, mode),
             Bsdf::Dielectric(b) => b.sample(wo, uv, u_lobe, u, mode),
             Bsdf::Conductor(b) => b.sample(wo, uv, u_lobe, u, mode),
+            Bsdf::RoughConductor(b) => b.sample(wo, uv, u_lobe, u, mode),
+            Bsdf::RoughDielectric(b) => b.sample(wo, uv, u_lobe, u, mode),
+            Bsdf::ThinDielectric(b) => b.sample(wo, uv, u_lobe, u, mode),
+            Bsdf::Plastic(b) => b.sample(wo, uv, u_lobe, u, mode),
+            Bsdf::RoughPlastic(b) => b.sample(wo, uv, u_lobe, u, mode),
             Bsdf::TwoSided(front, back) => twosided::sample(front, back, wo, uv, u_lobe, u, mode),
             Bsdf::Null => null::sample(wo, uv, u_lobe, u, mode),
         };
@@ -265,6 +307,11 @@ impl Bsdf {
             Bsdf::Diffuse(_) => Diffuse::FLAGS,
             Bsdf::Dielectric(_) => Dielectric::FLAGS,
             Bsdf::Conductor(_) => Conductor::FLAGS,
+            Bsdf::RoughConductor(_) => RoughConductor::FLAGS,
+            Bsdf::RoughDielectric(_) => RoughDielectric::FLAGS,
+            Bsdf::ThinDielectric(_) => ThinDielectric::FLAGS,
+            Bsdf::Plastic(_) => Plastic::FLAGS,
+            Bsdf::RoughPlastic(_) => RoughPlastic::FLAGS,
             Bsdf::TwoSided(front, back) => front.flags() | back.flags(),
             Bsdf::Null => null::FLAGS,
         }

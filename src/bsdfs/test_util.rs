@@ -3,7 +3,7 @@
 //! Test-only; fixed seeds.
 
 use super::{Bsdf, LobeFlags, TransportMode};
-use crate::math::chi2::{chi2_test_directions, Chi2Result};
+use crate::math::chi2::{chi2_test_directions, Chi2Result, Chi2Test};
 use glam::{Vec2, Vec3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -50,6 +50,58 @@ pub fn chi2_bsdf(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, seed: u64) -> Chi2R
         1_000_000,
         10,
         20,
+        seed,
+    )
+}
+
+/// Chi-square test in a rotated frame whose pole is perpendicular to the plane of `w` and +z,
+/// so that lobes around +z, −z, `w` and their mirror/refraction images (all in that plane) lie
+/// on the grid's equator, where its cells are smallest; 20 × 40 cells. Rotations preserve solid
+/// angle, so the pdf is unchanged. `quad_subdiv`: quadrature sub-intervals per cell and axis
+/// (16 suffices for α ≥ 0.1; 32 for α = 0.05 at grazing angles). Used for peaked lobes (α ≲ 0.1) that the default polar grid
+/// cannot integrate near the pole.
+pub fn chi2_rotated(
+    mut sample: impl FnMut(Vec2, f32) -> Option<Vec3>,
+    pdf: impl Fn(Vec3) -> f32,
+    w: Vec3,
+    n_samples: usize,
+    quad_subdiv: usize,
+    seed: u64,
+) -> Chi2Result {
+    let c = Vec3::Z.cross(w);
+    let pole = if c.length() > 1e-3 { c.normalize() } else { Vec3::X };
+    let (x, y) = (Vec3::Z, pole.cross(Vec3::Z));
+    let to_local = move |v: Vec3| Vec3::new(v.dot(x), v.dot(y), v.dot(pole));
+    let to_world = move |v: Vec3| x * v.x + y * v.y + pole * v.z;
+    Chi2Test {
+        n_samples,
+        res_theta: 20,
+        res_phi: 40,
+        seed,
+        quad_subdiv,
+        ..Chi2Test::default()
+    }
+    .run(|u, ul| sample(u, ul).map(to_local), |v| pdf(to_world(v)))
+}
+
+/// [`chi2_bsdf`] on the rotated grid of [`chi2_rotated`].
+pub fn chi2_bsdf_rotated(
+    bsdf: &Bsdf,
+    wo: Vec3,
+    mode: TransportMode,
+    quad_subdiv: usize,
+    seed: u64,
+) -> Chi2Result {
+    chi2_rotated(
+        |u, u_lobe| {
+            bsdf.sample(wo, UV, u_lobe, u, mode)
+                .filter(|s| !s.lobe.is_delta())
+                .map(|s| s.wi)
+        },
+        |wi| bsdf.pdf_solid_angle(wo, wi, UV, mode),
+        wo,
+        1_000_000,
+        quad_subdiv,
         seed,
     )
 }
