@@ -107,7 +107,7 @@ pub fn chi2_bsdf_rotated(
 }
 
 /// For every sample: non-delta lobes satisfy eval = f and pdf_solid_angle = pdf (1e-4
-/// relative); delta lobes have eval = 0 and pdf_solid_angle = 0. Returns how many samples were
+/// relative); delta lobes of purely delta BSDFs have eval = 0 and pdf_solid_angle = 0. Returns how many samples were
 /// returned.
 pub fn check_consistency(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, seed: u64) -> usize {
     let mut rng = rng(seed);
@@ -131,6 +131,10 @@ pub fn check_consistency(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, s
         let f = bsdf.eval(wo, s.wi, UV, mode);
         let pdf = bsdf.pdf_solid_angle(wo, s.wi, UV, mode);
         if s.lobe.is_delta() {
+            if bsdf.flags().has_non_delta() {
+                // Mixed BSDF (plastic): eval/pdf describe the other lobes only.
+                continue;
+            }
             assert_eq!(
                 (f, pdf),
                 (Vec3::ZERO, 0.0),
