@@ -126,8 +126,15 @@ mod tests {
             Conductor::default()
         );
         let cu = Conductor::from_material("Cu").unwrap();
-        assert_eq!(cu.eta, Texture::Constant(Rgb::new(0.20100547, 0.92374951, 1.1022154)));
-        assert_eq!(cu.k, Texture::Constant(Rgb::new(3.9132621, 2.4530451, 2.1420898)));
+        let (e, k) = super::super::conductor_materials::lookup_conductor("Cu").unwrap();
+        assert_eq!(cu.eta, Texture::Constant(Rgb::from_array(e)));
+        assert_eq!(cu.k, Texture::Constant(Rgb::from_array(k)));
+        assert!(
+            (cu.eta.eval(UV) - Rgb::new(0.201, 0.924, 1.102))
+                .abs()
+                .max_element()
+                < 1e-3
+        );
         assert_eq!(cu.specular_reflectance, Texture::gray(1.0));
         let e = Conductor::from_material("Unobtainium").unwrap_err();
         assert_eq!(e.to_string(), "unknown conductor material 'Unobtainium'");

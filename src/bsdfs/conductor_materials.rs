@@ -10,6 +10,9 @@
 //! k = 1, a perfect mirror) is not in the table; see [`super::Conductor::from_material`].
 
 /// (name, η per RGB channel, k per RGB channel), Mitsuba 3.9.1 `scalar_rgb`, Mitsuba's order.
+/// Printed to 8 significant digits (round-trips the f32 values Mitsuba holds).
+#[rustfmt::skip]
+#[allow(clippy::excessive_precision)]
 pub const CONDUCTOR_MATERIALS: &[(&str, [f32; 3], [f32; 3])] = &[
     ("a-C", [2.9440458, 2.2271364, 1.9681617], [0.88746488, 0.79929852, 0.81528997]),
     ("Ag", [0.15527619, 0.11672796, 0.13838764], [4.8283544, 3.1222224, 2.1469011]),
@@ -66,7 +69,9 @@ mod tests {
     fn table() {
         assert_eq!(CONDUCTOR_MATERIALS.len(), 37);
         let (e, k) = lookup_conductor("Cu").unwrap();
-        assert_eq!(e, [0.20100547, 0.92374951, 1.1022154]);
+        #[allow(clippy::excessive_precision)]
+        let cu = [0.20100547, 0.92374951, 1.1022154];
+        assert_eq!(e, cu);
         assert_eq!(k, [3.9132621, 2.4530451, 2.1420898]);
         assert!(lookup_conductor("cu").is_none() && lookup_conductor("none").is_none());
         for (n, e, k) in CONDUCTOR_MATERIALS {

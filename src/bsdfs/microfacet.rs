@@ -198,10 +198,7 @@ impl MicrofacetDistribution {
         let (sin_phi, cos_phi) = if r <= 1e-7 {
             (0.0, 1.0)
         } else {
-            (
-                (wi_p.y / r).clamp(-1.0, 1.0),
-                (wi_p.x / r).clamp(-1.0, 1.0),
-            )
+            ((wi_p.y / r).clamp(-1.0, 1.0), (wi_p.x / r).clamp(-1.0, 1.0))
         };
         // 2. Slopes of the visible normals of the α = 1 distribution seen from θ_i' (φ = 0).
         let slope = match self.kind {
@@ -267,7 +264,8 @@ fn sample_visible_11_beckmann(cos_theta_i: f32, u: Vec2) -> Vec2 {
     let uy = (u.y as f64).clamp(1e-6, 1.0 - 1e-6);
     let mut x = maxval - (maxval + 1.0) * erf((-ux.ln()).sqrt());
     // Normalisation of the CDF.
-    let target = ux * (1.0 + maxval + inv_sqrt_pi * tan_theta_i * (-cot_theta_i * cot_theta_i).exp());
+    let target =
+        ux * (1.0 + maxval + inv_sqrt_pi * tan_theta_i * (-cot_theta_i * cot_theta_i).exp());
     for _ in 0..3 {
         let slope = erfinv(x);
         let value = 1.0 + x + inv_sqrt_pi * tan_theta_i * (-slope * slope).exp() - target;
@@ -375,11 +373,18 @@ mod tests {
         for i in -999..=999 {
             let y = i as f64 / 1000.0;
             let x = erfinv(y);
-            assert!((erf(x) - y).abs() <= 1e-6 * y.abs().max(1e-3), "{y}: {}", erf(x));
+            assert!(
+                (erf(x) - y).abs() <= 1e-6 * y.abs().max(1e-3),
+                "{y}: {}",
+                erf(x)
+            );
         }
         for y in [0.9999, 0.999_999, -0.999_999_9] {
             let x = erfinv(y);
-            assert!(((1.0 - erf(x).abs()) / (1.0 - y.abs()) - 1.0).abs() < 1e-3, "{y}");
+            assert!(
+                ((1.0 - erf(x).abs()) / (1.0 - y.abs()) - 1.0).abs() < 1e-3,
+                "{y}"
+            );
         }
     }
 

@@ -14,6 +14,7 @@ const RAD: TransportMode = TransportMode::Radiance;
 const IMP: TransportMode = TransportMode::Importance;
 
 /// (kind, α_u, α_v, material, wo, wi, eval·cos, pdf).
+#[rustfmt::skip]
 pub const ROUGHCONDUCTOR: &[(MicrofacetKind, f32, f32, &str, [f32; 3], [f32; 3], [f32; 3], f32)] = &[
     (MicrofacetKind::Beckmann, 0.3, 0.3, "Cu", [0.3, 0.2, 0.9], [-0.4, 0.1, 0.8], [0.6521548628807068, 0.4245634078979492, 0.3498966097831726], 0.6851047873497009),
     (MicrofacetKind::Beckmann, 0.3, 0.3, "Cu", [0.9, 0.1, 0.2], [-0.7, -0.2, 0.5], [1.8087940216064453, 1.2213070392608643, 1.056753158569336], 1.917095422744751),
@@ -42,6 +43,7 @@ pub const ROUGHCONDUCTOR: &[(MicrofacetKind, f32, f32, &str, [f32; 3], [f32; 3],
 ];
 
 /// (kind, α_u, α_v, mode, wo, wi, eval·cos (grey), pdf).
+#[rustfmt::skip]
 pub const ROUGHDIELECTRIC: &[(MicrofacetKind, f32, f32, TransportMode, [f32; 3], [f32; 3], f32, f32)] = &[
     (MicrofacetKind::Beckmann, 0.3, 0.3, RAD, [0.3, 0.2, 0.9], [-0.4, 0.1, 0.8], 0.027696160599589348, 0.0276961587369442),
     (MicrofacetKind::Beckmann, 0.3, 0.3, RAD, [0.3, 0.2, 0.9], [-0.2, -0.1, -0.9], 10.705208778381348, 24.086719512939453),
@@ -94,6 +96,7 @@ pub const ROUGHDIELECTRIC: &[(MicrofacetKind, f32, f32, TransportMode, [f32; 3],
 ];
 
 /// (nonlinear, wo, wi, eval·cos, pdf) of `plastic`.
+#[rustfmt::skip]
 pub const PLASTIC: &[(bool, [f32; 3], [f32; 3], [f32; 3], f32)] = &[
     (false, [0.3, 0.2, 0.9], [-0.4, 0.1, 0.8], [0.057470567524433136, 0.14367641508579254, 0.22988227009773254], 0.26167383790016174),
     (false, [0.9, 0.1, 0.2], [-0.7, -0.2, 0.5], [0.025413760915398598, 0.06353440135717392, 0.10165504366159439], 0.09465464949607849),
@@ -104,6 +107,7 @@ pub const PLASTIC: &[(bool, [f32; 3], [f32; 3], [f32; 3], f32)] = &[
 ];
 
 /// (kind, α, nonlinear, wo, wi, eval·cos, pdf) of `roughplastic`.
+#[rustfmt::skip]
 pub const ROUGHPLASTIC: &[(MicrofacetKind, f32, bool, [f32; 3], [f32; 3], [f32; 3], f32)] = &[
     (MicrofacetKind::Beckmann, 0.05, false, [0.3, 0.2, 0.9], [-0.4, 0.1, 0.8], [0.055987823754549026, 0.1399683654308319, 0.22394892573356628], 0.26165780425071716),
     (MicrofacetKind::Beckmann, 0.05, false, [0.9, 0.1, 0.2], [-0.7, -0.2, 0.5], [0.02485084906220436, 0.06212712451815605, 0.09940339624881744], 0.0952497199177742),

@@ -43,8 +43,8 @@ pub use conductor::Conductor;
 pub use dielectric::Dielectric;
 pub use diffuse::Diffuse;
 pub use microfacet::{MicrofacetDistribution, MicrofacetKind};
-pub use roughconductor::RoughConductor;
 pub use plastic::Plastic;
+pub use roughconductor::RoughConductor;
 pub use roughdielectric::RoughDielectric;
 pub use roughplastic::RoughPlastic;
 pub use thindielectric::ThinDielectric;
@@ -371,6 +371,26 @@ mod tests {
             LobeFlags::DELTA_REFLECTION
         );
         assert_eq!(Bsdf::Null.flags(), LobeFlags::NULL);
+        assert_eq!(
+            Bsdf::RoughConductor(RoughConductor::default()).flags(),
+            LobeFlags::GLOSSY_REFLECTION
+        );
+        assert_eq!(
+            Bsdf::RoughDielectric(RoughDielectric::default()).flags(),
+            LobeFlags::GLOSSY_REFLECTION | LobeFlags::GLOSSY_TRANSMISSION
+        );
+        assert_eq!(
+            Bsdf::ThinDielectric(ThinDielectric::default()).flags(),
+            LobeFlags::DELTA_REFLECTION | LobeFlags::NULL
+        );
+        assert_eq!(
+            Bsdf::Plastic(Plastic::default()).flags(),
+            LobeFlags::DELTA_REFLECTION | LobeFlags::DIFFUSE_REFLECTION
+        );
+        assert_eq!(
+            Bsdf::RoughPlastic(RoughPlastic::default()).flags(),
+            LobeFlags::GLOSSY_REFLECTION | LobeFlags::DIFFUSE_REFLECTION
+        );
         assert!(Bsdf::Null.is_null() && !Bsdf::Diffuse(Diffuse::default()).is_null());
     }
 }

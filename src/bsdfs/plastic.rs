@@ -45,8 +45,14 @@ pub struct Plastic {
 impl Default for Plastic {
     /// Polypropylene in air, ρ = 0.5.
     fn default() -> Self {
-        Plastic::new(1.49, 1.000277, Texture::gray(0.5), Texture::gray(1.0), false)
-            .expect("default IORs are valid")
+        Plastic::new(
+            1.49,
+            1.000277,
+            Texture::gray(0.5),
+            Texture::gray(1.0),
+            false,
+        )
+        .expect("default IORs are valid")
     }
 }
 
@@ -202,7 +208,10 @@ mod tests {
     #[test]
     fn defaults() {
         let p = Plastic::default();
-        assert_eq!(p, Plastic::from_names("polypropylene", "air", 0.5.into(), 1.0.into(), false).unwrap());
+        assert_eq!(
+            p,
+            Plastic::from_names("polypropylene", "air", 0.5.into(), 1.0.into(), false).unwrap()
+        );
         assert!((p.specular_sampling_weight - 1.0 / 1.5).abs() < 1e-6);
         // Fit vs numerical integration of 2∫F cos: within 1 %.
         for eta in [1.0 / 1.49, 1.49, 1.0 / 1.33, 2.0] {
@@ -234,7 +243,9 @@ mod tests {
             }
         }
         let b = Bsdf::Plastic(plastic(false));
-        assert!(b.sample(dir(100.0, 0.0), UV, 0.5, Vec2::splat(0.5), RAD).is_none());
+        assert!(b
+            .sample(dir(100.0, 0.0), UV, 0.5, Vec2::splat(0.5), RAD)
+            .is_none());
         assert_eq!(b.eval(dir(10.0, 0.0), dir(100.0, 0.0), UV, RAD), Rgb::ZERO);
     }
 
@@ -250,7 +261,11 @@ mod tests {
             let n = 100_000;
             let (r, _, _) = lobe_counts_delta(&b, wo, n, 90 + i as u64);
             let sigma = (n as f64 * ps * (1.0 - ps)).sqrt();
-            assert!((r as f64 - n as f64 * ps).abs() <= 4.0 * sigma, "θ {t}: {r} vs {}", n as f64 * ps);
+            assert!(
+                (r as f64 - n as f64 * ps).abs() <= 4.0 * sigma,
+                "θ {t}: {r} vs {}",
+                n as f64 * ps
+            );
         }
     }
 
@@ -275,7 +290,10 @@ mod tests {
         for &(nl, wo, wi, expect, pdf) in crate::bsdfs::mitsuba_refs::PLASTIC {
             let rho = Texture::Constant(Rgb::new(0.2, 0.5, 0.8));
             let b = Plastic::from_names("polypropylene", "air", rho, 1.0.into(), nl).unwrap();
-            let (wo, wi) = (Vec3::from_array(wo).normalize(), Vec3::from_array(wi).normalize());
+            let (wo, wi) = (
+                Vec3::from_array(wo).normalize(),
+                Vec3::from_array(wi).normalize(),
+            );
             let v = b.eval(wo, wi, UV, RAD) * wi.z;
             for c in 0..3 {
                 assert!(rel_close(v[c], expect[c], 1e-4), "{nl}: {v} vs {expect:?}");

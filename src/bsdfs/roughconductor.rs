@@ -39,7 +39,11 @@ pub struct RoughConductor {
 impl Default for RoughConductor {
     /// Mitsuba's defaults: material "none", Beckmann, α = 0.1.
     fn default() -> Self {
-        RoughConductor::new(MicrofacetDistribution::default(), Texture::gray(0.0), Texture::gray(1.0))
+        RoughConductor::new(
+            MicrofacetDistribution::default(),
+            Texture::gray(0.0),
+            Texture::gray(1.0),
+        )
     }
 }
 
@@ -196,9 +200,18 @@ mod tests {
             let md = MicrofacetDistribution::new(k, au, av, true);
             let b = Bsdf::RoughConductor(RoughConductor::new(md, 0.0.into(), 1.0.into()));
             for (j, &t) in THETAS.iter().enumerate() {
-                let (mean, sigma) =
-                    furnace(&b, dir(t, 30.0), RAD, 100_000, 500 + (i * 10 + j) as u64, |_| 1.0);
-                assert!(mean <= 1.0 + 4.0 * sigma + 1e-6, "{k:?} {au} θ {t}: {mean} ± {sigma}");
+                let (mean, sigma) = furnace(
+                    &b,
+                    dir(t, 30.0),
+                    RAD,
+                    100_000,
+                    500 + (i * 10 + j) as u64,
+                    |_| 1.0,
+                );
+                assert!(
+                    mean <= 1.0 + 4.0 * sigma + 1e-6,
+                    "{k:?} {au} θ {t}: {mean} ± {sigma}"
+                );
                 if au == 0.05 && t <= 45.0 {
                     assert!(mean > 0.99, "{k:?} {au} θ {t}: {mean} ± {sigma}");
                 }
@@ -219,13 +232,18 @@ mod tests {
                 let wi = crate::math::warp::sample_uniform_hemisphere(v);
                 let (a, c) = (b.eval(wo, wi, UV, RAD), b.eval(wi, wo, UV, RAD));
                 // F(wo·h) = F(wi·h): exactly symmetric up to rounding.
-                assert!((a - c).abs().max_element() <= 1e-4 * a.max_element().max(1e-3), "{a} {c}");
+                assert!(
+                    (a - c).abs().max_element() <= 1e-4 * a.max_element().max(1e-3),
+                    "{a} {c}"
+                );
                 let below = Vec3::new(wi.x, wi.y, -wi.z);
                 assert_eq!(b.eval(wo, below, UV, RAD), Rgb::ZERO);
                 assert_eq!(b.eval(below, wo, UV, RAD), Rgb::ZERO);
                 assert_eq!(b.pdf_solid_angle(below, wo, UV, RAD), 0.0);
             }
-            assert!(b.sample(dir(120.0, 0.0), UV, 0.5, Vec2::splat(0.3), RAD).is_none());
+            assert!(b
+                .sample(dir(120.0, 0.0), UV, 0.5, Vec2::splat(0.3), RAD)
+                .is_none());
         }
     }
 
@@ -235,7 +253,12 @@ mod tests {
         for k in KINDS {
             for a in [1e-4, 1e-3, 1.0] {
                 let b = rc(k, a, a);
-                for wo in [dir(0.0, 0.0), dir(89.99, 10.0), dir_cos(1e-6, 50.0), dir_cos(1e-8, 0.0)] {
+                for wo in [
+                    dir(0.0, 0.0),
+                    dir(89.99, 10.0),
+                    dir_cos(1e-6, 50.0),
+                    dir_cos(1e-8, 0.0),
+                ] {
                     for _ in 0..2000 {
                         let (ul, u) = rand_u(&mut rng);
                         if let Some(s) = b.sample(wo, UV, ul, u, RAD) {
@@ -259,13 +282,22 @@ mod tests {
         for &(kind, alpha_u, alpha_v, material, wo, wi, expect, pdf) in refs {
             let md = MicrofacetDistribution::new(kind, alpha_u, alpha_v, true);
             let b = RoughConductor::from_material(md, material).unwrap();
-            let (wo, wi) = (Vec3::from_array(wo).normalize(), Vec3::from_array(wi).normalize());
+            let (wo, wi) = (
+                Vec3::from_array(wo).normalize(),
+                Vec3::from_array(wi).normalize(),
+            );
             let v = b.eval(wo, wi, UV, RAD) * wi.z;
             for c in 0..3 {
-                assert!(rel_close(v[c], expect[c], 2e-3), "{kind:?} {material}: {v} vs {expect:?}");
+                assert!(
+                    rel_close(v[c], expect[c], 2e-3),
+                    "{kind:?} {material}: {v} vs {expect:?}"
+                );
             }
             let p = b.pdf_solid_angle(wo, wi, UV, RAD);
-            assert!(rel_close(p, pdf, 2e-3), "{kind:?} {material}: pdf {p} vs {pdf}");
+            assert!(
+                rel_close(p, pdf, 2e-3),
+                "{kind:?} {material}: pdf {p} vs {pdf}"
+            );
         }
     }
 }

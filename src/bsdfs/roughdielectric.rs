@@ -101,13 +101,17 @@ impl RoughDielectric {
             return (Rgb::ZERO, 0.0);
         }
         let reflect = cos_o * cos_i > 0.0;
-        let eta = if cos_o > 0.0 { self.eta } else { 1.0 / self.eta };
+        let eta = if cos_o > 0.0 {
+            self.eta
+        } else {
+            1.0 / self.eta
+        };
         let mut m = (wo + wi * if reflect { 1.0 } else { eta }).normalize();
         if m.z < 0.0 {
             m = -m;
         }
         let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
-        if !(dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0) || !m.is_finite() {
+        if !(dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 && m.is_finite()) {
             return (Rgb::ZERO, 0.0);
         }
         let md = &self.distribution;
@@ -271,12 +275,18 @@ mod tests {
             for (j, wo) in wos().into_iter().enumerate() {
                 let seed = 800 + (i * 10 + j) as u64;
                 let (mean, sigma) = furnace(&b, wo, IMP, 100_000, seed, |_| 1.0);
-                assert!(mean <= 1.0 + 4.0 * sigma + 1e-6, "{k:?} {au} wo {wo}: {mean} ± {sigma}");
+                assert!(
+                    mean <= 1.0 + 4.0 * sigma + 1e-6,
+                    "{k:?} {au} wo {wo}: {mean} ± {sigma}"
+                );
                 if au == 0.05 && wo.z.abs() > 0.5 {
                     assert!(mean > 0.99, "{k:?} {au} wo {wo}: {mean} ± {sigma}");
                 }
                 let (mr, sr) = furnace(&b, wo, RAD, 100_000, seed, |s| s.eta * s.eta);
-                assert!((mr - mean).abs() <= 1e-4 * mean + 1e-6, "{mr} ± {sr} vs {mean}");
+                assert!(
+                    (mr - mean).abs() <= 1e-4 * mean + 1e-6,
+                    "{mr} ± {sr} vs {mean}"
+                );
             }
         }
     }
@@ -297,10 +307,16 @@ mod tests {
                 let eta_i: f32 = if wi.z > 0.0 { 1.0 } else { 1.5 };
                 let a = b.eval(wo, wi, UV, RAD).x / eta_o.powi(2);
                 let c = b.eval(wi, wo, UV, RAD).x / eta_i.powi(2);
-                assert!((a - c).abs() <= 1e-3 * a.max(c) + 1e-7, "{wo} {wi}: {a} vs {c}");
+                assert!(
+                    (a - c).abs() <= 1e-3 * a.max(c) + 1e-7,
+                    "{wo} {wi}: {a} vs {c}"
+                );
                 let ai = b.eval(wo, wi, UV, IMP).x / eta_i.powi(2);
                 let ci = b.eval(wi, wo, UV, IMP).x / eta_o.powi(2);
-                assert!((ai - ci).abs() <= 1e-3 * ai.max(ci) + 1e-7, "{wo} {wi}: {ai} vs {ci}");
+                assert!(
+                    (ai - ci).abs() <= 1e-3 * ai.max(ci) + 1e-7,
+                    "{wo} {wi}: {ai} vs {ci}"
+                );
             }
         }
     }
@@ -339,15 +355,25 @@ mod tests {
     /// Mitsuba 3.9.1 values (see [`crate::bsdfs::mitsuba_refs`]).
     #[test]
     fn matches_mitsuba() {
-        for &(kind, au, av, mode, wo, wi, expect, pdf) in crate::bsdfs::mitsuba_refs::ROUGHDIELECTRIC
+        for &(kind, au, av, mode, wo, wi, expect, pdf) in
+            crate::bsdfs::mitsuba_refs::ROUGHDIELECTRIC
         {
             let md = MicrofacetDistribution::new(kind, au, av, true);
             let b = RoughDielectric::new(md, 1.5, 1.0).unwrap();
-            let (wo, wi) = (Vec3::from_array(wo).normalize(), Vec3::from_array(wi).normalize());
+            let (wo, wi) = (
+                Vec3::from_array(wo).normalize(),
+                Vec3::from_array(wi).normalize(),
+            );
             let v = b.eval(wo, wi, UV, mode).x * wi.z.abs();
             let p = b.pdf_solid_angle(wo, wi, UV, mode);
-            assert!(rel_close(v, expect, 2e-3), "{kind:?} {au} {av} {mode:?} {wo} {wi}: {v} vs {expect}");
-            assert!(rel_close(p, pdf, 2e-3), "{kind:?} {au} {av} {mode:?} {wo} {wi}: pdf {p} vs {pdf}");
+            assert!(
+                rel_close(v, expect, 2e-3),
+                "{kind:?} {au} {av} {mode:?} {wo} {wi}: {v} vs {expect}"
+            );
+            assert!(
+                rel_close(p, pdf, 2e-3),
+                "{kind:?} {au} {av} {mode:?} {wo} {wi}: pdf {p} vs {pdf}"
+            );
         }
     }
 }

@@ -11,8 +11,9 @@
 //!   ∫ G1(wr, m) F(wi·m, 1/η) over the visible normals (Mitsuba's `eval_reflectance`, 128²).
 //!
 //! One-sided (wo.z > 0, wi.z > 0), with h = (wo + wi)/|wo + wi|:
-//! f = F(wo·h)·D(h)·G(wo, wi, h)/(4 cos θ_o cos θ_i)·`specular_reflectance`
-//!   + ρ/(1 − R_int)·T(cos θ_o)·T(cos θ_i)/(η² π)  (`nonlinear`: ρ/(1 − ρ R_int)).
+//! f = F(wo·h)·D(h)·G(wo, wi, h)/(4 cos θ_o cos θ_i)·`specular_reflectance` plus the diffuse
+//! term ρ/(1 − R_int)·T(cos θ_o)·T(cos θ_i)/(η² π) (`nonlinear`: ρ/(1 − ρ R_int)).
+//!
 //! Lobe selection (Mitsuba's): with w = s̄/(d̄ + s̄) the specular lobe is sampled with
 //! P_s = (1 − T_o) w/((1 − T_o) w + T_o (1 − w)), else the cosine-weighted diffuse lobe; the pdf
 //! is the mixture. The microfacet distribution is isotropic (Mitsuba rejects anisotropic ones).
@@ -195,7 +196,10 @@ impl RoughPlastic {
     pub fn transmittance(&self, cos_theta: f32) -> f32 {
         let x = cos_theta * (TRANSMITTANCE_RES - 1) as f32;
         let i = (x as usize).min(TRANSMITTANCE_RES - 2);
-        let (v0, v1) = (self.external_transmittance[i], self.external_transmittance[i + 1]);
+        let (v0, v1) = (
+            self.external_transmittance[i],
+            self.external_transmittance[i + 1],
+        );
         v0 + (v1 - v0) * (x - i as f32)
     }
 
@@ -257,7 +261,10 @@ impl RoughPlastic {
             if pdf_m <= 0.0 {
                 return None;
             }
-            ((2.0 * wo.dot(m) * m - wo).normalize(), LobeFlags::GLOSSY_REFLECTION)
+            (
+                (2.0 * wo.dot(m) * m - wo).normalize(),
+                LobeFlags::GLOSSY_REFLECTION,
+            )
         } else {
             (sample_cosine_hemisphere(u), LobeFlags::DIFFUSE_REFLECTION)
         };
@@ -305,7 +312,10 @@ mod tests {
         let gl = gauss_legendre(32);
         let s: f64 = gl.iter().map(|&(_, w)| w).sum();
         let x4: f64 = gl.iter().map(|&(x, w)| w * x.powi(4)).sum();
-        assert!((s - 2.0).abs() < 1e-12 && (x4 - 0.4).abs() < 1e-12, "{s} {x4}");
+        assert!(
+            (s - 2.0).abs() < 1e-12 && (x4 - 0.4).abs() < 1e-12,
+            "{s} {x4}"
+        );
         let p = RoughPlastic::default();
         // Small roughness: T(μ) ≈ 1 − F(μ) away from grazing; R_int close to the smooth fit.
         for j in [0.3f32, 0.6, 1.0] {
@@ -314,11 +324,20 @@ mod tests {
             assert!((t - smooth).abs() < 0.02, "μ {j}: {t} vs {smooth}");
         }
         let fdr = super::super::plastic::fresnel_diffuse_reflectance(1.0 / p.eta);
-        assert!((p.internal_reflectance() - fdr).abs() < 0.05, "{} {fdr}", p.internal_reflectance());
         assert!(
-            RoughPlastic::new(MicrofacetDistribution::new(MicrofacetKind::Ggx, 0.1, 0.2, true), 1.5, 1.0, 0.5.into(), 1.0.into(), false)
-                .is_err()
+            (p.internal_reflectance() - fdr).abs() < 0.05,
+            "{} {fdr}",
+            p.internal_reflectance()
         );
+        assert!(RoughPlastic::new(
+            MicrofacetDistribution::new(MicrofacetKind::Ggx, 0.1, 0.2, true),
+            1.5,
+            1.0,
+            0.5.into(),
+            1.0.into(),
+            false
+        )
+        .is_err());
     }
 
     #[test]
@@ -339,7 +358,10 @@ mod tests {
                     check_consistency(&b, wo, RAD, 2000, seed);
                     let (mean, sigma) = furnace(&white, wo, RAD, 50_000, seed, |_| 1.0);
                     // Not energy conserving by construction, but close to ≤ 1 (Mitsuba's model).
-                    assert!(mean <= 1.05 + 4.0 * sigma, "{k:?} α {a} θ {t}: {mean} ± {sigma}");
+                    assert!(
+                        mean <= 1.05 + 4.0 * sigma,
+                        "{k:?} α {a} θ {t}: {mean} ± {sigma}"
+                    );
                 }
             }
         }
@@ -351,7 +373,12 @@ mod tests {
         for k in KINDS {
             for a in [1e-4, 1.0] {
                 let b = Bsdf::RoughPlastic(RoughPlastic::with_roughness(k, a, 0.5.into()));
-                for wo in [dir(0.0, 0.0), dir_cos(1e-6, 50.0), dir_cos(1e-8, 0.0), dir(89.99, 0.0)] {
+                for wo in [
+                    dir(0.0, 0.0),
+                    dir_cos(1e-6, 50.0),
+                    dir_cos(1e-8, 0.0),
+                    dir(89.99, 0.0),
+                ] {
                     for _ in 0..2000 {
                         let (ul, u) = rand_u(&mut rng);
                         if let Some(s) = b.sample(wo, UV, ul, u, RAD) {
@@ -373,13 +400,22 @@ mod tests {
             let md = MicrofacetDistribution::isotropic(kind, a, true);
             let rho = Texture::Constant(Rgb::new(0.2, 0.5, 0.8));
             let b = RoughPlastic::new(md, 1.49, 1.000277, rho, 1.0.into(), nl).unwrap();
-            let (wo, wi) = (Vec3::from_array(wo).normalize(), Vec3::from_array(wi).normalize());
+            let (wo, wi) = (
+                Vec3::from_array(wo).normalize(),
+                Vec3::from_array(wi).normalize(),
+            );
             let v = b.eval(wo, wi, UV, RAD) * wi.z;
             for c in 0..3 {
-                assert!(rel_close(v[c], expect[c], 3e-3), "{kind:?} {a} {nl}: {v} vs {expect:?}");
+                assert!(
+                    rel_close(v[c], expect[c], 3e-3),
+                    "{kind:?} {a} {nl}: {v} vs {expect:?}"
+                );
             }
             let p = b.pdf_solid_angle(wo, wi, UV, RAD);
-            assert!(rel_close(p, pdf, 3e-3), "{kind:?} {a} {nl}: pdf {p} vs {pdf}");
+            assert!(
+                rel_close(p, pdf, 3e-3),
+                "{kind:?} {a} {nl}: pdf {p} vs {pdf}"
+            );
         }
     }
 }

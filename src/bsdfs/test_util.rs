@@ -69,7 +69,11 @@ pub fn chi2_rotated(
     seed: u64,
 ) -> Chi2Result {
     let c = Vec3::Z.cross(w);
-    let pole = if c.length() > 1e-3 { c.normalize() } else { Vec3::X };
+    let pole = if c.length() > 1e-3 {
+        c.normalize()
+    } else {
+        Vec3::X
+    };
     let (x, y) = (Vec3::Z, pole.cross(Vec3::Z));
     let to_local = move |v: Vec3| Vec3::new(v.dot(x), v.dot(y), v.dot(pole));
     let to_world = move |v: Vec3| x * v.x + y * v.y + pole * v.z;
