@@ -3,7 +3,7 @@
 //! Test-only; fixed seeds.
 
 use super::{Bsdf, LobeFlags, TransportMode};
-use crate::math::chi2::{chi2_test_directions, Chi2Result};
+use crate::math::chi2::{chi2_test_directions, Chi2Result, Chi2Test};
 use glam::{Vec2, Vec3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -54,8 +54,64 @@ pub fn chi2_bsdf(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, seed: u64) -> Chi2R
     )
 }
 
+/// Chi-square test in a rotated frame whose pole is perpendicular to the plane of `w` and +z,
+/// so that lobes around +z, −z, `w` and their mirror/refraction images (all in that plane) lie
+/// on the grid's equator, where its cells are smallest; 20 × 40 cells. Rotations preserve solid
+/// angle, so the pdf is unchanged. `quad_subdiv`: quadrature sub-intervals per cell and axis
+/// (16 suffices for α ≥ 0.1; 32 for α = 0.05 at grazing angles). Used for peaked lobes (α ≲ 0.1) that the default polar grid
+/// cannot integrate near the pole.
+pub fn chi2_rotated(
+    mut sample: impl FnMut(Vec2, f32) -> Option<Vec3>,
+    pdf: impl Fn(Vec3) -> f32,
+    w: Vec3,
+    n_samples: usize,
+    quad_subdiv: usize,
+    seed: u64,
+) -> Chi2Result {
+    let c = Vec3::Z.cross(w);
+    let pole = if c.length() > 1e-3 {
+        c.normalize()
+    } else {
+        Vec3::X
+    };
+    let (x, y) = (Vec3::Z, pole.cross(Vec3::Z));
+    let to_local = move |v: Vec3| Vec3::new(v.dot(x), v.dot(y), v.dot(pole));
+    let to_world = move |v: Vec3| x * v.x + y * v.y + pole * v.z;
+    Chi2Test {
+        n_samples,
+        res_theta: 20,
+        res_phi: 40,
+        seed,
+        quad_subdiv,
+        ..Chi2Test::default()
+    }
+    .run(|u, ul| sample(u, ul).map(to_local), |v| pdf(to_world(v)))
+}
+
+/// [`chi2_bsdf`] on the rotated grid of [`chi2_rotated`].
+pub fn chi2_bsdf_rotated(
+    bsdf: &Bsdf,
+    wo: Vec3,
+    mode: TransportMode,
+    quad_subdiv: usize,
+    seed: u64,
+) -> Chi2Result {
+    chi2_rotated(
+        |u, u_lobe| {
+            bsdf.sample(wo, UV, u_lobe, u, mode)
+                .filter(|s| !s.lobe.is_delta())
+                .map(|s| s.wi)
+        },
+        |wi| bsdf.pdf_solid_angle(wo, wi, UV, mode),
+        wo,
+        1_000_000,
+        quad_subdiv,
+        seed,
+    )
+}
+
 /// For every sample: non-delta lobes satisfy eval = f and pdf_solid_angle = pdf (1e-4
-/// relative); delta lobes have eval = 0 and pdf_solid_angle = 0. Returns how many samples were
+/// relative); delta lobes of purely delta BSDFs have eval = 0 and pdf_solid_angle = 0. Returns how many samples were
 /// returned.
 pub fn check_consistency(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, seed: u64) -> usize {
     let mut rng = rng(seed);
@@ -79,6 +135,10 @@ pub fn check_consistency(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, s
         let f = bsdf.eval(wo, s.wi, UV, mode);
         let pdf = bsdf.pdf_solid_angle(wo, s.wi, UV, mode);
         if s.lobe.is_delta() {
+            if bsdf.flags().has_non_delta() {
+                // Mixed BSDF (plastic): eval/pdf describe the other lobes only.
+                continue;
+            }
             assert_eq!(
                 (f, pdf),
                 (Vec3::ZERO, 0.0),
