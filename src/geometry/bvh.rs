@@ -168,6 +168,10 @@ impl Accel {
         }
     }
 
+    pub fn node_count(&self) -> usize {
+        self.bvh.nodes.len()
+    }
+
     pub fn is_empty(&self) -> bool {
         self.prims.is_empty()
     }
