@@ -151,10 +151,13 @@ fn sample_pixel(
     use crate::samplers::Sampler;
     let u = sampler.next_2d();
     let f = &scene.film.filter;
-    let pos = Vec2::new(
-        px as f32 + 0.5 + f.sample_1d(u.x),
-        py as f32 + 0.5 + f.sample_1d(u.y),
-    );
+    // Offsets are drawn from the filter truncated to the crop window, as Mitsuba's weighted
+    // splatting implies for border pixels (see `Filter::sample_1d_within`).
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let (fx, fy) = (px as f32 + 0.5, py as f32 + 0.5);
+    let dx = f.sample_1d_within(u.x, cx as f32 - fx, (cx + cw) as f32 - fx);
+    let dy = f.sample_1d_within(u.y, cy as f32 - fy, (cy + ch) as f32 - fy);
+    let pos = Vec2::new(fx + dx, fy + dy);
     let ray = scene.camera.generate_ray(pos);
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),

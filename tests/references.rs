@@ -107,3 +107,25 @@ fn cornell_box_matches_mitsuba3() {
         block: 16,
     });
 }
+
+#[test]
+fn veach_mis_matches_mitsuba3() {
+    check(Case {
+        scene: "veach-mis/scene.xml",
+        reference: "veach-mis_256x144",
+        defines: &[("resx", "256"), ("resy", "144")],
+        spp: 512,
+        block: 16,
+    });
+}
+
+#[test]
+fn veach_bidir_matches_mitsuba3() {
+    check(Case {
+        scene: "veach-bidir/scene.xml",
+        reference: "veach-bidir_256x256",
+        defines: &[("resx", "256"), ("resy", "256")],
+        spp: 512,
+        block: 16,
+    });
+}

@@ -81,6 +81,30 @@ impl Filter {
         -self.radius + (i as f32 + frac) / n as f32 * 2.0 * self.radius
     }
 
+    /// The CDF of `sample_1d` at offset `x` (piecewise linear, consistent with `pdf_1d`).
+    pub fn cdf_1d(&self, x: f32) -> f32 {
+        let r = self.radius;
+        let t = ((x + r) / (2.0 * r)).clamp(0.0, 1.0);
+        if self.kind == FilterKind::Box {
+            return t;
+        }
+        let n = TABLE_SIZE;
+        let pos = t * n as f32;
+        let i = (pos as usize).min(n - 1);
+        let frac = pos - i as f32;
+        self.cdf[i] + frac * (self.cdf[i + 1] - self.cdf[i])
+    }
+
+    /// Samples an offset from the filter restricted to `[lo, hi]` (clipped to the support):
+    /// the film's edges. Mitsuba splats only samples taken inside the film and normalises each
+    /// pixel by the filter weight it received, so a border pixel averages the filtered image
+    /// over the film only; sampling the truncated filter has the same expectation.
+    pub fn sample_1d_within(&self, u: f32, lo: f32, hi: f32) -> f32 {
+        let (c0, c1) = (self.cdf_1d(lo), self.cdf_1d(hi));
+        let x = self.sample_1d(c0 + u * (c1 - c0));
+        x.clamp(lo.max(-self.radius), hi.min(self.radius))
+    }
+
     /// Density of `sample_1d` at x (per unit length).
     pub fn pdf_1d(&self, x: f32) -> f32 {
         if x.abs() > self.radius {
@@ -96,6 +120,27 @@ impl Filter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn truncated_sampling_stays_inside_and_matches_the_renormalised_filter() {
+        let f = Filter::new(FilterKind::Gaussian { stddev: 0.5 });
+        let (lo, hi) = (-0.5, 1.3);
+        let m = 100_000;
+        let bins = 9;
+        let mut hist = vec![0usize; bins];
+        for i in 0..m {
+            let x = f.sample_1d_within((i as f32 + 0.5) / m as f32, lo, hi);
+            assert!((lo..=hi).contains(&x));
+            hist[(((x - lo) / (hi - lo) * bins as f32) as usize).min(bins - 1)] += 1;
+        }
+        let norm = f.cdf_1d(hi) - f.cdf_1d(lo);
+        for (b, &h) in hist.iter().enumerate() {
+            let a = lo + b as f32 * (hi - lo) / bins as f32;
+            let c = a + (hi - lo) / bins as f32;
+            let expect = (f.cdf_1d(c) - f.cdf_1d(a)) / norm;
+            assert!((h as f32 / m as f32 - expect).abs() < 2e-3, "bin {b}");
+        }
+    }
 
     #[test]
     fn sampled_offsets_follow_the_filter() {

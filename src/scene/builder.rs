@@ -10,6 +10,7 @@
 //! integrator `path`.
 
 use super::{FilmSettings, Scene};
+use crate::bsdfs::microfacet::{MicrofacetDistribution, MicrofacetKind};
 use crate::bsdfs::{self, Bsdf};
 use crate::camera::{FovAxis, PerspectiveCamera};
 use crate::emitters::{area::AreaEmitter, point::PointEmitter, Emitter};
@@ -418,6 +419,52 @@ impl<'a> Builder<'a> {
         bsdfs::ior::lookup_ior(&s).map_err(|e| LoadError::at(node.prop_loc(name), e.to_string()))
     }
 
+    /// A non-negative colour parameter with a default.
+    fn color(&self, node: &Node, name: &str, default: Rgb) -> Result<Rgb, LoadError> {
+        nonneg_color(node, name, node.color_opt(name)?.unwrap_or(default))
+    }
+
+    /// Microfacet parameters (Mitsuba 3: `distribution` "beckmann" (default) or "ggx", `alpha`
+    /// 0.1 or `alpha_u`/`alpha_v`, `sample_visible` true).
+    fn microfacet(
+        &self,
+        node: &Node,
+        anisotropic_ok: bool,
+    ) -> Result<MicrofacetDistribution, LoadError> {
+        let dist = node.string("distribution", "beckmann")?;
+        let kind = MicrofacetKind::from_name(&dist).ok_or_else(|| {
+            LoadError::at(
+                node.prop_loc("distribution"),
+                format!("unknown microfacet distribution '{dist}' (beckmann, ggx)"),
+            )
+        })?;
+        let (au, av) = if node.has("alpha_u") || node.has("alpha_v") {
+            if !anisotropic_ok {
+                return Err(node.error(format!(
+                    "{}: anisotropic roughness (alpha_u/alpha_v) is not supported",
+                    node.plugin
+                )));
+            }
+            if node.has("alpha") {
+                return Err(node.error("give either 'alpha' or 'alpha_u' and 'alpha_v'"));
+            }
+            (node.float("alpha_u", 0.1)?, node.float("alpha_v", 0.1)?)
+        } else {
+            let a = node.float("alpha", 0.1)?;
+            (a, a)
+        };
+        for (name, a) in [("alpha", au), ("alpha_v", av)] {
+            if !(a >= 0.0 && a.is_finite()) {
+                return Err(LoadError::at(
+                    node.prop_loc(name),
+                    format!("roughness must be a non-negative number, got {a}"),
+                ));
+            }
+        }
+        let sample_visible = node.bool("sample_visible", true)?;
+        Ok(MicrofacetDistribution::new(kind, au, av, sample_visible))
+    }
+
     fn bsdf(&mut self, node: &Node) -> Result<Bsdf, LoadError> {
         let b = match node.plugin.as_str() {
             "diffuse" => {
@@ -434,42 +481,76 @@ impl<'a> Builder<'a> {
                 d.specular_transmittance = Texture::Constant(st);
                 Bsdf::Dielectric(d)
             }
-            "conductor" => {
-                let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
+            "conductor" | "roughconductor" => {
+                let sr = self.color(node, "specular_reflectance", Rgb::ONE)?;
                 let eta = node.color_opt("eta")?;
                 let k = node.color_opt("k")?;
                 let material = node.string_opt("material")?;
-                let mut c = match (eta, k, material) {
-                    (Some(eta), Some(k), None) => bsdfs::conductor::Conductor::new(Texture::Constant(eta), Texture::Constant(k)),
+                let (eta, k) = match (eta, k, material) {
+                    (Some(eta), Some(k), None) => (Texture::Constant(eta), Texture::Constant(k)),
                     (None, None, m) => {
                         let m = m.unwrap_or_else(|| "none".into());
-                        bsdfs::conductor::Conductor::from_material(&m).map_err(|e| LoadError::at(node.prop_loc("material"), e.to_string()))?
+                        let c = bsdfs::conductor::Conductor::from_material(&m).map_err(|e| LoadError::at(node.prop_loc("material"), e.to_string()))?;
+                        (c.eta, c.k)
                     }
-                    _ => return Err(node.error("conductor: give either 'material' or both 'eta' and 'k'")),
+                    _ => return Err(node.error(format!("{}: give either 'material' or both 'eta' and 'k'", node.plugin))),
                 };
-                c.specular_reflectance = Texture::Constant(sr);
-                Bsdf::Conductor(c)
+                if node.plugin == "conductor" {
+                    let mut c = bsdfs::conductor::Conductor::new(eta, k);
+                    c.specular_reflectance = Texture::Constant(sr);
+                    Bsdf::Conductor(c)
+                } else {
+                    let md = self.microfacet(node, true)?;
+                    let mut c = bsdfs::roughconductor::RoughConductor::new(md, eta, k);
+                    c.specular_reflectance = Texture::Constant(sr);
+                    Bsdf::RoughConductor(c)
+                }
+            }
+            "roughdielectric" | "thindielectric" => {
+                let int_ior = self.ior(node, "int_ior", 1.5046)?;
+                let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
+                let sr = self.color(node, "specular_reflectance", Rgb::ONE)?;
+                let st = self.color(node, "specular_transmittance", Rgb::ONE)?;
+                if node.plugin == "thindielectric" {
+                    let mut d = bsdfs::thindielectric::ThinDielectric::new(int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
+                    d.specular_reflectance = Texture::Constant(sr);
+                    d.specular_transmittance = Texture::Constant(st);
+                    Bsdf::ThinDielectric(d)
+                } else {
+                    let md = self.microfacet(node, true)?;
+                    let mut d = bsdfs::roughdielectric::RoughDielectric::new(md, int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
+                    d.specular_reflectance = Texture::Constant(sr);
+                    d.specular_transmittance = Texture::Constant(st);
+                    Bsdf::RoughDielectric(d)
+                }
+            }
+            "plastic" | "roughplastic" => {
+                let int_ior = self.ior(node, "int_ior", 1.49)?;
+                let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
+                let dr = Texture::Constant(self.color(node, "diffuse_reflectance", Rgb::splat(0.5))?);
+                let sr = Texture::Constant(self.color(node, "specular_reflectance", Rgb::ONE)?);
+                let nonlinear = node.bool("nonlinear", false)?;
+                if node.plugin == "plastic" {
+                    Bsdf::Plastic(bsdfs::plastic::Plastic::new(int_ior, ext_ior, dr, sr, nonlinear).map_err(|e| node.error(e.to_string()))?)
+                } else {
+                    let md = self.microfacet(node, false)?;
+                    Bsdf::RoughPlastic(bsdfs::roughplastic::RoughPlastic::new(md, int_ior, ext_ior, dr, sr, nonlinear).map_err(|e| node.error(e.to_string()))?)
+                }
             }
             "twosided" => {
                 let kids = node.children_with_tag(Tag::Bsdf);
                 let built: Vec<Bsdf> = kids.iter().map(|k| self.bsdf(k)).collect::<Result<_, _>>()?;
-                match built.len() {
-                    1 => {
-                        let b = built.into_iter().next().map(Box::new).ok_or_else(|| node.error("twosided: missing nested bsdf"))?;
-                        Bsdf::TwoSided(b.clone(), b)
-                    }
-                    2 => {
-                        let mut it = built.into_iter();
-                        match (it.next(), it.next()) {
-                            (Some(f), Some(b)) => Bsdf::TwoSided(Box::new(f), Box::new(b)),
-                            _ => return Err(node.error("twosided: expected two nested bsdfs")),
-                        }
-                    }
-                    n => return Err(node.error(format!("twosided: expected one or two nested bsdfs, found {n}"))),
+                if built.is_empty() || built.len() > 2 {
+                    return Err(node.error(format!("twosided: expected one or two nested bsdfs, found {}", built.len())));
+                }
+                let mut it = built.into_iter();
+                match it.next() {
+                    Some(front) => Bsdf::two_sided(front, it.next()).map_err(|e| node.error(e.to_string()))?,
+                    None => return Err(node.error("twosided: missing nested bsdf")),
                 }
             }
             "null" => Bsdf::Null,
-            other => return Err(node.error(format!("unknown bsdf plugin '{other}' (supported: diffuse, dielectric, conductor, twosided, null)"))),
+            other => return Err(node.error(format!("unknown bsdf plugin '{other}' (supported: diffuse, dielectric, thindielectric, roughdielectric, conductor, roughconductor, plastic, roughplastic, twosided, null)"))),
         };
         node.finish()?;
         Ok(b)
