@@ -158,7 +158,11 @@ fn sample_pixel(
     let dx = f.sample_1d_within(u.x, cx as f32 - fx, (cx + cw) as f32 - fx);
     let dy = f.sample_1d_within(u.y, cy as f32 - fy, (cy + ch) as f32 - fy);
     let pos = Vec2::new(fx + dx, fy + dy);
-    let ray = scene.camera.generate_ray(pos);
+    let ray = if scene.camera.needs_lens_sample() {
+        scene.camera.generate_ray_lens(pos, sampler.next_2d())
+    } else {
+        scene.camera.generate_ray(pos)
+    };
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
     }

@@ -4,6 +4,10 @@
 //! measured along the optical axis. Mitsuba's image x runs towards camera-space −x (its
 //! perspective projection scales x by −0.5), so with `lookat` the image's left edge lies on the
 //! `cross(up, dir)` side; we reproduce that exactly.
+//!
+//! Mitsuba 3 `thinlens` is the same camera with a circular aperture of `aperture_radius`
+//! (scene units) focused at `focus_distance` (along the optical axis): rays start on the lens
+//! disk and pass through the point the pinhole ray reaches at the focal plane.
 
 use crate::geometry::Ray;
 use glam::{Mat4, Vec2, Vec3};
@@ -32,6 +36,10 @@ pub struct PerspectiveCamera {
     /// Film size in pixels (full film; crop comes with the film).
     pub width: u32,
     pub height: u32,
+    /// Lens radius (0 = pinhole).
+    pub aperture_radius: f32,
+    /// Distance of the plane in focus, along the optical axis.
+    pub focus_distance: f32,
 }
 
 impl PerspectiveCamera {
@@ -80,6 +88,37 @@ impl PerspectiveCamera {
             far_clip,
             width,
             height,
+            aperture_radius: 0.0,
+            focus_distance: far_clip,
+        }
+    }
+
+    /// True if rays need a lens sample (thin lens with a non-zero aperture).
+    #[inline]
+    pub fn needs_lens_sample(&self) -> bool {
+        self.aperture_radius > 0.0
+    }
+
+    /// Primary ray through film position `film` (pixels) leaving the lens at the point that
+    /// `u_lens` maps to (concentric disk). Equals [`generate_ray`](Self::generate_ray) for a
+    /// pinhole.
+    #[inline]
+    pub fn generate_ray_lens(&self, film: Vec2, u_lens: Vec2) -> Ray {
+        if !self.needs_lens_sample() {
+            return self.generate_ray(film);
+        }
+        let dl = self.local_direction(film);
+        let focus = dl * self.focus_distance;
+        let lens = crate::math::warp::sample_uniform_disk_concentric(u_lens) * self.aperture_radius;
+        let ol = Vec3::new(lens.x, lens.y, 0.0);
+        let dir = (focus - ol).normalize();
+        let o = self.to_world.transform_point3(ol);
+        let d = self.to_world.transform_vector3(dir).normalize();
+        Ray {
+            o,
+            d,
+            tmin: self.near_clip / dir.z,
+            tmax: self.far_clip / dir.z,
         }
     }
 

@@ -188,13 +188,27 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     if let Some(pb) = &bar {
         pb.finish_and_clear();
     }
-    let image = film.image();
-    write_exr(&output, film.width, film.height, &image).map_err(|e| e.to_string())?;
+    // Mitsuba writes the crop window only.
+    let crop = scene.film.crop;
+    let (w, h) = (crop.2, crop.3);
+    let image = film.crop(&film.image(), crop);
+    if let Err(e) = write_exr(&output, w, h, &image) {
+        // Never lose a finished render to an unwritable output path: rescue it.
+        let rescue =
+            std::env::temp_dir().join(format!("pathspace-rescue-{}.exr", std::process::id()));
+        return match write_exr(&rescue, w, h, &image) {
+            Ok(()) => Err(format!(
+                "{e}; the image was saved to {} instead",
+                rescue.display()
+            )),
+            Err(e2) => Err(format!("{e}; rescue copy failed too: {e2}")),
+        };
+    }
     let png = output.with_extension("png");
-    write_png(&png, film.width, film.height, &image, args.exposure).map_err(|e| e.to_string())?;
+    write_png(&png, w, h, &image, args.exposure).map_err(|e| e.to_string())?;
     if args.variance {
         let var_path = output.with_extension("var.exr");
-        write_exr(&var_path, film.width, film.height, &film.variance_of_mean())
+        write_exr(&var_path, w, h, &film.crop(&film.variance_of_mean(), crop))
             .map_err(|e| e.to_string())?;
     }
     if !args.quiet {
@@ -209,8 +223,9 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             "budget": format!("{budget:?}"),
             "seed": args.seed,
             "defines": defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
-            "width": film.width,
-            "height": film.height,
+            "width": w,
+            "height": h,
+            "crop": [crop.0, crop.1, crop.2, crop.3],
             "load_seconds": load_seconds,
             "bvh_build_seconds": scene.accel.build_seconds,
             "stats": stats,

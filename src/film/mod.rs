@@ -100,6 +100,16 @@ impl Film {
             .collect()
     }
 
+    /// Extracts the rectangle (x0, y0, w, h) of a row-major image of this film's size.
+    pub fn crop(&self, pixels: &[Rgb], (x0, y0, w, h): (u32, u32, u32, u32)) -> Vec<Rgb> {
+        let mut out = Vec::with_capacity(w as usize * h as usize);
+        for y in y0..y0 + h {
+            let row = (y * self.width) as usize;
+            out.extend_from_slice(&pixels[row + x0 as usize..row + (x0 + w) as usize]);
+        }
+        out
+    }
+
     /// Smallest and largest per-pixel sample counts.
     pub fn spp_range(&self) -> (u32, u32) {
         let lo = self.count.iter().copied().min().unwrap_or(0);

@@ -621,8 +621,26 @@ impl<'a> Builder<'a> {
                 "far_clip must exceed near_clip",
             ));
         }
-        // Read (Mitsuba's projective cameras accept it); a pinhole has no focus.
-        let _ = node.float("focus_distance", far_clip)?;
+        // Mitsuba's projective cameras all accept focus_distance; only the thin lens uses it.
+        let focus_distance = node.float("focus_distance", far_clip)?;
+        let aperture_radius = if node.plugin == "thinlens" {
+            let a = node.float("aperture_radius", 0.0)?;
+            if !(a >= 0.0 && a.is_finite()) {
+                return Err(LoadError::at(
+                    node.prop_loc("aperture_radius"),
+                    format!("aperture_radius must be ≥ 0, got {a}"),
+                ));
+            }
+            if a > 0.0 && !(focus_distance > 0.0 && focus_distance.is_finite()) {
+                return Err(LoadError::at(
+                    node.prop_loc("focus_distance"),
+                    format!("focus_distance must be positive, got {focus_distance}"),
+                ));
+            }
+            a
+        } else {
+            0.0
+        };
         let mut film = None;
         let mut spp = 4u32;
         for child in node.children() {
@@ -644,7 +662,7 @@ impl<'a> Builder<'a> {
             },
         };
         node.finish()?;
-        let camera = PerspectiveCamera::new(
+        let mut camera = PerspectiveCamera::new(
             to_world,
             fov,
             axis,
@@ -653,6 +671,8 @@ impl<'a> Builder<'a> {
             near_clip,
             far_clip,
         );
+        camera.aperture_radius = aperture_radius;
+        camera.focus_distance = focus_distance;
         Ok((camera, film, spp))
     }
 
