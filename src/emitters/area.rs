@@ -46,6 +46,7 @@ impl AreaEmitter {
             li,
             pdf: s.pdf_area * dist2 / cos_l,
             is_delta: false,
+            infinite: false,
         })
     }
 

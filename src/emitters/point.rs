@@ -28,6 +28,7 @@ impl PointEmitter {
             li: self.intensity / dist2,
             pdf: 1.0,
             is_delta: true,
+            infinite: false,
         })
     }
 }

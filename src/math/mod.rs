@@ -2,6 +2,7 @@
 //! warps and the random-number plumbing.
 
 pub mod chi2;
+pub mod distribution;
 pub mod frame;
 pub mod warp;
 
