@@ -2,6 +2,9 @@
 //! side the shading normal faces. Next-event sampling picks a point uniformly by area and converts
 //! the density to solid angle at the reference point: p_ω = p_A · d² / |cos θ_light|.
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate: NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::LightSample;
 use crate::geometry::shape::Shape;
 use crate::math::Rgb;

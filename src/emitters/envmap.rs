@@ -22,6 +22,9 @@
 //! patch with non-zero radiance has non-zero density. The solid-angle density is
 //! p(u, v)/(2π² sin θ).
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate: NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{EmitterError, LightSample};
 use crate::math::distribution::Distribution2D;
 use crate::math::{luminance, Rgb};
@@ -102,7 +105,10 @@ impl EnvmapEmitter {
             return Err(err("filename", format!("{name}: non-finite texels")));
         }
         if !(opts.scale.is_finite() && opts.scale >= 0.0) {
-            return Err(err("scale", format!("{} is not a finite non-negative factor", opts.scale)));
+            return Err(err(
+                "scale",
+                format!("{} is not a finite non-negative factor", opts.scale),
+            ));
         }
         let det = opts.to_world.determinant();
         if !(det.abs() > 0.0 && det.is_finite()) {
@@ -179,7 +185,11 @@ impl EnvmapEmitter {
     pub fn eval_uv(&self, uv: Vec2) -> Rgb {
         let (w, h) = (self.width as i64, self.height as i64);
         let u = uv.x - uv.x.floor();
-        let v = if uv.y.is_nan() { 0.0 } else { uv.y.clamp(0.0, 1.0) };
+        let v = if uv.y.is_nan() {
+            0.0
+        } else {
+            uv.y.clamp(0.0, 1.0)
+        };
         let fx = u.mul_add(w as f32, -0.5);
         let fy = v * (h - 1) as f32;
         let x0f = fx.floor();

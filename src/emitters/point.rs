@@ -1,6 +1,9 @@
-//! Point emitter (Mitsuba 3 `point`): an isotropic point of radiant `intensity` I (W/sr, default
-//! 1) at `position`. It is a delta light: next-event estimation is the only way to reach it, and
+//! Point emitter (Mitsuba 3 `point`): an isotropic point of radiant `intensity` I
+//! (W/sr, default 1) at `position`. It is a delta light: next-event estimation is the only way to reach it, and
 //! the radiance it delivers at distance d is I/d².
+
+// Negated comparisons (`!(x > 0.0)`) are deliberate: NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::LightSample;
 use crate::math::Rgb;

@@ -11,6 +11,9 @@
 //! radians) for cutoff > θ > beam_width, and 0 when cos θ ≤ cos(cutoff). A delta light:
 //! `sample_li` returns li = I·falloff/d² with `pdf` = 1.
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate: NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{EmitterError, LightSample};
 use crate::math::Rgb;
 use glam::{Mat4, Vec3};

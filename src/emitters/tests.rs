@@ -10,7 +10,7 @@ use super::spot::SpotEmitter;
 use super::*;
 use crate::math::chi2::{sidak_alpha, Chi2Test};
 use crate::textures::image_io::Image;
-use glam::{Mat4, Vec4};
+use glam::Mat4;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use std::f32::consts::PI;
@@ -50,13 +50,13 @@ fn spot_falloff_matches_mitsuba() {
         (20.0, 0.250_000_03),
         (25.0, 0.125_000_13),
         (29.0, 0.025_000_112),
-        (29.99, 0.000_249_984_91),
+        (29.99, 0.000_249_984_9),
         (30.01, 0.0),
         (45.0, 0.0),
     ];
     let to_world = look_at(Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 2.0, 0.0), Vec3::Y);
-    let s = SpotEmitter::new(Rgb::new(2.0, 3.0, 4.0), 30.0, Some(10.0), to_world, None)
-        .expect("spot");
+    let s =
+        SpotEmitter::new(Rgb::new(2.0, 3.0, 4.0), 30.0, Some(10.0), to_world, None).expect("spot");
     for (deg, red) in MI {
         let th = deg.to_radians();
         let p = Vec3::new(1.0 + 2.0 * th.sin(), 2.0, 3.0 - 2.0 * th.cos());
@@ -66,8 +66,17 @@ fn spot_falloff_matches_mitsuba() {
         assert!((ls.wi - (Vec3::new(1.0, 2.0, 3.0) - p) / 2.0).length() < 1e-5);
         // The falloff's slope is 1/20° per degree: 1e-4 absolute ≈ 0.002° of angle rounding.
         let tol = if deg > 9.0 && deg < 31.0 { 2e-4 } else { 1e-6 };
-        assert!((ls.li.x - red).abs() <= tol, "θ = {deg}°: {} vs {red}", ls.li.x);
-        close(ls.li, Rgb::new(2.0, 3.0, 4.0) * (ls.li.x / 2.0), 1e-6, "channels");
+        assert!(
+            (ls.li.x - red).abs() <= tol,
+            "θ = {deg}°: {} vs {red}",
+            ls.li.x
+        );
+        close(
+            ls.li,
+            Rgb::new(2.0, 3.0, 4.0) * (ls.li.x / 2.0),
+            1e-6,
+            "channels",
+        );
     }
 }
 
@@ -85,11 +94,20 @@ fn spot_defaults_match_mitsuba() {
         (20.5, 0.0),
     ] {
         let th: f32 = f32::to_radians(deg);
-        let ls = s.sample_li(Vec3::new(th.sin(), 0.0, th.cos())).expect("sample");
-        assert!((ls.li.x - want).abs() < 2e-4, "{deg}°: {} vs {want}", ls.li.x);
+        let ls = s
+            .sample_li(Vec3::new(th.sin(), 0.0, th.cos()))
+            .expect("sample");
+        assert!(
+            (ls.li.x - want).abs() < 2e-4,
+            "{deg}°: {} vs {want}",
+            ls.li.x
+        );
     }
     // Behind the light and at the light itself.
-    assert_eq!(s.sample_li(Vec3::new(0.0, 0.0, -1.0)).expect("s").li, Rgb::ZERO);
+    assert_eq!(
+        s.sample_li(Vec3::new(0.0, 0.0, -1.0)).expect("s").li,
+        Rgb::ZERO
+    );
     assert!(s.sample_li(Vec3::ZERO).is_none());
 }
 
@@ -105,7 +123,12 @@ fn spot_rejects_texture_and_bad_angles() {
     // beam_width = cutoff: a hard-edged cone.
     let s = SpotEmitter::new(Rgb::ONE, 20.0, Some(20.0), Mat4::IDENTITY, None).expect("spot");
     let th = 19.9f32.to_radians();
-    assert_eq!(s.sample_li(Vec3::new(th.sin(), 0.0, th.cos())).expect("s").li, Rgb::ONE);
+    assert_eq!(
+        s.sample_li(Vec3::new(th.sin(), 0.0, th.cos()))
+            .expect("s")
+            .li,
+        Rgb::ONE
+    );
 }
 
 // ------------------------------------------------------------------------------- delta lights
@@ -118,7 +141,9 @@ fn directional_and_point_delta_samples_match_mitsuba() {
     let d = DirectionalEmitter::new(Rgb::new(1.0, 2.0, 3.0), Vec3::new(1.0, -2.0, 0.5))
         .expect("directional");
     let e = Emitter::Directional(d.clone());
-    let ls = e.sample_li(&[], p_ref, 0.3, Vec2::new(0.1, 0.9)).expect("sample");
+    let ls = e
+        .sample_li(&[], p_ref, 0.3, Vec2::new(0.1, 0.9))
+        .expect("sample");
     close(ls.li, Rgb::new(1.0, 2.0, 3.0), 1e-7, "directional li");
     assert!((ls.wi - Vec3::new(-0.436_436, 0.872_872, -0.218_218)).length() < 1e-5);
     assert!(ls.is_delta && ls.infinite && ls.pdf == 1.0 && ls.dist == f32::INFINITY);
@@ -138,8 +163,15 @@ fn directional_and_point_delta_samples_match_mitsuba() {
         position: Vec3::ONE,
         intensity: Rgb::new(4.0, 8.0, 12.0),
     });
-    let ls = pt.sample_li(&[], p_ref, 0.5, Vec2::splat(0.5)).expect("sample");
-    close(ls.li, Rgb::new(3.636_36, 7.272_73, 10.909_1), 1e-5, "point li");
+    let ls = pt
+        .sample_li(&[], p_ref, 0.5, Vec2::splat(0.5))
+        .expect("sample");
+    close(
+        ls.li,
+        Rgb::new(3.636_36, 7.272_73, 10.909_1),
+        1e-5,
+        "point li",
+    );
     assert!((ls.wi - Vec3::new(0.667_424, 0.572_078, 0.476_731)).length() < 1e-5);
     assert!((ls.dist - 1.048_808_8).abs() < 1e-6);
     assert!(ls.is_delta && !ls.infinite && pt.is_delta() && !pt.is_infinite());
@@ -153,10 +185,22 @@ fn constant_matches_mitsuba_and_integrates_cosine() {
     assert!(c.is_infinite() && !c.is_delta());
     // Mitsuba {'type': 'constant', 'radiance': rgb(0.5, 1, 2)}, sample_direction(u = (0.25,
     // 0.75)): d [-3.78552e-08, 0.866025, -0.5], pdf 0.0795775 (= 1/4π), weight = L/pdf.
-    let ls = c.sample_li(&[], Vec3::ZERO, 0.0, Vec2::new(0.25, 0.75)).expect("sample");
-    assert!((ls.wi - Vec3::new(0.0, 0.866_025, -0.5)).length() < 1e-5, "{}", ls.wi);
+    let ls = c
+        .sample_li(&[], Vec3::ZERO, 0.0, Vec2::new(0.25, 0.75))
+        .expect("sample");
+    assert!(
+        (ls.wi - Vec3::new(0.0, 0.866_025, -0.5)).length() < 1e-5,
+        "{}",
+        ls.wi
+    );
     assert!((ls.pdf - 0.079_577_47).abs() < 1e-7);
-    close(ls.li / ls.pdf, Rgb::new(6.283_19, 12.566_4, 25.132_7), 1e-5, "weight");
+    // Printed weight [6.28319, 12.5664, 25.1327] = 4π·L.
+    close(
+        ls.li / ls.pdf,
+        Rgb::new(0.5, 1.0, 2.0) * (4.0 * PI),
+        1e-6,
+        "weight",
+    );
     assert!(ls.infinite && ls.dist == f32::INFINITY);
     assert_eq!(c.eval_infinite(Vec3::X), Rgb::new(0.5, 1.0, 2.0));
     assert!((c.pdf_infinite_solid_angle(Vec3::Z) - 0.25 / PI).abs() < 1e-8);
@@ -240,15 +284,30 @@ fn envmap_lookup_matches_mitsuba() {
     .expect("load");
     for (k, (d, want_id, want_rot)) in MI_ENV.into_iter().enumerate() {
         let d = Vec3::from_array(d).normalize();
-        close(id.eval(d), Rgb::from_array(want_id), 2e-5, &format!("id {d}"));
+        close(
+            id.eval(d),
+            Rgb::from_array(want_id),
+            2e-5,
+            &format!("id {d}"),
+        );
         // At the poles u is undefined and Mitsuba's rotated frame (rounded to ~1e-7) picks an
         // arbitrary azimuth (5.0044 instead of 5); only the exact-pole value is compared there.
         let tol = if k < 2 { 1e-3 } else { 2e-5 };
-        close(rot.eval(d), Rgb::from_array(want_rot), tol, &format!("rot {d}"));
+        close(
+            rot.eval(d),
+            Rgb::from_array(want_rot),
+            tol,
+            &format!("rot {d}"),
+        );
     }
     // Through the enum, for an escaping ray.
     let e = Emitter::Envmap(id);
-    close(e.eval_infinite(Vec3::Y), Rgb::new(5.0, 2.5, 0.5), 1e-6, "enum");
+    close(
+        e.eval_infinite(Vec3::Y),
+        Rgb::new(5.0, 2.5, 0.5),
+        1e-6,
+        "enum",
+    );
     assert!(e.is_infinite() && !e.is_delta());
 }
 
@@ -257,7 +316,10 @@ fn envmap_load_errors_name_the_file() {
     let dir = tempfile::tempdir().expect("tempdir");
     let missing = dir.path().join("sky.exr");
     let e = EnvmapEmitter::load(&missing, EnvmapOptions::default()).unwrap_err();
-    assert!(matches!(e, EmitterError::Load(_)) && e.to_string().contains("sky.exr"), "{e}");
+    assert!(
+        matches!(e, EmitterError::Load(_)) && e.to_string().contains("sky.exr"),
+        "{e}"
+    );
     let junk = dir.path().join("junk.hdr");
     std::fs::write(&junk, b"#?RADIANCE\nthis is broken").expect("write");
     let e = EnvmapEmitter::load(&junk, EnvmapOptions::default()).unwrap_err();
@@ -276,7 +338,10 @@ fn map(w: u32, h: u32, f: impl Fn(u32, u32) -> Rgb) -> Image {
     Image {
         width: w,
         height: h,
-        pixels: (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| f(x, y)).collect(),
+        pixels: (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| f(x, y))
+            .collect(),
     }
 }
 
@@ -363,8 +428,12 @@ fn envmap_sample_is_consistent_with_eval_and_pdf() {
         assert!((pdf - ls.pdf).abs() <= 2e-3 * ls.pdf, "{pdf} vs {}", ls.pdf);
     }
     // An all-black map gives no samples and zero density.
-    let black = EnvmapEmitter::from_image("black", map(4, 3, |_, _| Rgb::ZERO), EnvmapOptions::default())
-        .expect("envmap");
+    let black = EnvmapEmitter::from_image(
+        "black",
+        map(4, 3, |_, _| Rgb::ZERO),
+        EnvmapOptions::default(),
+    )
+    .expect("envmap");
     assert!(black.sample_li(Vec3::ZERO, Vec2::splat(0.5)).is_none());
     assert_eq!(black.pdf_solid_angle(Vec3::Z), 0.0);
     // uv ↔ direction round trip.
@@ -388,8 +457,15 @@ fn envmap_chi2_detects_a_half_texel_shift() {
             Rgb::splat(0.2)
         }
     });
-    let e = EnvmapEmitter::from_image("spot", spot, EnvmapOptions { to_world, ..Default::default() })
-        .expect("envmap");
+    let e = EnvmapEmitter::from_image(
+        "spot",
+        spot,
+        EnvmapOptions {
+            to_world,
+            ..Default::default()
+        },
+    )
+    .expect("envmap");
     let pole = to_world.transform_vector3(Vec3::Y).normalize();
     let shift = glam::Quat::from_axis_angle(pole, PI / 10.0);
     let test = Chi2Test {

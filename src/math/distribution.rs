@@ -132,11 +132,12 @@ impl Distribution2D {
     /// Builds the distribution of `func`, row-major: `func[y * nu + x]` is the value of the cell
     /// with first coordinate in [x/nu, (x+1)/nu) and second in [y/nv, (y+1)/nv).
     pub fn new(func: &[f32], nu: usize, nv: usize) -> Self {
-        assert!(nu > 0 && nv > 0 && func.len() == nu * nv, "bad Distribution2D size");
-        let conditional: Vec<Distribution1D> = func
-            .chunks_exact(nu)
-            .map(Distribution1D::new)
-            .collect();
+        assert!(
+            nu > 0 && nv > 0 && func.len() == nu * nv,
+            "bad Distribution2D size"
+        );
+        let conditional: Vec<Distribution1D> =
+            func.chunks_exact(nu).map(Distribution1D::new).collect();
         let row_integrals: Vec<f32> = conditional.iter().map(|d| d.integral()).collect();
         let marginal = Distribution1D::new(&row_integrals);
         Distribution2D {
@@ -174,10 +175,7 @@ impl Distribution2D {
     /// Inverse of [`sample`](Self::sample).
     pub fn invert(&self, p: Vec2) -> Vec2 {
         let row = self.marginal.bin_of(p.y.clamp(0.0, 1.0));
-        Vec2::new(
-            self.conditional[row].invert(p.x),
-            self.marginal.invert(p.y),
-        )
+        Vec2::new(self.conditional[row].invert(p.x), self.marginal.invert(p.y))
     }
 }
 
@@ -192,10 +190,26 @@ mod tests {
     fn test_func() -> (Vec<f32>, usize, usize) {
         // 5 × 4 cells with zeros (whole row 2 and isolated cells), a bright cell and NaN.
         let f = vec![
-            1.0, 2.0, 0.0, 4.0, 0.5, //
-            0.0, 8.0, 1.0, 1.0, 3.0, //
-            0.0, 0.0, 0.0, 0.0, 0.0, //
-            2.0, -1.0, 6.0, f32::NAN, 1.0,
+            1.0,
+            2.0,
+            0.0,
+            4.0,
+            0.5, //
+            0.0,
+            8.0,
+            1.0,
+            1.0,
+            3.0, //
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0, //
+            2.0,
+            -1.0,
+            6.0,
+            f32::NAN,
+            1.0,
         ];
         (f, 5, 4)
     }
@@ -250,7 +264,9 @@ mod tests {
             / (m * m) as f64;
         assert!((total - 1.0).abs() < 1e-5, "{total}");
         // Density proportional to the function: cell (1, 1) has value 8.
-        let sum: f32 = [1.0, 2.0, 4.0, 0.5, 8.0, 1.0, 1.0, 3.0, 2.0, 6.0, 1.0].iter().sum();
+        let sum: f32 = [1.0, 2.0, 4.0, 0.5, 8.0, 1.0, 1.0, 3.0, 2.0, 6.0, 1.0]
+            .iter()
+            .sum();
         let expect = 8.0 / (sum / 20.0);
         assert!((d.pdf(Vec2::new(0.3, 0.3)) - expect).abs() < 1e-5 * expect);
         assert_eq!(d.pdf(Vec2::new(0.5, 0.6)), 0.0);

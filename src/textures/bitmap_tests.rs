@@ -49,7 +49,10 @@ fn close(a: Rgb, b: Rgb, what: &str) {
     // Mitsuba decodes sRGB with a rational approximation (relative error ~1e-7) and
     // interpolates in f32; 2e-6 relative (+1e-6 absolute) covers both.
     let tol = 1e-6 + 2e-6 * b.abs().max_element();
-    assert!((a - b).abs().max_element() <= tol, "{what}: {a} vs Mitsuba {b}");
+    assert!(
+        (a - b).abs().max_element() <= tol,
+        "{what}: {a} vs Mitsuba {b}"
+    );
 }
 
 include!("bitmap_mitsuba_table.rs");
@@ -109,7 +112,11 @@ fn srgb_decoding_versus_raw() {
     let s = srgb.eval(uv);
     for c in 0..3 {
         let want = srgb_to_linear(r[c] as f64) as f32;
-        assert!((s[c] - want).abs() < 1e-6, "channel {c}: {} vs {want}", s[c]);
+        assert!(
+            (s[c] - want).abs() < 1e-6,
+            "channel {c}: {} vs {want}",
+            s[c]
+        );
     }
     // Known points of the curve: 0 → 0, 255 → 1, and the linear segment below 0.04045.
     assert_eq!(srgb_to_linear(0.0), 0.0);
@@ -142,7 +149,11 @@ fn to_uv_matches_mitsuba() {
     // Through the enum.
     let tex = Texture::Bitmap(Arc::new(t));
     assert!(!tex.is_constant());
-    close(tex.eval(Vec2::new(0.3, 0.6)), Rgb::new(3.46, 0.54875, 1.2), "enum");
+    close(
+        tex.eval(Vec2::new(0.3, 0.6)),
+        Rgb::new(3.46, 0.54875, 1.2),
+        "enum",
+    );
 }
 
 #[test]
@@ -154,7 +165,11 @@ fn tiny_images_are_padded_like_mitsuba() {
     };
     let t = BitmapTexture::from_image("one", img, BitmapOptions::default()).expect("build");
     assert_eq!(t.resolution(), (2, 2));
-    for uv in [Vec2::new(0.0, 0.0), Vec2::new(0.7, 0.2), Vec2::new(-3.1, 9.9)] {
+    for uv in [
+        Vec2::new(0.0, 0.0),
+        Vec2::new(0.7, 0.2),
+        Vec2::new(-3.1, 9.9),
+    ] {
         close(t.eval(uv), Rgb::new(0.3, 0.4, 0.5), "1×1");
     }
     close(t.mean(), Rgb::new(0.3, 0.4, 0.5), "mean");
@@ -244,9 +259,16 @@ fn radiance_hdr_is_linear() {
     };
     let t = BitmapTexture::load(&path, opts).expect("load hdr");
     assert_eq!(t.resolution(), (2, 2)); // padded from 2×1
-    close(t.eval(Vec2::new(0.25, 0.5)), Rgb::new(1.0, 0.5, 0.25), "hdr texel 0");
+    close(
+        t.eval(Vec2::new(0.25, 0.5)),
+        Rgb::new(1.0, 0.5, 0.25),
+        "hdr texel 0",
+    );
     close(t.eval(Vec2::new(0.75, 0.5)), Rgb::splat(4.0), "hdr texel 1");
     // `raw` does not change float formats.
     let t_raw = BitmapTexture::load(&path, BitmapOptions { raw: true, ..opts }).expect("load");
-    assert_eq!(t_raw.eval(Vec2::new(0.25, 0.5)), t.eval(Vec2::new(0.25, 0.5)));
+    assert_eq!(
+        t_raw.eval(Vec2::new(0.25, 0.5)),
+        t.eval(Vec2::new(0.25, 0.5))
+    );
 }

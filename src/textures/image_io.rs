@@ -132,15 +132,33 @@ fn decode_with_image_crate(path: &Path, raw: bool) -> Result<Image, TextureError
         (if raw { x } else { srgb_to_linear(x) }) as f32
     };
     let pixels: Vec<Rgb> = match &img {
-        D::ImageLuma8(b) => b.pixels().map(|q| Rgb::splat(lut8[q[0] as usize])).collect(),
-        D::ImageLumaA8(b) => b.pixels().map(|q| Rgb::splat(lut8[q[0] as usize])).collect(),
+        D::ImageLuma8(b) => b
+            .pixels()
+            .map(|q| Rgb::splat(lut8[q[0] as usize]))
+            .collect(),
+        D::ImageLumaA8(b) => b
+            .pixels()
+            .map(|q| Rgb::splat(lut8[q[0] as usize]))
+            .collect(),
         D::ImageRgb8(b) => b
             .pixels()
-            .map(|q| Rgb::new(lut8[q[0] as usize], lut8[q[1] as usize], lut8[q[2] as usize]))
+            .map(|q| {
+                Rgb::new(
+                    lut8[q[0] as usize],
+                    lut8[q[1] as usize],
+                    lut8[q[2] as usize],
+                )
+            })
             .collect(),
         D::ImageRgba8(b) => b
             .pixels()
-            .map(|q| Rgb::new(lut8[q[0] as usize], lut8[q[1] as usize], lut8[q[2] as usize]))
+            .map(|q| {
+                Rgb::new(
+                    lut8[q[0] as usize],
+                    lut8[q[1] as usize],
+                    lut8[q[2] as usize],
+                )
+            })
             .collect(),
         D::ImageLuma16(b) => b.pixels().map(|q| Rgb::splat(dec16(q[0]))).collect(),
         D::ImageLumaA16(b) => b.pixels().map(|q| Rgb::splat(dec16(q[0]))).collect(),

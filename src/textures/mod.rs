@@ -46,7 +46,10 @@ pub enum TextureError {
 /// the upper-left 2×2 block is the linear part, entries (0, 3) and (1, 3) the translation.
 pub fn uv_transform_from_mat4(m: Mat4) -> Affine2 {
     Affine2::from_mat2_translation(
-        Mat2::from_cols(m.x_axis.truncate().truncate(), m.y_axis.truncate().truncate()),
+        Mat2::from_cols(
+            m.x_axis.truncate().truncate(),
+            m.y_axis.truncate().truncate(),
+        ),
         Vec2::new(m.w_axis.x, m.w_axis.y),
     )
 }
