@@ -105,3 +105,47 @@ fn max_depth_one_shows_only_emission() {
     let (m, sigma) = mean_and_sigma(&film);
     assert!((m - 1.5).abs() < 5.0 * sigma, "mean {m} sigma {sigma}");
 }
+
+/// A convex diffuse sphere (albedo ρ) under a constant environment Le reflects exactly ρ·Le
+/// (it sees only the environment); the background is Le. Exercises escaped-ray MIS and shadow
+/// rays to infinity.
+#[test]
+fn diffuse_sphere_under_constant_environment() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = r#"<scene version="3.0.0">
+    <sensor type="perspective">
+        <float name="fov" value="30"/>
+        <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="32"/><rfilter type="box"/></film>
+    </sensor>
+    <emitter type="constant"><rgb name="radiance" value="2"/></emitter>
+    <shape type="sphere"><bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf></shape>
+</scene>"#;
+    let p = dir.path().join("env.xml");
+    std::fs::write(&p, xml).unwrap();
+    let scene = common::load(&p, &[]);
+    let film = common::render_spp(&scene, 64, 3, 0);
+    let img = film.image();
+    let var = film.variance_of_mean();
+    // Centre 8x8 pixels see the sphere, corner pixels the background.
+    let (mut s, mut v) = (0.0f64, 0.0f64);
+    for y in 12..20 {
+        for x in 12..20 {
+            s += img[y * 32 + x].x as f64;
+            v += var[y * 32 + x].x as f64;
+        }
+    }
+    let (m, sigma) = (s / 64.0, v.sqrt() / 64.0);
+    assert!(
+        (m - 1.2).abs() < 5.0 * sigma + 1e-6,
+        "sphere {m} vs 1.2 (σ {sigma})"
+    );
+    assert!(sigma < 0.02, "too noisy to test: {sigma}");
+    for &i in &[0usize, 31, 32 * 31, 32 * 32 - 1] {
+        assert!(
+            (img[i] - glam::Vec3::splat(2.0)).abs().max_element() < 1e-5,
+            "background {}",
+            img[i]
+        );
+    }
+}

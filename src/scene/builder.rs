@@ -13,6 +13,10 @@ use super::{FilmSettings, Scene};
 use crate::bsdfs::microfacet::{MicrofacetDistribution, MicrofacetKind};
 use crate::bsdfs::{self, Bsdf};
 use crate::camera::{FovAxis, PerspectiveCamera};
+use crate::emitters::constant::ConstantEmitter;
+use crate::emitters::directional::DirectionalEmitter;
+use crate::emitters::envmap::{EnvmapEmitter, EnvmapOptions};
+use crate::emitters::spot::SpotEmitter;
 use crate::emitters::{area::AreaEmitter, point::PointEmitter, Emitter};
 use crate::film::filter::{Filter, FilterKind};
 use crate::geometry::bvh::Accel;
@@ -25,6 +29,8 @@ use crate::integrators::IntegratorSpec;
 use crate::loader::xml::{parse_file, Node, Tag};
 use crate::loader::LoadError;
 use crate::math::Rgb;
+use crate::textures::bitmap::{BitmapOptions, BitmapTexture, FilterType, WrapMode};
+use crate::textures::checkerboard::Checkerboard;
 use crate::textures::Texture;
 use glam::{Mat4, Vec2, Vec3};
 use std::collections::HashMap;
@@ -46,6 +52,7 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
     let mut b = Builder {
         root: &root,
         bsdf_ids: HashMap::new(),
+        textures: HashMap::new(),
         bsdfs: Vec::new(),
         shapes: Vec::new(),
         emitters: Vec::new(),
@@ -58,6 +65,8 @@ struct Builder<'a> {
     root: &'a Node,
     /// BSDF nodes already built, keyed by node address (shared `<bsdf id>` nodes build once).
     bsdf_ids: HashMap<usize, u32>,
+    /// Textures already built, keyed by node address (shared `<texture id>` nodes load once).
+    textures: HashMap<usize, Texture>,
     bsdfs: Vec<Bsdf>,
     shapes: Vec<Shape>,
     emitters: Vec<Emitter>,
@@ -139,7 +148,11 @@ impl<'a> Builder<'a> {
             ));
         }
         let accel = Accel::build(&self.shapes);
+        let infinite_emitters = (0..self.emitters.len() as u32)
+            .filter(|&i| self.emitters[i as usize].is_infinite())
+            .collect();
         Ok(Scene {
+            infinite_emitters,
             shapes: std::mem::take(&mut self.shapes),
             bsdfs: std::mem::take(&mut self.bsdfs),
             emitters: std::mem::take(&mut self.emitters),
@@ -419,6 +432,74 @@ impl<'a> Builder<'a> {
         bsdfs::ior::lookup_ior(&s).map_err(|e| LoadError::at(node.prop_loc(name), e.to_string()))
     }
 
+    /// A reflectance-like parameter: a value (rgb, spectrum, float) or a nested/referenced
+    /// `<texture name="…">` (Mitsuba 3 accepts a texture for any such parameter).
+    fn texture(&mut self, node: &Node, name: &str, default: Rgb) -> Result<Texture, LoadError> {
+        if let Some(child) = node.named_child(name) {
+            if child.tag != Tag::Texture {
+                return Err(child.error(format!("'{name}' must be a value or a texture")));
+            }
+            return self.texture_node(child);
+        }
+        Ok(Texture::Constant(self.color(node, name, default)?))
+    }
+
+    fn texture_node(&mut self, node: &Node) -> Result<Texture, LoadError> {
+        let key = node as *const Node as usize;
+        if let Some(t) = self.textures.get(&key) {
+            return Ok(t.clone());
+        }
+        let to_uv = crate::textures::uv_transform_from_mat4(node.transform("to_uv")?);
+        let t = match node.plugin.as_str() {
+            "bitmap" => {
+                let filename = node.string("filename", "")?;
+                if filename.is_empty() {
+                    return Err(node.error("bitmap: missing 'filename'"));
+                }
+                let path = self
+                    .root
+                    .resolve_path(&filename, node.prop_loc("filename"))?;
+                let ft = node.string("filter_type", "bilinear")?;
+                let filter_type = FilterType::from_mitsuba_name(&ft).ok_or_else(|| {
+                    LoadError::at(
+                        node.prop_loc("filter_type"),
+                        format!("filter_type must be bilinear or nearest, got '{ft}'"),
+                    )
+                })?;
+                let wm = node.string("wrap_mode", "repeat")?;
+                let wrap_mode = WrapMode::from_mitsuba_name(&wm).ok_or_else(|| {
+                    LoadError::at(
+                        node.prop_loc("wrap_mode"),
+                        format!("wrap_mode must be repeat, mirror or clamp, got '{wm}'"),
+                    )
+                })?;
+                let raw = node.bool("raw", false)?;
+                let opts = BitmapOptions {
+                    filter_type,
+                    wrap_mode,
+                    raw,
+                    to_uv,
+                };
+                let b = BitmapTexture::load(&path, opts)
+                    .map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
+                Texture::Bitmap(std::sync::Arc::new(b))
+            }
+            "checkerboard" => {
+                let c0 = self.color(node, "color0", Rgb::splat(0.4))?;
+                let c1 = self.color(node, "color1", Rgb::splat(0.2))?;
+                Texture::Checkerboard(Checkerboard::new(c0, c1, to_uv))
+            }
+            other => {
+                return Err(node.error(format!(
+                    "unknown texture plugin '{other}' (supported: bitmap, checkerboard)"
+                )))
+            }
+        };
+        node.finish()?;
+        self.textures.insert(key, t.clone());
+        Ok(t)
+    }
+
     /// A non-negative colour parameter with a default.
     fn color(&self, node: &Node, name: &str, default: Rgb) -> Result<Rgb, LoadError> {
         nonneg_color(node, name, node.color_opt(name)?.unwrap_or(default))
@@ -468,21 +549,20 @@ impl<'a> Builder<'a> {
     fn bsdf(&mut self, node: &Node) -> Result<Bsdf, LoadError> {
         let b = match node.plugin.as_str() {
             "diffuse" => {
-                let r = node.color_opt("reflectance")?.unwrap_or(Rgb::splat(0.5));
-                Bsdf::Diffuse(bsdfs::diffuse::Diffuse { reflectance: Texture::Constant(nonneg_color(node, "reflectance", r)?) })
+                Bsdf::Diffuse(bsdfs::diffuse::Diffuse { reflectance: self.texture(node, "reflectance", Rgb::splat(0.5))? })
             }
             "dielectric" => {
                 let int_ior = self.ior(node, "int_ior", 1.5046)?;
                 let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
-                let sr = nonneg_color(node, "specular_reflectance", node.color_opt("specular_reflectance")?.unwrap_or(Rgb::ONE))?;
-                let st = nonneg_color(node, "specular_transmittance", node.color_opt("specular_transmittance")?.unwrap_or(Rgb::ONE))?;
+                let sr = self.texture(node, "specular_reflectance", Rgb::ONE)?;
+                let st = self.texture(node, "specular_transmittance", Rgb::ONE)?;
                 let mut d = bsdfs::dielectric::Dielectric::new(int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
-                d.specular_reflectance = Texture::Constant(sr);
-                d.specular_transmittance = Texture::Constant(st);
+                d.specular_reflectance = sr.clone();
+                d.specular_transmittance = st.clone();
                 Bsdf::Dielectric(d)
             }
             "conductor" | "roughconductor" => {
-                let sr = self.color(node, "specular_reflectance", Rgb::ONE)?;
+                let sr = self.texture(node, "specular_reflectance", Rgb::ONE)?;
                 let eta = node.color_opt("eta")?;
                 let k = node.color_opt("k")?;
                 let material = node.string_opt("material")?;
@@ -497,38 +577,38 @@ impl<'a> Builder<'a> {
                 };
                 if node.plugin == "conductor" {
                     let mut c = bsdfs::conductor::Conductor::new(eta, k);
-                    c.specular_reflectance = Texture::Constant(sr);
+                    c.specular_reflectance = sr.clone();
                     Bsdf::Conductor(c)
                 } else {
                     let md = self.microfacet(node, true)?;
                     let mut c = bsdfs::roughconductor::RoughConductor::new(md, eta, k);
-                    c.specular_reflectance = Texture::Constant(sr);
+                    c.specular_reflectance = sr.clone();
                     Bsdf::RoughConductor(c)
                 }
             }
             "roughdielectric" | "thindielectric" => {
                 let int_ior = self.ior(node, "int_ior", 1.5046)?;
                 let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
-                let sr = self.color(node, "specular_reflectance", Rgb::ONE)?;
-                let st = self.color(node, "specular_transmittance", Rgb::ONE)?;
+                let sr = self.texture(node, "specular_reflectance", Rgb::ONE)?;
+                let st = self.texture(node, "specular_transmittance", Rgb::ONE)?;
                 if node.plugin == "thindielectric" {
                     let mut d = bsdfs::thindielectric::ThinDielectric::new(int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
-                    d.specular_reflectance = Texture::Constant(sr);
-                    d.specular_transmittance = Texture::Constant(st);
+                    d.specular_reflectance = sr.clone();
+                    d.specular_transmittance = st.clone();
                     Bsdf::ThinDielectric(d)
                 } else {
                     let md = self.microfacet(node, true)?;
                     let mut d = bsdfs::roughdielectric::RoughDielectric::new(md, int_ior, ext_ior).map_err(|e| node.error(e.to_string()))?;
-                    d.specular_reflectance = Texture::Constant(sr);
-                    d.specular_transmittance = Texture::Constant(st);
+                    d.specular_reflectance = sr.clone();
+                    d.specular_transmittance = st.clone();
                     Bsdf::RoughDielectric(d)
                 }
             }
             "plastic" | "roughplastic" => {
                 let int_ior = self.ior(node, "int_ior", 1.49)?;
                 let ext_ior = self.ior(node, "ext_ior", 1.000277)?;
-                let dr = Texture::Constant(self.color(node, "diffuse_reflectance", Rgb::splat(0.5))?);
-                let sr = Texture::Constant(self.color(node, "specular_reflectance", Rgb::ONE)?);
+                let dr = self.texture(node, "diffuse_reflectance", Rgb::splat(0.5))?;
+                let sr = self.texture(node, "specular_reflectance", Rgb::ONE)?;
                 let nonlinear = node.bool("nonlinear", false)?;
                 if node.plugin == "plastic" {
                     Bsdf::Plastic(bsdfs::plastic::Plastic::new(int_ior, ext_ior, dr, sr, nonlinear).map_err(|e| node.error(e.to_string()))?)
@@ -561,6 +641,9 @@ impl<'a> Builder<'a> {
     fn scene_emitter(&mut self, node: &Node) -> Result<(), LoadError> {
         match node.plugin.as_str() {
             "point" => {
+                if node.has("position") && node.has("to_world") {
+                    return Err(node.error("point: give either 'position' or 'to_world', not both"));
+                }
                 let to_world = node.transform("to_world")?;
                 let local = node.point("position", Vec3::ZERO)?;
                 let position = to_world.transform_point3(local);
@@ -576,10 +659,58 @@ impl<'a> Builder<'a> {
                 }));
                 Ok(())
             }
+            "spot" => {
+                let to_world = node.transform("to_world")?;
+                let intensity = self.color(node, "intensity", Rgb::ONE)?;
+                let cutoff = node.float("cutoff_angle", 20.0)?;
+                let beam = node.float_opt("beam_width")?;
+                if node.named_child("texture").is_some() {
+                    return Err(node.error("spot: projected textures are not supported"));
+                }
+                let e = SpotEmitter::new(intensity, cutoff, beam, to_world, None).map_err(|e| node.error(e.to_string()))?;
+                node.finish()?;
+                self.emitters.push(Emitter::Spot(e));
+                Ok(())
+            }
+            "directional" => {
+                let irradiance = self.color(node, "irradiance", Rgb::ONE)?;
+                let e = if node.has("direction") {
+                    if node.has("to_world") {
+                        return Err(node.error("directional: give either 'direction' or 'to_world', not both"));
+                    }
+                    DirectionalEmitter::new(irradiance, node.point("direction", Vec3::Z)?)
+                } else {
+                    DirectionalEmitter::from_to_world(irradiance, node.transform("to_world")?)
+                }
+                .map_err(|e| node.error(e.to_string()))?;
+                node.finish()?;
+                self.emitters.push(Emitter::Directional(e));
+                Ok(())
+            }
+            "constant" => {
+                let radiance = self.color(node, "radiance", Rgb::ONE)?;
+                node.finish()?;
+                self.emitters.push(Emitter::Constant(ConstantEmitter::new(radiance)));
+                Ok(())
+            }
+            "envmap" => {
+                let filename = node.string("filename", "")?;
+                if filename.is_empty() {
+                    return Err(node.error("envmap: missing 'filename'"));
+                }
+                let path = self.root.resolve_path(&filename, node.prop_loc("filename"))?;
+                let scale = node.float("scale", 1.0)?;
+                if !(scale >= 0.0 && scale.is_finite()) {
+                    return Err(LoadError::at(node.prop_loc("scale"), format!("scale must be ≥ 0, got {scale}")));
+                }
+                let opts = EnvmapOptions { scale, to_world: node.transform("to_world")?, mis_compensation: node.bool("mis_compensation", false)? };
+                let e = EnvmapEmitter::load(&path, opts).map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
+                node.finish()?;
+                self.emitters.push(Emitter::Envmap(e));
+                Ok(())
+            }
             "area" => Err(node.error("an area emitter must be nested in a shape")),
-            other => Err(node.error(format!(
-                "unknown emitter plugin '{other}' (supported: area, point)"
-            ))),
+            other => Err(node.error(format!("unknown emitter plugin '{other}' (supported: area, point, spot, directional, constant, envmap)"))),
         }
     }
 

@@ -34,6 +34,9 @@ pub struct Scene {
     pub shapes: Vec<Shape>,
     pub bsdfs: Vec<Bsdf>,
     pub emitters: Vec<Emitter>,
+    /// Indices of the emitters at infinity (environment, constant, directional), evaluated
+    /// when a ray escapes.
+    pub infinite_emitters: Vec<u32>,
     pub accel: Accel,
     pub camera: PerspectiveCamera,
     pub film: FilmSettings,
@@ -77,6 +80,19 @@ impl Scene {
             d: target - o,
             tmin: 0.0,
             tmax: 1.0 - SHADOW_EPSILON,
+        };
+        self.accel.occluded(&ray)
+    }
+
+    /// True if anything blocks the ray from surface point `si` in unit direction `d` (shadow
+    /// rays towards emitters at infinity).
+    #[inline]
+    pub fn occluded_towards(&self, si: &SurfaceInteraction, d: Vec3) -> bool {
+        let ray = Ray {
+            o: spawn_origin(si.p, si.ng, d),
+            d,
+            tmin: 0.0,
+            tmax: f32::INFINITY,
         };
         self.accel.occluded(&ray)
     }

@@ -40,6 +40,24 @@ pub fn trace_path(
     loop {
         counters.rays += 1;
         let Some(si) = scene.intersect(&ray) else {
+            // Escaped: infinite emitters (environment, constant), MIS-weighted against the
+            // emitter sampling that could have chosen this direction.
+            if !(depth == 0 && settings.hide_emitters) {
+                let d = ray.d.normalize();
+                for &e in &scene.infinite_emitters {
+                    let emitter = &scene.emitters[e as usize];
+                    let le = emitter.eval_infinite(d);
+                    if le == Rgb::ZERO {
+                        continue;
+                    }
+                    let w = if prev_delta {
+                        1.0
+                    } else {
+                        power_heuristic(prev_pdf, select_pdf * emitter.pdf_infinite_solid_angle(d))
+                    };
+                    l += beta * le * w;
+                }
+            }
             break;
         };
         depth += 1;
@@ -83,7 +101,12 @@ pub fn trace_path(
                         * wi_local.z.abs();
                     if f != Rgb::ZERO {
                         counters.shadow_rays += 1;
-                        if !scene.occluded(&si, ls.p, ls.ng) {
+                        let blocked = if ls.infinite {
+                            scene.occluded_towards(&si, ls.wi)
+                        } else {
+                            scene.occluded(&si, ls.p, ls.ng)
+                        };
+                        if !blocked {
                             let pdf_light = ls.pdf * select_pdf;
                             let w = if ls.is_delta {
                                 1.0
