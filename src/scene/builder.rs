@@ -26,7 +26,7 @@ use crate::geometry::meshio;
 use crate::geometry::shape::{Geometry, Shape};
 use crate::geometry::sphere::Sphere;
 use crate::integrators::IntegratorSpec;
-use crate::loader::xml::{parse_file, Node, Tag};
+use crate::loader::xml::{parse_file, Node, Tag, Value};
 use crate::loader::LoadError;
 use crate::math::Rgb;
 use crate::textures::bitmap::{BitmapOptions, BitmapTexture, FilterType, WrapMode};
@@ -106,6 +106,9 @@ impl<'a> Builder<'a> {
                 Tag::Bsdf => {
                     // Declared at scene level to be referenced; built when (if) a shape uses it.
                 }
+                // An area emitter declared at scene level with an id is a definition for shapes
+                // to reference (Mitsuba attaches it where it is referenced).
+                Tag::Emitter if child.plugin == "area" && child.id.is_some() => {}
                 Tag::Emitter => self.scene_emitter(child)?,
                 Tag::Sensor => {
                     if sensor.is_some() {
@@ -134,6 +137,9 @@ impl<'a> Builder<'a> {
                 params: Default::default(),
             },
         };
+        // Validate now, so an unknown integrator or parameter is reported at load time with
+        // its line (the CLI may still override the integrator later).
+        crate::integrators::Integrator::from_spec(&integrator)?;
         // Scene-level BSDFs and textures that nothing referenced are legal in Mitsuba.
         for child in root.children() {
             if matches!(child.tag, Tag::Bsdf | Tag::Texture) {
@@ -902,30 +908,49 @@ impl<'a> Builder<'a> {
 
     // ---------------------------------------------------------------- integrator
 
+    /// The integrator request: its name and parameters as strings, interpreted (and checked for
+    /// unknown names and bad values) by `Integrator::from_spec`. Mitsuba's `moment` wrapper
+    /// (which only adds second-moment channels) is unwrapped to the integrator it nests.
     fn integrator(&mut self, node: &Node) -> Result<IntegratorSpec, LoadError> {
+        if node.plugin == "moment" {
+            let kids = node.children_with_tag(Tag::Integrator);
+            let inner = match kids.as_slice() {
+                [one] => self.integrator(one)?,
+                _ => return Err(node.error("moment: expected exactly one nested integrator")),
+            };
+            node.finish()?;
+            return Ok(inner);
+        }
         let mut spec = IntegratorSpec {
             name: node.plugin.clone(),
             location: node.loc.clone(),
             params: Default::default(),
         };
-        match node.plugin.as_str() {
-            "path" => {
-                for name in ["max_depth", "rr_depth"] {
-                    if node.has(name) {
-                        spec.params
-                            .insert(name.into(), node.int(name, 0)?.to_string());
-                    }
+        let names: Vec<String> = node.property_names().map(str::to_string).collect();
+        for name in names {
+            let text = match node.value(&name) {
+                Some(Value::Integer(i)) => i.to_string(),
+                Some(Value::Float(f)) => f.to_string(),
+                Some(Value::Boolean(b)) => b.to_string(),
+                Some(Value::String(s)) => s.clone(),
+                Some(other) => {
+                    return Err(LoadError::at(
+                        node.prop_loc(&name),
+                        format!(
+                            "integrator parameter '{name}': unexpected {} value",
+                            other.kind()
+                        ),
+                    ))
                 }
-                if node.has("hide_emitters") {
-                    spec.params.insert(
-                        "hide_emitters".into(),
-                        node.bool("hide_emitters", false)?.to_string(),
-                    );
-                }
-            }
-            other => {
-                return Err(node.error(format!("unknown integrator '{other}' (supported: path)")))
-            }
+                None => continue,
+            };
+            spec.params.insert(name, text);
+        }
+        if let Some(child) = node.children().next() {
+            return Err(child.error(format!(
+                "integrator '{}' takes no nested objects",
+                node.plugin
+            )));
         }
         node.finish()?;
         Ok(spec)
