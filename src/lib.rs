@@ -14,6 +14,7 @@ pub mod loader;
 pub mod math;
 #[path = "../mutations/mod.rs"]
 pub mod mutations;
+pub mod phase;
 pub mod render;
 pub mod samplers;
 pub mod scene;
