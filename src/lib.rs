@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod integrators;
 pub mod loader;
 pub mod math;
+pub mod media;
 #[path = "../mutations/mod.rs"]
 pub mod mutations;
 pub mod phase;
