@@ -192,10 +192,9 @@ impl VolumeGridData {
             return Err(VolumeError::ShortHeader { path: p(), len });
         }
         let mut h = [0u8; VOL_HEADER_BYTES as usize];
-        reader.read_exact(&mut h).map_err(|source| VolumeError::Io {
-            path: p(),
-            source,
-        })?;
+        reader
+            .read_exact(&mut h)
+            .map_err(|source| VolumeError::Io { path: p(), source })?;
         let i32_at = |o: usize| i32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
         let f32_at = |o: usize| f32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
         if &h[0..3] != b"VOL" {
@@ -212,7 +211,10 @@ impl VolumeGridData {
         }
         let encoding = i32_at(4);
         if encoding != 1 {
-            return Err(VolumeError::BadEncoding { path: p(), encoding });
+            return Err(VolumeError::BadEncoding {
+                path: p(),
+                encoding,
+            });
         }
         let res_i = [i32_at(8), i32_at(12), i32_at(16)];
         if res_i.iter().any(|&r| r <= 0) {
@@ -223,7 +225,10 @@ impl VolumeGridData {
         }
         let channels = i32_at(20);
         if channels != 1 && channels != 3 {
-            return Err(VolumeError::BadChannels { path: p(), channels });
+            return Err(VolumeError::BadChannels {
+                path: p(),
+                channels,
+            });
         }
         let res = res_i.map(|r| r as u32);
         let channels = channels as u32;
@@ -321,7 +326,11 @@ impl VolumeGridData {
         if self.channels == 1 {
             Rgb::splat(self.at(x, y, z, 0))
         } else {
-            Rgb::new(self.at(x, y, z, 0), self.at(x, y, z, 1), self.at(x, y, z, 2))
+            Rgb::new(
+                self.at(x, y, z, 0),
+                self.at(x, y, z, 1),
+                self.at(x, y, z, 2),
+            )
         }
     }
 }
@@ -364,7 +373,14 @@ impl GridVolume {
         to_world: Mat4,
     ) -> Result<Self, VolumeError> {
         let grid = VolumeGridData::read(path)?;
-        Self::new(path.to_path_buf(), grid, filter, wrap, use_grid_bbox, to_world)
+        Self::new(
+            path.to_path_buf(),
+            grid,
+            filter,
+            wrap,
+            use_grid_bbox,
+            to_world,
+        )
     }
 
     /// Places in-memory grid data; `source` names it in messages.

@@ -9,7 +9,9 @@ fn small_grid() -> VolumeGridData {
         channels: 1,
         bbox_min: Vec3::new(-1.0, 0.0, 0.0),
         bbox_max: Vec3::new(1.0, 2.0, 4.0),
-        data: (0..12).map(|i| ((i * i) % 7) as f32 + 0.5 * i as f32).collect(),
+        data: (0..12)
+            .map(|i| ((i * i) % 7) as f32 + 0.5 * i as f32)
+            .collect(),
     }
 }
 
@@ -52,27 +54,55 @@ fn vol_reader_refuses_malformed_files() {
     let read = |name: &str, bytes: &[u8]| VolumeGridData::read(&write_tmp(&dir, name, bytes));
 
     let e = read("magic.vol", &patch(0, b"VOX")).unwrap_err();
-    assert!(matches!(e, VolumeError::BadMagic { found, .. } if &found == b"VOX"), "{e}");
+    assert!(
+        matches!(e, VolumeError::BadMagic { found, .. } if &found == b"VOX"),
+        "{e}"
+    );
     assert!(e.to_string().contains("magic.vol"), "{e}");
 
     let e = read("version.vol", &patch(3, &[2])).unwrap_err();
-    assert!(matches!(e, VolumeError::BadVersion { version: 2, .. }), "{e}");
+    assert!(
+        matches!(e, VolumeError::BadVersion { version: 2, .. }),
+        "{e}"
+    );
 
     let e = read("encoding.vol", &patch(4, &2i32.to_le_bytes())).unwrap_err();
-    assert!(matches!(e, VolumeError::BadEncoding { encoding: 2, .. }), "{e}");
+    assert!(
+        matches!(e, VolumeError::BadEncoding { encoding: 2, .. }),
+        "{e}"
+    );
 
     let e = read("negdim.vol", &patch(12, &(-2i32).to_le_bytes())).unwrap_err();
-    assert!(matches!(e, VolumeError::BadDimensions { res: [3, -2, 2], .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            VolumeError::BadDimensions {
+                res: [3, -2, 2],
+                ..
+            }
+        ),
+        "{e}"
+    );
     let e = read("zerodim.vol", &patch(8, &0i32.to_le_bytes())).unwrap_err();
     assert!(matches!(e, VolumeError::BadDimensions { .. }), "{e}");
 
     let e = read("channels.vol", &patch(20, &6i32.to_le_bytes())).unwrap_err();
-    assert!(matches!(e, VolumeError::BadChannels { channels: 6, .. }), "{e}");
+    assert!(
+        matches!(e, VolumeError::BadChannels { channels: 6, .. }),
+        "{e}"
+    );
 
     // Truncated data.
     let e = read("truncated.vol", &good[..good.len() - 3]).unwrap_err();
     assert!(
-        matches!(e, VolumeError::SizeMismatch { expected: 48, actual: 45, .. }),
+        matches!(
+            e,
+            VolumeError::SizeMismatch {
+                expected: 48,
+                actual: 45,
+                ..
+            }
+        ),
         "{e}"
     );
     // Trailing garbage.
@@ -106,7 +136,14 @@ fn vol_reader_refuses_malformed_files() {
     let off = 48 + 4 * 7; // voxel (1, 0, 1): index 7 = (z·2 + y)·3 + x with z = 1, y = 0, x = 1
     let e = read("nan.vol", &patch(off, &f32::NAN.to_le_bytes())).unwrap_err();
     assert!(
-        matches!(e, VolumeError::NonFiniteValue { voxel: [1, 0, 1], channel: 0, .. }),
+        matches!(
+            e,
+            VolumeError::NonFiniteValue {
+                voxel: [1, 0, 1],
+                channel: 0,
+                ..
+            }
+        ),
         "{e}"
     );
     let e = read("inf.vol", &patch(off, &f32::INFINITY.to_le_bytes())).unwrap_err();
@@ -118,7 +155,10 @@ fn vol_reader_refuses_malformed_files() {
 #[test]
 fn filter_and_wrap_parse() {
     let p = Path::new("x.vol");
-    assert_eq!(FilterType::parse("nearest", p).ok(), Some(FilterType::Nearest));
+    assert_eq!(
+        FilterType::parse("nearest", p).ok(),
+        Some(FilterType::Nearest)
+    );
     assert_eq!(WrapMode::parse("mirror", p).ok(), Some(WrapMode::Mirror));
     let e = WrapMode::parse("border", p).unwrap_err();
     assert!(e.to_string().contains("x.vol") && e.to_string().contains("wrap_mode"));
@@ -141,22 +181,56 @@ fn lookups_match_mitsuba() {
         Vec3::new(2.3, 1.1, -0.8),
     ];
     let refs: [(WrapMode, FilterType, [f32; 5]); 6] = [
-        (WrapMode::Clamp, FilterType::Trilinear, [0.4, 4.0, 8.5, 5.0, 6.5]),
-        (WrapMode::Clamp, FilterType::Nearest, [0.0, 7.0, 8.5, 5.0, 6.5]),
-        (WrapMode::Repeat, FilterType::Trilinear, [1.64, 4.0, 5.38, 6.5, 1.88]),
-        (WrapMode::Repeat, FilterType::Nearest, [0.0, 7.0, 6.5, 7.5, 0.0]),
-        (WrapMode::Mirror, FilterType::Trilinear, [0.4, 4.0, 6.64, 2.84, 7.9]),
-        (WrapMode::Mirror, FilterType::Nearest, [0.0, 7.0, 8.5, 4.0, 8.5]),
+        (
+            WrapMode::Clamp,
+            FilterType::Trilinear,
+            [0.4, 4.0, 8.5, 5.0, 6.5],
+        ),
+        (
+            WrapMode::Clamp,
+            FilterType::Nearest,
+            [0.0, 7.0, 8.5, 5.0, 6.5],
+        ),
+        (
+            WrapMode::Repeat,
+            FilterType::Trilinear,
+            [1.64, 4.0, 5.38, 6.5, 1.88],
+        ),
+        (
+            WrapMode::Repeat,
+            FilterType::Nearest,
+            [0.0, 7.0, 6.5, 7.5, 0.0],
+        ),
+        (
+            WrapMode::Mirror,
+            FilterType::Trilinear,
+            [0.4, 4.0, 6.64, 2.84, 7.9],
+        ),
+        (
+            WrapMode::Mirror,
+            FilterType::Nearest,
+            [0.0, 7.0, 8.5, 4.0, 8.5],
+        ),
     ];
     for (wrap, filter, expect) in refs {
         let v = Volume::Grid(
-            GridVolume::new("a.vol".into(), small_grid(), filter, wrap, false, Mat4::IDENTITY)
-                .expect("grid"),
+            GridVolume::new(
+                "a.vol".into(),
+                small_grid(),
+                filter,
+                wrap,
+                false,
+                Mat4::IDENTITY,
+            )
+            .expect("grid"),
         );
         for (p, e) in pts.iter().zip(expect) {
             let got = v.eval(*p);
             assert_eq!(got.x, got.y);
-            assert!((got.x - e).abs() < 1e-5, "{wrap:?} {filter:?} at {p}: {got} vs {e}");
+            assert!(
+                (got.x - e).abs() < 1e-5,
+                "{wrap:?} {filter:?} at {p}: {got} vs {e}"
+            );
         }
     }
 }
@@ -165,7 +239,8 @@ fn lookups_match_mitsuba() {
 /// [(−1, 2, 3), (3, 6, 11)] and these values.
 #[test]
 fn use_grid_bbox_and_to_world_match_mitsuba() {
-    let to_world = Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0)) * Mat4::from_scale(Vec3::splat(2.0));
+    let to_world =
+        Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0)) * Mat4::from_scale(Vec3::splat(2.0));
     let g = GridVolume::new(
         "a.vol".into(),
         small_grid(),
@@ -182,16 +257,30 @@ fn use_grid_bbox_and_to_world_match_mitsuba() {
     assert!((v.eval(Vec3::new(1.0, 3.0, 5.0)).x - 1.5).abs() < 1e-5);
     assert!((v.eval(Vec3::new(0.5, 2.5, 4.0)).x - 0.9375).abs() < 1e-5);
     // Without use_grid_bbox the box is to_world(unit cube).
-    let g = GridVolume::new("a.vol".into(), small_grid(), FilterType::Trilinear, WrapMode::Clamp, false, to_world)
-        .expect("grid");
+    let g = GridVolume::new(
+        "a.vol".into(),
+        small_grid(),
+        FilterType::Trilinear,
+        WrapMode::Clamp,
+        false,
+        to_world,
+    )
+    .expect("grid");
     let (lo, hi) = Volume::Grid(g).bbox();
     assert!((lo - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-5, "{lo}");
     assert!((hi - Vec3::new(3.0, 4.0, 5.0)).length() < 1e-5, "{hi}");
     // A degenerate file box is refused with use_grid_bbox.
     let mut flat = small_grid();
     flat.bbox_max.z = flat.bbox_min.z;
-    let e = GridVolume::new("flat.vol".into(), flat, FilterType::Trilinear, WrapMode::Clamp, true, Mat4::IDENTITY)
-        .unwrap_err();
+    let e = GridVolume::new(
+        "flat.vol".into(),
+        flat,
+        FilterType::Trilinear,
+        WrapMode::Clamp,
+        true,
+        Mat4::IDENTITY,
+    )
+    .unwrap_err();
     assert!(matches!(e, VolumeError::BadBoundingBox { .. }) && e.to_string().contains("flat.vol"));
 }
 
@@ -207,8 +296,15 @@ fn trilinear_hits_voxel_centres_and_box_max_bounds_lookups() {
     };
     for wrap in [WrapMode::Clamp, WrapMode::Repeat, WrapMode::Mirror] {
         for filter in [FilterType::Trilinear, FilterType::Nearest] {
-            let g = GridVolume::new("g.vol".into(), g3.clone(), filter, wrap, false, Mat4::IDENTITY)
-                .expect("grid");
+            let g = GridVolume::new(
+                "g.vol".into(),
+                g3.clone(),
+                filter,
+                wrap,
+                false,
+                Mat4::IDENTITY,
+            )
+            .expect("grid");
             // Voxel centres reproduce voxel values.
             let c = Vec3::new(2.5 / 4.0, 0.5 / 3.0, 3.5 / 5.0);
             assert!((g.eval_local(c) - g3_rgb(&g3, 2, 0, 3)).length() < 1e-5);
@@ -221,7 +317,10 @@ fn trilinear_hits_voxel_centres_and_box_max_bounds_lookups() {
                 for _ in 0..20 {
                     let t = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d());
                     let p = a + (b - a) * t;
-                    assert!(g.eval_local(p).max_element() <= m + 1e-5, "{wrap:?} {filter:?}");
+                    assert!(
+                        g.eval_local(p).max_element() <= m + 1e-5,
+                        "{wrap:?} {filter:?}"
+                    );
                 }
             }
         }

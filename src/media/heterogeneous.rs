@@ -169,14 +169,15 @@ impl Heterogeneous {
     ) -> Option<R> {
         let mut tau: Option<f32> = None;
         for (ta, tb, maj) in self.majorant.segments(ray.o, ray.d, 0.0, tmax) {
-            if !(maj > 0.0) {
+            // Also skips NaN (never produced by a finite grid).
+            if maj.is_nan() || maj <= 0.0 {
                 continue;
             }
             let mut t = ta;
             loop {
                 let tau_now = *tau.get_or_insert_with(|| -(-sampler.next_1d()).ln_1p());
                 let t_hit = t + tau_now / maj;
-                if !(t_hit < tb) {
+                if t_hit >= tb || t_hit.is_nan() {
                     tau = Some((tau_now - maj * (tb - t)).max(0.0));
                     break;
                 }

@@ -28,7 +28,9 @@ pub mod heterogeneous;
 pub mod homogeneous;
 pub mod majorant;
 
-pub use grid::{ConstVolume, FilterType, GridVolume, Volume, VolumeError, VolumeGridData, WrapMode};
+pub use grid::{
+    ConstVolume, FilterType, GridVolume, Volume, VolumeError, VolumeGridData, WrapMode,
+};
 pub use heterogeneous::Heterogeneous;
 pub use homogeneous::Homogeneous;
 pub use majorant::MajorantGrid;
@@ -121,7 +123,8 @@ pub fn transmittance_of(sigma_t: Rgb, t: f32) -> Rgb {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Medium {
     Homogeneous(Homogeneous),
-    Heterogeneous(Heterogeneous),
+    /// Boxed: it owns its volumes and majorant grid.
+    Heterogeneous(Box<Heterogeneous>),
 }
 
 impl Medium {

@@ -80,9 +80,18 @@ fn media_homogeneous_transmittance_is_exact() {
         }
     }
     // A channel with σ_t = 0 transmits everything, also over an infinite segment.
-    let m = Homogeneous::new(Rgb::new(1.0, 0.0, 1.0), Rgb::ONE, 1.0, PhaseFunction::Isotropic, true)
-        .expect("medium");
-    assert_eq!(m.transmittance(2.0), Rgb::new((-2.0f32).exp(), 1.0, (-2.0f32).exp()));
+    let m = Homogeneous::new(
+        Rgb::new(1.0, 0.0, 1.0),
+        Rgb::ONE,
+        1.0,
+        PhaseFunction::Isotropic,
+        true,
+    )
+    .expect("medium");
+    assert_eq!(
+        m.transmittance(2.0),
+        Rgb::new((-2.0f32).exp(), 1.0, (-2.0f32).exp())
+    );
     assert_eq!(m.transmittance(f32::INFINITY), Rgb::new(0.0, 1.0, 0.0));
     assert_eq!(m.sigma_s(), Rgb::new(1.0, 0.0, 1.0));
     assert_eq!(m.sigma_a(), Rgb::ZERO);
@@ -96,8 +105,8 @@ fn media_homogeneous_transmittance_is_exact() {
 fn media_homogeneous_free_flight_is_unbiased_for_chromatic_sigma_t() {
     let albedo = Rgb::new(0.8, 0.5, 0.9);
     for sigma_t in [Rgb::new(1.0, 0.0, 1.0), Rgb::new(0.5, 2.0, 8.0)] {
-        let m = Homogeneous::new(sigma_t, albedo, 1.0, PhaseFunction::Isotropic, true)
-            .expect("medium");
+        let m =
+            Homogeneous::new(sigma_t, albedo, 1.0, PhaseFunction::Isotropic, true).expect("medium");
         for tmax in [1.3f32, f32::INFINITY] {
             for cw in [Rgb::ONE, Rgb::new(0.1, 1.0, 5.0)] {
                 let mut s = IndependentSampler::new(7);
@@ -145,15 +154,26 @@ fn media_homogeneous_free_flight_is_unbiased_for_chromatic_sigma_t() {
 
 #[test]
 fn media_homogeneous_distance_pdf_integrates_to_one() {
-    let m = Homogeneous::new(Rgb::new(0.5, 0.0, 8.0), Rgb::ONE, 2.0, PhaseFunction::Isotropic, true)
-        .expect("medium");
+    let m = Homogeneous::new(
+        Rgb::new(0.5, 0.0, 8.0),
+        Rgb::ONE,
+        2.0,
+        PhaseFunction::Isotropic,
+        true,
+    )
+    .expect("medium");
     let medium = Medium::Homogeneous(m);
     let cw = Rgb::new(1.0, 2.0, 3.0);
     let tmax = 3.0f32;
     let n = 200_000;
     let h = tmax as f64 / n as f64;
     let integral: f64 = (0..n)
-        .map(|i| medium.pdf_distance(((i as f64 + 0.5) * h) as f32, cw).expect("closed form") as f64 * h)
+        .map(|i| {
+            medium
+                .pdf_distance(((i as f64 + 0.5) * h) as f32, cw)
+                .expect("closed form") as f64
+                * h
+        })
         .sum();
     let total = integral + medium.pass_probability(tmax, cw).expect("closed form") as f64;
     assert!((total - 1.0).abs() < 1e-4, "{total}");
@@ -185,10 +205,22 @@ fn blob_medium(dir: &tempfile::TempDir, albedo: Volume) -> Heterogeneous {
     let path = dir.path().join("blob.vol");
     grid.write(&path).expect("write blob");
     let to_world = Mat4::from_translation(Vec3::splat(-1.0)) * Mat4::from_scale(Vec3::splat(2.0));
-    let sigma_t = GridVolume::open(&path, FilterType::Trilinear, WrapMode::Clamp, false, to_world)
-        .expect("open blob");
-    Heterogeneous::new(Volume::Grid(sigma_t), albedo, 1.0, PhaseFunction::Isotropic, true)
-        .expect("medium")
+    let sigma_t = GridVolume::open(
+        &path,
+        FilterType::Trilinear,
+        WrapMode::Clamp,
+        false,
+        to_world,
+    )
+    .expect("open blob");
+    Heterogeneous::new(
+        Volume::Grid(sigma_t),
+        albedo,
+        1.0,
+        PhaseFunction::Isotropic,
+        true,
+    )
+    .expect("medium")
 }
 
 /// Reference transmittance Tr(tmax) and collision integral ∫₀^tmax σ_s Tr dt along a ray by the
@@ -219,8 +251,14 @@ fn quadrature(m: &Heterogeneous, r: &Ray, tmax: f32) -> ([f64; 3], [f64; 3]) {
 fn blob_rays() -> Vec<(Ray, f32)> {
     vec![
         (ray(Vec3::new(-2.0, 0.1, 0.0), Vec3::X), f32::INFINITY),
-        (ray(Vec3::new(-2.0, -1.5, -0.3), Vec3::new(1.0, 0.8, 0.2)), f32::INFINITY),
-        (ray(Vec3::new(0.0, 0.1, 0.0), Vec3::new(0.2, -0.3, 1.0)), 0.6),
+        (
+            ray(Vec3::new(-2.0, -1.5, -0.3), Vec3::new(1.0, 0.8, 0.2)),
+            f32::INFINITY,
+        ),
+        (
+            ray(Vec3::new(0.0, 0.1, 0.0), Vec3::new(0.2, -0.3, 1.0)),
+            0.6,
+        ),
         (ray(Vec3::new(0.5, 2.0, 0.1), -Vec3::Y), 2.4),
     ]
 }
@@ -228,13 +266,24 @@ fn blob_rays() -> Vec<(Ray, f32)> {
 #[test]
 fn media_ratio_tracking_is_unbiased() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let m = Medium::Heterogeneous(blob_medium(&dir, Volume::constant(Rgb::new(0.7, 0.9, 0.5))));
-    let Medium::Heterogeneous(h) = &m else { unreachable!() };
+    let m = Medium::Heterogeneous(Box::new(blob_medium(
+        &dir,
+        Volume::constant(Rgb::new(0.7, 0.9, 0.5)),
+    )));
+    let Medium::Heterogeneous(h) = &m else {
+        unreachable!()
+    };
     let mut s = IndependentSampler::new(11);
     for (r, tmax) in blob_rays() {
         let (tr_ref, _) = quadrature(h, &r, tmax);
-        let (lo, hi) = (tr_ref.iter().copied().fold(1.0, f64::min), tr_ref.iter().copied().fold(0.0, f64::max));
-        assert!(lo < 0.9 && hi > 0.05, "{tr_ref:?}: make the test informative");
+        let (lo, hi) = (
+            tr_ref.iter().copied().fold(1.0, f64::min),
+            tr_ref.iter().copied().fold(0.0, f64::max),
+        );
+        assert!(
+            lo < 0.9 && hi > 0.05,
+            "{tr_ref:?}: make the test informative"
+        );
         let mut st = Stats::default();
         for _ in 0..100_000 {
             st.add(m.transmittance(&r, tmax, &mut s));
@@ -257,7 +306,13 @@ fn media_delta_tracking_is_unbiased() {
             let (mut pass, mut coll) = (Stats::default(), Stats::default());
             for _ in 0..200_000 {
                 match m.sample_distance(&r, tmax, cw, &mut s) {
-                    MediumSample::Scatter { t, weight, sigma_t, sigma_s, p } => {
+                    MediumSample::Scatter {
+                        t,
+                        weight,
+                        sigma_t,
+                        sigma_s,
+                        p,
+                    } => {
                         assert!(t >= 0.0 && t <= tmax);
                         assert!((sigma_t - m.sigma_t_at(p)).length() < 1e-6);
                         assert!((sigma_s - sigma_t * m.albedo_at(p)).length() < 1e-6);
@@ -270,8 +325,16 @@ fn media_delta_tracking_is_unbiased() {
                     }
                 }
             }
-            pass.check(tr_ref, 1e-4, &format!("delta tracking Tr along {r:?}, weights {cw}"));
-            coll.check(coll_ref, 1e-4, &format!("delta tracking collisions along {r:?}, weights {cw}"));
+            pass.check(
+                tr_ref,
+                1e-4,
+                &format!("delta tracking Tr along {r:?}, weights {cw}"),
+            );
+            coll.check(
+                coll_ref,
+                1e-4,
+                &format!("delta tracking collisions along {r:?}, weights {cw}"),
+            );
         }
     }
 }
@@ -282,14 +345,36 @@ fn media_majorant_bounds_sigma_t_everywhere() {
     let dir = tempfile::tempdir().expect("tempdir");
     let blob = blob_medium(&dir, Volume::constant(Rgb::ONE));
     // Also a rotated, repeating, nearest-filtered placement of the same grid, scaled by 3.
-    let Volume::Grid(g) = blob.sigma_t_volume().clone() else { unreachable!() };
-    let to_world = Mat4::from_rotation_y(0.7) * Mat4::from_rotation_x(-0.4) * Mat4::from_scale(Vec3::new(2.0, 1.0, 3.0));
+    let Volume::Grid(g) = blob.sigma_t_volume().clone() else {
+        unreachable!()
+    };
+    let to_world = Mat4::from_rotation_y(0.7)
+        * Mat4::from_rotation_x(-0.4)
+        * Mat4::from_scale(Vec3::new(2.0, 1.0, 3.0));
     let mut variants = vec![blob];
-    for (filter, wrap) in [(FilterType::Nearest, WrapMode::Repeat), (FilterType::Trilinear, WrapMode::Mirror)] {
-        let v = GridVolume::new(g.source.clone(), g.grid.clone(), filter, wrap, false, to_world).expect("grid");
+    for (filter, wrap) in [
+        (FilterType::Nearest, WrapMode::Repeat),
+        (FilterType::Trilinear, WrapMode::Mirror),
+    ] {
+        let v = GridVolume::new(
+            g.source.clone(),
+            g.grid.clone(),
+            filter,
+            wrap,
+            false,
+            to_world,
+        )
+        .expect("grid");
         variants.push(
-            Heterogeneous::with_majorant_resolution(Volume::Grid(v), Volume::constant(Rgb::ONE), 3.0, PhaseFunction::Isotropic, true, [7, 5, 9])
-                .expect("medium"),
+            Heterogeneous::with_majorant_resolution(
+                Volume::Grid(v),
+                Volume::constant(Rgb::ONE),
+                3.0,
+                PhaseFunction::Isotropic,
+                true,
+                [7, 5, 9],
+            )
+            .expect("medium"),
         );
     }
     let mut s = IndependentSampler::new(31);
@@ -305,7 +390,10 @@ fn media_majorant_bounds_sigma_t_everywhere() {
             assert!(st <= bound, "σ_t {st} above majorant {bound} at {p}");
             tight = tight.max(st / bound.max(1e-30));
         }
-        assert!(tight > 0.5, "majorant is needlessly loose: best ratio {tight}");
+        assert!(
+            tight > 0.5,
+            "majorant is needlessly loose: best ratio {tight}"
+        );
     }
 }
 
@@ -317,12 +405,32 @@ fn media_empty_space_is_skipped() {
     let mut data = vec![0.0f32; (n * n * n) as usize];
     let (wx, wy, wz) = (70usize, 20usize, 50usize);
     data[(wz * n as usize + wy) * n as usize + wx] = 50.0;
-    let grid = VolumeGridData { res: [n; 3], channels: 1, bbox_min: Vec3::ZERO, bbox_max: Vec3::ONE, data };
-    let v = GridVolume::new("wisp.vol".into(), grid, FilterType::Trilinear, WrapMode::Clamp, false, Mat4::IDENTITY)
-        .expect("grid");
-    let m = Medium::Heterogeneous(
-        Heterogeneous::new(Volume::Grid(v), Volume::constant(Rgb::ONE), 1.0, PhaseFunction::Isotropic, true).expect("medium"),
-    );
+    let grid = VolumeGridData {
+        res: [n; 3],
+        channels: 1,
+        bbox_min: Vec3::ZERO,
+        bbox_max: Vec3::ONE,
+        data,
+    };
+    let v = GridVolume::new(
+        "wisp.vol".into(),
+        grid,
+        FilterType::Trilinear,
+        WrapMode::Clamp,
+        false,
+        Mat4::IDENTITY,
+    )
+    .expect("grid");
+    let m = Medium::Heterogeneous(Box::new(
+        Heterogeneous::new(
+            Volume::Grid(v),
+            Volume::constant(Rgb::ONE),
+            1.0,
+            PhaseFunction::Isotropic,
+            true,
+        )
+        .expect("medium"),
+    ));
     let mut s = Counting(IndependentSampler::new(3), 0);
     let miss = ray(Vec3::new(-0.5, 0.5, 0.5), Vec3::X);
     for _ in 0..100 {
@@ -335,7 +443,10 @@ fn media_empty_space_is_skipped() {
     assert_eq!(s.1, 0, "empty cells consumed random numbers");
     let centre = (Vec3::new(wx as f32, wy as f32, wz as f32) + 0.5) / n as f32;
     let hit = ray(Vec3::new(-0.5, centre.y, centre.z), Vec3::X);
-    let mean: f32 = (0..2000).map(|_| m.transmittance(&hit, f32::INFINITY, &mut s).x).sum::<f32>() / 2000.0;
+    let mean: f32 = (0..2000)
+        .map(|_| m.transmittance(&hit, f32::INFINITY, &mut s).x)
+        .sum::<f32>()
+        / 2000.0;
     assert!(mean < 0.9, "the wisp should attenuate: {mean}");
     assert!(!m.is_homogeneous() && !m.is_chromatic());
     assert!(m.pdf_distance(0.5, Rgb::ONE).is_none() && m.pass_probability(1.0, Rgb::ONE).is_none());
@@ -352,7 +463,10 @@ fn media_constructors_refuse_invalid_coefficients() {
     assert!(Homogeneous::new(Rgb::ONE, Rgb::ONE, -1.0, iso, true).is_err());
     assert!(Homogeneous::new(Rgb::ONE, Rgb::ONE, f32::INFINITY, iso, true).is_err());
     let h = Homogeneous::default();
-    assert_eq!((h.sigma_t(), h.albedo(), h.scale(), h.sample_emitters()), (Rgb::ONE, Rgb::splat(0.75), 1.0, true));
+    assert_eq!(
+        (h.sigma_t(), h.albedo(), h.scale(), h.sample_emitters()),
+        (Rgb::ONE, Rgb::splat(0.75), 1.0, true)
+    );
 
     let grid = VolumeGridData {
         res: [2, 1, 1],
@@ -361,22 +475,62 @@ fn media_constructors_refuse_invalid_coefficients() {
         bbox_max: Vec3::ONE,
         data: vec![1.0, -0.5],
     };
-    let v = GridVolume::new("neg.vol".into(), grid, FilterType::Trilinear, WrapMode::Clamp, false, Mat4::IDENTITY)
-        .expect("grid");
-    let e = Heterogeneous::new(Volume::Grid(v.clone()), Volume::constant(Rgb::ONE), 1.0, iso, true).unwrap_err();
-    assert!(matches!(e, MediumError::NegativeSigmaT { .. }) && e.to_string().contains("neg.vol"), "{e}");
-    let e = Heterogeneous::new(Volume::constant(Rgb::ONE), Volume::Grid(v), 1.0, iso, true).unwrap_err();
-    assert!(matches!(e, MediumError::AlbedoOutOfRange { .. }) && e.to_string().contains("neg.vol"), "{e}");
-    assert!(Heterogeneous::new(Volume::constant(Rgb::ONE), Volume::constant(Rgb::ONE), f32::NAN, iso, true).is_err());
+    let v = GridVolume::new(
+        "neg.vol".into(),
+        grid,
+        FilterType::Trilinear,
+        WrapMode::Clamp,
+        false,
+        Mat4::IDENTITY,
+    )
+    .expect("grid");
+    let e = Heterogeneous::new(
+        Volume::Grid(v.clone()),
+        Volume::constant(Rgb::ONE),
+        1.0,
+        iso,
+        true,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, MediumError::NegativeSigmaT { .. }) && e.to_string().contains("neg.vol"),
+        "{e}"
+    );
+    let e = Heterogeneous::new(Volume::constant(Rgb::ONE), Volume::Grid(v), 1.0, iso, true)
+        .unwrap_err();
+    assert!(
+        matches!(e, MediumError::AlbedoOutOfRange { .. }) && e.to_string().contains("neg.vol"),
+        "{e}"
+    );
+    assert!(Heterogeneous::new(
+        Volume::constant(Rgb::ONE),
+        Volume::constant(Rgb::ONE),
+        f32::NAN,
+        iso,
+        true
+    )
+    .is_err());
 }
 
 #[test]
 fn media_channel_probabilities() {
-    assert_eq!(channel_probabilities(Rgb::new(1.0, 1.0, 2.0)), Rgb::new(0.25, 0.25, 0.5));
+    assert_eq!(
+        channel_probabilities(Rgb::new(1.0, 1.0, 2.0)),
+        Rgb::new(0.25, 0.25, 0.5)
+    );
     assert_eq!(channel_probabilities(Rgb::ZERO), Rgb::splat(1.0 / 3.0));
-    assert_eq!(channel_probabilities(Rgb::new(f32::NAN, 1.0, 1.0)), Rgb::new(0.0, 0.5, 0.5));
-    assert_eq!(channel_probabilities(Rgb::new(f32::INFINITY, 1.0, 1.0)), Rgb::splat(1.0 / 3.0));
-    assert_eq!(channel_probabilities(Rgb::new(-1.0, 0.0, 3.0)), Rgb::new(0.0, 0.0, 1.0));
+    assert_eq!(
+        channel_probabilities(Rgb::new(f32::NAN, 1.0, 1.0)),
+        Rgb::new(0.0, 0.5, 0.5)
+    );
+    assert_eq!(
+        channel_probabilities(Rgb::new(f32::INFINITY, 1.0, 1.0)),
+        Rgb::splat(1.0 / 3.0)
+    );
+    assert_eq!(
+        channel_probabilities(Rgb::new(-1.0, 0.0, 3.0)),
+        Rgb::new(0.0, 0.0, 1.0)
+    );
     for u in [0.0, 0.3, 0.9999] {
         assert_eq!(homogeneous::pick_channel(Rgb::new(0.0, 0.0, 1.0), u), 2);
         assert_eq!(homogeneous::pick_channel(Rgb::new(0.0, 1.0, 0.0), u), 1);
