@@ -12,8 +12,10 @@ pub mod geometry;
 pub mod integrators;
 pub mod loader;
 pub mod math;
+pub mod media;
 #[path = "../mutations/mod.rs"]
 pub mod mutations;
+pub mod phase;
 pub mod render;
 pub mod samplers;
 pub mod scene;
