@@ -16,14 +16,28 @@ fn render_writes_exr_png_and_stats() {
     let out = dir.path().join("o.exr");
     let stats = dir.path().join("s.json");
     let st = Command::new(BIN)
-        .args(["render", scene().to_str().unwrap(), "-o", out.to_str().unwrap(), "--spp", "2", "-D", "res=32", "--quiet", "--variance"])
+        .args([
+            "render",
+            scene().to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "2",
+            "-D",
+            "res=32",
+            "--quiet",
+            "--variance",
+        ])
         .arg("--stats")
         .arg(&stats)
         .status()
         .unwrap();
     assert!(st.success());
-    assert!(out.exists() && dir.path().join("o.png").exists() && dir.path().join("o.var.exr").exists());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(
+        out.exists() && dir.path().join("o.png").exists() && dir.path().join("o.var.exr").exists()
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(v["width"], 32);
     assert_eq!(v["stats"]["spp_min"], 2);
     assert_eq!(v["stats"]["partial"], false);
@@ -35,11 +49,22 @@ fn render_writes_exr_png_and_stats() {
 fn bad_input_fails_cleanly_with_file_and_line() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.xml");
-    std::fs::write(&bad, "<scene version=\"3.0.0\">\n  <shape type=\"teapot\"/>\n</scene>\n").unwrap();
-    let o = Command::new(BIN).args(["render", bad.to_str().unwrap(), "-o"]).arg(dir.path().join("x.exr")).output().unwrap();
+    std::fs::write(
+        &bad,
+        "<scene version=\"3.0.0\">\n  <shape type=\"teapot\"/>\n</scene>\n",
+    )
+    .unwrap();
+    let o = Command::new(BIN)
+        .args(["render", bad.to_str().unwrap(), "-o"])
+        .arg(dir.path().join("x.exr"))
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("bad.xml:2:") && err.contains("teapot"), "{err}");
+    assert!(
+        err.contains("bad.xml:2:") && err.contains("teapot"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }
 
@@ -50,7 +75,17 @@ fn ctrl_c_writes_the_partial_image() {
     let out = dir.path().join("p.exr");
     let stats = dir.path().join("p.json");
     let mut child = Command::new(BIN)
-        .args(["render", scene().to_str().unwrap(), "-o", out.to_str().unwrap(), "--spp", "100000", "-D", "res=64", "--quiet"])
+        .args([
+            "render",
+            scene().to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "100000",
+            "-D",
+            "res=64",
+            "--quiet",
+        ])
         .arg("--stats")
         .arg(&stats)
         .spawn()
@@ -65,14 +100,21 @@ fn ctrl_c_writes_the_partial_image() {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "render did not stop after SIGINT");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "render did not stop after SIGINT"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     assert_eq!(status.code(), Some(130));
     assert!(out.exists(), "no image after Ctrl-C");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(v["stats"]["partial"], true);
     assert!(v["stats"]["samples"].as_u64().unwrap() > 0);
     let (_, _, px) = pathspace::film::output::read_exr(&out).unwrap();
-    assert!(px.iter().any(|p| p.max_element() > 0.0), "the partial image is black");
+    assert!(
+        px.iter().any(|p| p.max_element() > 0.0),
+        "the partial image is black"
+    );
 }

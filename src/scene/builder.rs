@@ -147,6 +147,21 @@ impl<'a> Builder<'a> {
             }
         }
         root.finish()?;
+        let specular_transmission = self.bsdfs.iter().any(|b| {
+            let f = b.flags();
+            f.contains(bsdfs::LobeFlags::DELTA_TRANSMISSION) && !b.is_null()
+        });
+        if !self.emitters.is_empty()
+            && self.emitters.iter().all(|e| e.is_delta())
+            && specular_transmission
+        {
+            self.warnings.push(format!(
+                "{}: every emitter is a delta light (point, spot, directional) and the scene has smooth glass: \
+                 light from a delta light through glass (caustics, or a light enclosed in glass) cannot be \
+                 sampled by unidirectional path tracing and will be missing",
+                path.display()
+            ));
+        }
         if self.emitters.is_empty() {
             self.warnings.push(format!(
                 "{}: the scene has no emitters; the image will be black",
