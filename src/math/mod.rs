@@ -17,6 +17,14 @@ pub fn luminance(c: Rgb) -> f32 {
 
 /// Power heuristic (β = 2) weight of a strategy with density `a` against one with density `b`
 /// (Veach 1997, §9.2.4). Zero when `a` is zero; robust to overflowing squares.
+///
+/// ```
+/// use pathspace::math::power_heuristic;
+/// let (a, b) = (3.0, 1.0);
+/// assert!((power_heuristic(a, b) + power_heuristic(b, a) - 1.0).abs() < 1e-6);
+/// assert_eq!(power_heuristic(0.0, 1.0), 0.0);
+/// assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
+/// ```
 #[inline]
 pub fn power_heuristic(a: f32, b: f32) -> f32 {
     if !(a > 0.0) {

@@ -27,6 +27,16 @@ pub fn mix64(mut z: u64) -> u64 {
 }
 
 /// Derives a 64-bit seed from a user seed and two indices (e.g. pixel and sample).
+///
+/// ```
+/// use pathspace::samplers::{derive_seed, IndependentSampler, Sampler};
+/// // The same (seed, pixel, sample) always gives the same stream; neighbours differ.
+/// assert_eq!(derive_seed(1, 2, 3), derive_seed(1, 2, 3));
+/// assert_ne!(derive_seed(1, 2, 3), derive_seed(1, 3, 2));
+/// let mut s = IndependentSampler::for_pixel(7, 0, 0);
+/// let u = s.next_1d();
+/// assert!((0.0..1.0).contains(&u));
+/// ```
 #[inline]
 pub fn derive_seed(seed: u64, a: u64, b: u64) -> u64 {
     mix64(mix64(mix64(seed) ^ a) ^ b.wrapping_mul(0xD6E8_FEB8_6659_FD93))
