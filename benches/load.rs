@@ -29,7 +29,10 @@ fn write_ply(path: &Path, n: usize) {
     for j in 0..n - 1 {
         for i in 0..n - 1 {
             let a = (j * n + i) as i32;
-            for t in [[a, a + 1, a + n as i32 + 1], [a, a + n as i32 + 1, a + n as i32]] {
+            for t in [
+                [a, a + 1, a + n as i32 + 1],
+                [a, a + n as i32 + 1, a + n as i32],
+            ] {
                 f.write_all(&[3u8]).unwrap();
                 for k in t {
                     f.write_all(&k.to_le_bytes()).unwrap();
@@ -81,13 +84,19 @@ fn main() {
     println!("| scene | triangles | load (s) | of which BVH (s) | s per M triangles |");
     println!("|---|---:|---:|---:|---:|");
     let (t, b, n) = time_load(&xml, 3);
-    println!("| generated binary PLY | {n} | {t:.3} | {b:.3} | {:.3} |", t / (n as f64 / 1e6));
+    println!(
+        "| generated binary PLY | {n} | {t:.3} | {b:.3} | {:.3} |",
+        t / (n as f64 / 1e6)
+    );
     let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes");
     for s in ["veach-bidir/scene.xml", "cbox/cbox.xml"] {
         let p = shared.join(s);
         if p.exists() {
             let (t, b, n) = time_load(&p, 3);
-            println!("| {s} | {n} | {t:.3} | {b:.3} | {:.3} |", t / (n.max(1) as f64 / 1e6));
+            println!(
+                "| {s} | {n} | {t:.3} | {b:.3} | {:.3} |",
+                t / (n.max(1) as f64 / 1e6)
+            );
         } else {
             println!("| {s} | skipped: ../shared not found | | | |");
         }

@@ -100,6 +100,9 @@ impl Filter {
     /// pixel by the filter weight it received, so a border pixel averages the filtered image
     /// over the film only; sampling the truncated filter has the same expectation.
     pub fn sample_1d_within(&self, u: f32, lo: f32, hi: f32) -> f32 {
+        if lo <= -self.radius && hi >= self.radius {
+            return self.sample_1d(u);
+        }
         let (c0, c1) = (self.cdf_1d(lo), self.cdf_1d(hi));
         let x = self.sample_1d(c0 + u * (c1 - c0));
         x.clamp(lo.max(-self.radius), hi.min(self.radius))

@@ -151,7 +151,9 @@ impl Accel {
             (Bvh4::default(), Vec::new())
         } else {
             let mut params = BvhBuildParams::medium_build();
-            params.max_prims_per_leaf = 4;
+            // Two per leaf measured best for BVH4 traversal (fewer primitive tests per ray than
+            // four, fewer node visits than one).
+            params.max_prims_per_leaf = 2;
             let b2 = obvhs::bvh2::builder::build_bvh2(&prims, params, &mut Duration::default());
             (Bvh4::from_bvh2(&b2), b2.primitive_indices)
         };
