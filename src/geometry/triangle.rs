@@ -47,22 +47,21 @@ impl WatertightRay {
         if !(ad[kz] > 0.0) {
             kz = 2;
         }
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        // Keep the winding: swap when the dominant component is negative.
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
-        let inv = 1.0 / d[kz];
-        let (sx, sy) = (d[kx] * inv, d[ky] * inv);
-        let mut mx = Vec3::ZERO;
-        let mut my = Vec3::ZERO;
-        let mut mz = Vec3::ZERO;
-        mx[kx] = 1.0;
-        mx[kz] = -sx;
-        my[ky] = 1.0;
-        my[kz] = -sy;
-        mz[kz] = inv;
+        // Unit vectors of the permuted axes: x and y follow z cyclically; swap x and y when
+        // the dominant component is negative, to keep the winding.
+        let (ex, ey, ez) = match kz {
+            0 => (Vec3::Y, Vec3::Z, Vec3::X),
+            1 => (Vec3::Z, Vec3::X, Vec3::Y),
+            _ => (Vec3::X, Vec3::Y, Vec3::Z),
+        };
+        let (ex, ey) = if d[kz] < 0.0 { (ey, ex) } else { (ex, ey) };
+        let dz = ray.d.dot(ez);
+        let inv = 1.0 / dz;
+        let (sx, sy) = (ray.d.dot(ex) * inv, ray.d.dot(ey) * inv);
+        // Each row has exact entries (1, −S, 0), so the products equal the paper's.
+        let mx = ex - ez * sx;
+        let my = ey - ez * sy;
+        let mz = ez * inv;
         WatertightRay {
             o: ray.o,
             o_mag: ray.o.abs().max_element(),
