@@ -78,6 +78,8 @@ fn mesh_shapes(n: usize) -> Vec<Shape> {
         geometry: Geometry::Mesh(bumpy_sphere(n)),
         bsdf: 0,
         emitter: None,
+        interior: None,
+        exterior: None,
     }]
 }
 

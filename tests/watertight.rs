@@ -113,6 +113,8 @@ fn check_closed(name: &str, v: Vec<Vec3>, f: Vec<[u32; 3]>, to_world: Mat4, orig
         geometry: Geometry::Mesh(mesh),
         bsdf: 0,
         emitter: None,
+        interior: None,
+        exterior: None,
     }];
     let accel = Accel::build(&shapes);
     let mut fired = 0;

@@ -19,6 +19,10 @@ pub struct Shape {
     pub geometry: Geometry,
     pub bsdf: u32,
     pub emitter: Option<u32>,
+    /// Medium inside the shape (index into the scene's media), Mitsuba's `interior`.
+    pub interior: Option<u32>,
+    /// Medium outside the shape, Mitsuba's `exterior`.
+    pub exterior: Option<u32>,
 }
 
 /// A point sampled on a shape.
@@ -35,6 +39,26 @@ pub struct AreaSample {
 }
 
 impl Shape {
+    /// True when the shape bounds a medium on either side (Mitsuba's
+    /// `is_medium_transition`).
+    #[inline]
+    pub fn is_medium_transition(&self) -> bool {
+        self.interior.is_some() || self.exterior.is_some()
+    }
+
+    /// The medium a ray continuing in direction `d` from a point of this shape with geometric
+    /// normal `ng` travels in: `interior` when it enters (d·ng < 0), else `exterior`
+    /// (Mitsuba's `target_medium`). Only meaningful when
+    /// [`is_medium_transition`](Self::is_medium_transition).
+    #[inline]
+    pub fn target_medium(&self, d: Vec3, ng: Vec3) -> Option<u32> {
+        if d.dot(ng) < 0.0 {
+            self.interior
+        } else {
+            self.exterior
+        }
+    }
+
     pub fn area(&self) -> f32 {
         match &self.geometry {
             Geometry::Mesh(m) => m.area(),

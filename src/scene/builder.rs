@@ -29,6 +29,11 @@ use crate::integrators::IntegratorSpec;
 use crate::loader::xml::{parse_file, Node, Tag, Value};
 use crate::loader::LoadError;
 use crate::math::Rgb;
+use crate::media::{
+    ConstVolume, FilterType as VolumeFilter, GridVolume, Heterogeneous, Homogeneous, Medium,
+    MediumError, Volume, WrapMode as VolumeWrap,
+};
+use crate::phase::PhaseFunction;
 use crate::textures::bitmap::{BitmapOptions, BitmapTexture, FilterType, WrapMode};
 use crate::textures::checkerboard::Checkerboard;
 use crate::textures::Texture;
@@ -56,6 +61,8 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
         bsdfs: Vec::new(),
         shapes: Vec::new(),
         emitters: Vec::new(),
+        media: Vec::new(),
+        medium_ids: HashMap::new(),
         warnings: Vec::new(),
     };
     b.build(path)
@@ -70,6 +77,10 @@ struct Builder<'a> {
     bsdfs: Vec<Bsdf>,
     shapes: Vec<Shape>,
     emitters: Vec<Emitter>,
+    media: Vec<Medium>,
+    /// Medium nodes already built, keyed by node address (a `<medium id>` referenced by several
+    /// shapes is one medium).
+    medium_ids: HashMap<usize, u32>,
     warnings: Vec<String>,
 }
 
@@ -119,7 +130,8 @@ impl<'a> Builder<'a> {
                     sensor = Some(child);
                 }
                 Tag::Integrator => integrator = Some(child),
-                Tag::Texture => {}
+                // Declared at scene level to be referenced; built when (if) something uses it.
+                Tag::Texture | Tag::Medium => {}
                 other => {
                     return Err(child.error(format!(
                         "a {other:?} plugin is not supported at scene level"
@@ -128,7 +140,7 @@ impl<'a> Builder<'a> {
             }
         }
         let sensor = sensor.ok_or_else(|| root.error("the scene has no <sensor>"))?;
-        let (camera, film, spp) = self.sensor(sensor)?;
+        let (camera, film, spp, camera_medium) = self.sensor(sensor)?;
         let integrator = match integrator {
             Some(n) => self.integrator(n)?,
             None => IntegratorSpec {
@@ -179,6 +191,8 @@ impl<'a> Builder<'a> {
             emitters: std::mem::take(&mut self.emitters),
             accel,
             camera,
+            media: std::mem::take(&mut self.media),
+            camera_medium,
             film,
             spp,
             integrator,
@@ -223,8 +237,26 @@ impl<'a> Builder<'a> {
         let shape_index = self.shapes.len() as u32;
         let mut bsdf = None;
         let mut emitter = None;
+        let mut interior = None;
+        let mut exterior = None;
         for child in node.children() {
             match child.tag {
+                Tag::Medium => {
+                    let slot = match child.name.as_deref() {
+                        Some("interior") => &mut interior,
+                        Some("exterior") => &mut exterior,
+                        other => {
+                            return Err(child.error(format!(
+                                "a medium nested in a shape must be named 'interior' or 'exterior', found {}",
+                                other.map_or("no name".to_string(), |n| format!("'{n}'"))
+                            )))
+                        }
+                    };
+                    if slot.is_some() {
+                        return Err(child.error("a shape takes at most one interior and one exterior medium"));
+                    }
+                    *slot = Some(self.medium_index(child)?);
+                }
                 Tag::Bsdf => {
                     if bsdf.is_some() {
                         return Err(child.error("a shape takes at most one bsdf"));
@@ -273,6 +305,8 @@ impl<'a> Builder<'a> {
             geometry,
             bsdf,
             emitter,
+            interior,
+            exterior,
         };
         if !(shape.area() > 0.0) {
             if let Some(e) = emitter {
@@ -735,9 +769,153 @@ impl<'a> Builder<'a> {
         }
     }
 
+    // ---------------------------------------------------------------- media
+
+    fn medium_index(&mut self, node: &Node) -> Result<u32, LoadError> {
+        let key = node as *const Node as usize;
+        if let Some(&i) = self.medium_ids.get(&key) {
+            return Ok(i);
+        }
+        let m = self.medium(node)?;
+        self.media.push(m);
+        let i = (self.media.len() - 1) as u32;
+        self.medium_ids.insert(key, i);
+        Ok(i)
+    }
+
+    /// Mitsuba 3 `homogeneous` and `heterogeneous` media. Common parameters: `scale` (1),
+    /// `sample_emitters` (true), `has_spectral_extinction` (a performance hint, accepted and
+    /// ignored), one nested `<phase>` (isotropic). Mitsuba's media have no `to_world` of their
+    /// own: a heterogeneous medium is placed by its volumes' `to_world` (heterogeneous.cpp takes
+    /// the bounding box of `sigma_t`), so a `to_world` on the medium is an unknown parameter.
+    fn medium(&mut self, node: &Node) -> Result<Medium, LoadError> {
+        let scale = node.float("scale", 1.0)?;
+        let sample_emitters = node.bool("sample_emitters", true)?;
+        let _ = node.bool("has_spectral_extinction", true)?;
+        let phases = node.children_with_tag(Tag::Phase);
+        let phase = match phases.as_slice() {
+            [] => PhaseFunction::Isotropic,
+            [one] => self.phase(one)?,
+            [_, second, ..] => return Err(second.error("a medium takes at most one phase function")),
+        };
+        let map_err = |e: MediumError| -> LoadError {
+            let prop = match &e {
+                MediumError::NegativeSigmaT { .. } => "sigma_t",
+                MediumError::AlbedoOutOfRange { .. } => "albedo",
+                MediumError::BadScale { .. } => "scale",
+                MediumError::Volume(_) => "sigma_t",
+            };
+            LoadError::at(node.prop_loc(prop), format!("{}: {e}", node.describe()))
+        };
+        let m = match node.plugin.as_str() {
+            "homogeneous" => {
+                for name in ["sigma_t", "albedo"] {
+                    if let Some(child) = node.named_child(name) {
+                        return Err(child.error(format!(
+                            "homogeneous: '{name}' must be a value (float, rgb or spectrum), not a {}",
+                            child.describe()
+                        )));
+                    }
+                }
+                let sigma_t = node.color_opt("sigma_t")?.unwrap_or(Rgb::ONE);
+                let albedo = node.color_opt("albedo")?.unwrap_or(Rgb::splat(0.75));
+                Medium::Homogeneous(
+                    Homogeneous::new(sigma_t, albedo, scale, phase, sample_emitters)
+                        .map_err(map_err)?,
+                )
+            }
+            "heterogeneous" => {
+                let sigma_t = self.volume_param(node, "sigma_t", Rgb::ONE)?;
+                let albedo = self.volume_param(node, "albedo", Rgb::splat(0.75))?;
+                Medium::Heterogeneous(Box::new(
+                    Heterogeneous::new(sigma_t, albedo, scale, phase, sample_emitters)
+                        .map_err(map_err)?,
+                ))
+            }
+            other => {
+                return Err(node.error(format!(
+                    "unknown medium plugin '{other}' (supported: homogeneous, heterogeneous)"
+                )))
+            }
+        };
+        node.finish()?;
+        Ok(m)
+    }
+
+    /// `isotropic` or `hg` (`g`, default 0.8, in (−1, 1)).
+    fn phase(&mut self, node: &Node) -> Result<PhaseFunction, LoadError> {
+        let p = match node.plugin.as_str() {
+            "isotropic" => PhaseFunction::Isotropic,
+            "hg" => {
+                let g = node.float("g", PhaseFunction::DEFAULT_HG_G)?;
+                PhaseFunction::henyey_greenstein(g)
+                    .map_err(|e| LoadError::at(node.prop_loc("g"), e.to_string()))?
+            }
+            other => {
+                return Err(node.error(format!(
+                    "unknown phase function '{other}' (supported: isotropic, hg)"
+                )))
+            }
+        };
+        node.finish()?;
+        Ok(p)
+    }
+
+    /// A heterogeneous medium's `sigma_t` or `albedo`: a nested `<volume>` (`gridvolume`,
+    /// `constvolume`) or a plain value meaning a constant.
+    fn volume_param(&mut self, node: &Node, name: &str, default: Rgb) -> Result<Volume, LoadError> {
+        let Some(child) = node.named_child(name) else {
+            return Ok(Volume::constant(node.color_opt(name)?.unwrap_or(default)));
+        };
+        if child.tag != Tag::Volume {
+            return Err(child.error(format!(
+                "'{name}' must be a value or a volume, not a {}",
+                child.describe()
+            )));
+        }
+        let to_world = child.transform("to_world")?;
+        let v = match child.plugin.as_str() {
+            // Mitsuba `gridvolume`: filename, filter_type (trilinear), wrap_mode (clamp),
+            // use_grid_bbox (false), to_world.
+            "gridvolume" => {
+                let filename = child.string("filename", "")?;
+                if filename.is_empty() {
+                    return Err(child.error("gridvolume: missing 'filename'"));
+                }
+                let path = self
+                    .root
+                    .resolve_path(&filename, child.prop_loc("filename"))?;
+                let ft = child.string("filter_type", "trilinear")?;
+                let filter = VolumeFilter::parse(&ft, &path)
+                    .map_err(|e| LoadError::at(child.prop_loc("filter_type"), e.to_string()))?;
+                let wm = child.string("wrap_mode", "clamp")?;
+                let wrap = VolumeWrap::parse(&wm, &path)
+                    .map_err(|e| LoadError::at(child.prop_loc("wrap_mode"), e.to_string()))?;
+                let use_grid_bbox = child.bool("use_grid_bbox", false)?;
+                let g = GridVolume::open(&path, filter, wrap, use_grid_bbox, to_world)
+                    .map_err(|e| LoadError::at(child.prop_loc("filename"), e.to_string()))?;
+                Volume::Grid(g)
+            }
+            "constvolume" => {
+                let value = child.color_opt("value")?.unwrap_or(Rgb::ONE);
+                Volume::Const(ConstVolume::new(value, to_world))
+            }
+            other => {
+                return Err(child.error(format!(
+                    "unknown volume plugin '{other}' (supported: gridvolume, constvolume)"
+                )))
+            }
+        };
+        child.finish()?;
+        Ok(v)
+    }
+
     // ---------------------------------------------------------------- sensor, film, sampler
 
-    fn sensor(&mut self, node: &Node) -> Result<(PerspectiveCamera, FilmSettings, u32), LoadError> {
+    fn sensor(
+        &mut self,
+        node: &Node,
+    ) -> Result<(PerspectiveCamera, FilmSettings, u32, Option<u32>), LoadError> {
         if node.plugin != "perspective" {
             return Err(node.error(format!(
                 "unknown sensor plugin '{}' (supported: perspective)",
@@ -795,9 +973,16 @@ impl<'a> Builder<'a> {
         };
         let mut film = None;
         let mut spp = 4u32;
+        let mut medium = None;
         for child in node.children() {
             match child.tag {
                 Tag::Film => film = Some(self.film(child)?),
+                Tag::Medium => {
+                    if medium.is_some() {
+                        return Err(child.error("a sensor takes at most one medium"));
+                    }
+                    medium = Some(self.medium_index(child)?);
+                }
                 Tag::Sampler => spp = self.sampler(child)?,
                 other => {
                     return Err(child.error(format!("a {other:?} cannot be nested in a sensor")))
@@ -825,7 +1010,7 @@ impl<'a> Builder<'a> {
         );
         camera.aperture_radius = aperture_radius;
         camera.focus_distance = focus_distance;
-        Ok((camera, film, spp))
+        Ok((camera, film, spp, medium))
     }
 
     fn film(&mut self, node: &Node) -> Result<FilmSettings, LoadError> {

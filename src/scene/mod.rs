@@ -13,6 +13,7 @@ use crate::geometry::offset::spawn_origin;
 use crate::geometry::shape::Shape;
 use crate::geometry::{Ray, SurfaceInteraction};
 use crate::integrators::IntegratorSpec;
+use crate::media::Medium;
 use glam::Vec3;
 use std::path::PathBuf;
 
@@ -39,6 +40,11 @@ pub struct Scene {
     pub infinite_emitters: Vec<u32>,
     pub accel: Accel,
     pub camera: PerspectiveCamera,
+    /// Participating media (`<medium>` plugins), referenced by index from shapes'
+    /// `interior`/`exterior` and from [`Scene::camera_medium`].
+    pub media: Vec<Medium>,
+    /// The medium the camera sits in (Mitsuba: the sensor's nested or referenced `medium`).
+    pub camera_medium: Option<u32>,
     pub film: FilmSettings,
     /// `sample_count` of the scene's sampler (Mitsuba default 4).
     pub spp: u32,
@@ -95,6 +101,12 @@ impl Scene {
             tmax: f32::INFINITY,
         };
         self.accel.occluded(&ray)
+    }
+
+    /// True when the scene has participating media (some medium is defined and used).
+    #[inline]
+    pub fn has_media(&self) -> bool {
+        !self.media.is_empty() || self.camera_medium.is_some()
     }
 
     /// Probability of choosing any one emitter for next-event estimation (uniform selection).

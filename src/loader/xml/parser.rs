@@ -147,7 +147,17 @@ impl Parser {
                 }
                 Some((id, name)) => {
                     let target = self.ids.get(id).ok_or_else(|| {
-                        LoadError::at(&c.loc, format!("reference to unknown id '{id}'"))
+                        LoadError::at(
+                            &c.loc,
+                            match name {
+                                Some(n) => format!(
+                                    "reference to unknown id '{id}' (for '{n}'): no object with this id is declared in the scene"
+                                ),
+                                None => format!(
+                                    "reference to unknown id '{id}': no object with this id is declared in the scene"
+                                ),
+                            },
+                        )
                     })?;
                     if state.get(&(Arc::as_ptr(target) as usize)) == Some(&false) {
                         return Err(LoadError::at(
