@@ -11,6 +11,7 @@
 
 use crate::film::Film;
 use crate::integrators::path::tracer::{trace_path, PathCounters};
+use crate::integrators::volpath::tracer::trace_volpath;
 use crate::integrators::Integrator;
 use crate::math::Rgb;
 use crate::samplers::IndependentSampler;
@@ -165,6 +166,7 @@ fn sample_pixel(
     };
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
+        Integrator::VolPath(s) => trace_volpath(scene, s, ray, sampler, pc),
     }
 }
 

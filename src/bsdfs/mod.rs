@@ -317,6 +317,30 @@ impl Bsdf {
         }
     }
 
+    /// Weight of the straight-through (`NULL`) lobe at a surface crossed along `wo` (local
+    /// frame): what a shadow ray passing the surface unchanged is multiplied by (Mitsuba's
+    /// `eval_null_transmission`). 1 for `null`, (1 − R')·`specular_transmittance` for
+    /// `thindielectric`, 0 for every BSDF without a null lobe (the surface blocks).
+    pub fn eval_null_transmission(&self, wo: Vec3, uv: Vec2) -> Rgb {
+        match self {
+            Bsdf::Null => Rgb::ONE,
+            Bsdf::ThinDielectric(b) => {
+                b.specular_transmittance.eval(uv) * (1.0 - b.reflectance(wo.z.abs()))
+            }
+            _ => Rgb::ZERO,
+        }
+    }
+
+    /// Probability with which [`sample`](Self::sample) picks the straight-through (`NULL`) lobe
+    /// at `wo`: 1 for `null`, 1 − R' for `thindielectric`, 0 without a null lobe.
+    pub fn null_lobe_probability(&self, wo: Vec3) -> f32 {
+        match self {
+            Bsdf::Null => 1.0,
+            Bsdf::ThinDielectric(b) => 1.0 - b.reflectance(wo.z.abs()),
+            _ => 0.0,
+        }
+    }
+
     /// True for the `null` BSDF (integrators skip it as an index-matched boundary).
     pub fn is_null(&self) -> bool {
         matches!(self, Bsdf::Null)

@@ -3,6 +3,7 @@
 //! settings, in a folder named after it.
 
 pub mod path;
+pub mod volpath;
 
 use crate::loader::{LoadError, Location};
 use std::collections::BTreeMap;
@@ -22,6 +23,8 @@ pub struct IntegratorSpec {
 #[derive(Clone, Debug)]
 pub enum Integrator {
     Path(path::settings::PathSettings),
+    /// Mitsuba's `volpath` and `volpathmis` (the variant is in the settings).
+    VolPath(volpath::settings::VolPathSettings),
 }
 
 impl Integrator {
@@ -31,9 +34,21 @@ impl Integrator {
             "path" => Ok(Integrator::Path(path::settings::PathSettings::from_spec(
                 spec,
             )?)),
+            "volpath" => Ok(Integrator::VolPath(
+                volpath::settings::VolPathSettings::from_spec(
+                    spec,
+                    volpath::settings::VolPathVariant::VolPath,
+                )?,
+            )),
+            "volpathmis" => Ok(Integrator::VolPath(
+                volpath::settings::VolPathSettings::from_spec(
+                    spec,
+                    volpath::settings::VolPathVariant::VolPathMis,
+                )?,
+            )),
             other => Err(LoadError::at(
                 &spec.location,
-                format!("unknown integrator '{other}' (supported: path)"),
+                format!("unknown integrator '{other}' (supported: path, volpath, volpathmis)"),
             )),
         }
     }
@@ -41,6 +56,10 @@ impl Integrator {
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Path(_) => "path",
+            Integrator::VolPath(s) => match s.variant {
+                volpath::settings::VolPathVariant::VolPath => "volpath",
+                volpath::settings::VolPathVariant::VolPathMis => "volpathmis",
+            },
         }
     }
 }

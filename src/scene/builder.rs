@@ -7,7 +7,8 @@
 //! `dielectric`, `conductor`, `twosided`, `null`; emitters `area`, `point`; sensor
 //! `perspective`; film `hdrfilm`; rfilters `box`, `tent`, `gaussian`; samplers `independent`
 //! (and Mitsuba's stratified/low-discrepancy samplers, rendered with independent samples);
-//! integrator `path`.
+//! media `homogeneous`, `heterogeneous` (volumes `gridvolume`, `constvolume`; phase `isotropic`,
+//! `hg`); integrators `path`, `volpath`, `volpathmis`.
 
 use super::{FilmSettings, Scene};
 use crate::bsdfs::microfacet::{MicrofacetDistribution, MicrofacetKind};
@@ -78,9 +79,10 @@ struct Builder<'a> {
     shapes: Vec<Shape>,
     emitters: Vec<Emitter>,
     media: Vec<Medium>,
-    /// Medium nodes already built, keyed by node address (a `<medium id>` referenced by several
-    /// shapes is one medium).
-    medium_ids: HashMap<usize, u32>,
+    /// Media already built, keyed by id (a `<medium id>` referenced by several shapes or the
+    /// sensor is one medium, even when a renaming `<ref name>` copied its node) or, for
+    /// anonymous nested media, by node address.
+    medium_ids: HashMap<String, u32>,
     warnings: Vec<String>,
 }
 
@@ -253,7 +255,8 @@ impl<'a> Builder<'a> {
                         }
                     };
                     if slot.is_some() {
-                        return Err(child.error("a shape takes at most one interior and one exterior medium"));
+                        return Err(child
+                            .error("a shape takes at most one interior and one exterior medium"));
                     }
                     *slot = Some(self.medium_index(child)?);
                 }
@@ -772,7 +775,10 @@ impl<'a> Builder<'a> {
     // ---------------------------------------------------------------- media
 
     fn medium_index(&mut self, node: &Node) -> Result<u32, LoadError> {
-        let key = node as *const Node as usize;
+        let key = match &node.id {
+            Some(id) => format!("id:{id}"),
+            None => format!("@{}", node as *const Node as usize),
+        };
         if let Some(&i) = self.medium_ids.get(&key) {
             return Ok(i);
         }
@@ -796,7 +802,9 @@ impl<'a> Builder<'a> {
         let phase = match phases.as_slice() {
             [] => PhaseFunction::Isotropic,
             [one] => self.phase(one)?,
-            [_, second, ..] => return Err(second.error("a medium takes at most one phase function")),
+            [_, second, ..] => {
+                return Err(second.error("a medium takes at most one phase function"))
+            }
         };
         let map_err = |e: MediumError| -> LoadError {
             let prop = match &e {
@@ -923,14 +931,47 @@ impl<'a> Builder<'a> {
             )));
         }
         let to_world = node.transform("to_world")?;
-        let fov = node.float("fov", 90.0)?;
+        // Mitsuba's `parse_fov`: either `fov` (with `fov_axis`, default x) or `focal_length`
+        // (35 mm-equivalent, "<x>mm", default "50mm"), which means a diagonal field of view of
+        // 2·atan(√(36² + 24²) / (2·f)).
+        if node.has("fov") && node.has("focal_length") {
+            return Err(node.error(
+                "give either a field of view ('fov') or a focal length ('focal_length'), not both",
+            ));
+        }
+        let (fov, default_axis) = if node.has("fov") {
+            (node.float("fov", 90.0)?, "x")
+        } else {
+            let f = node.string("focal_length", "50mm")?;
+            let v: f32 = f.strip_suffix("mm").unwrap_or(&f).parse().map_err(|_| {
+                LoadError::at(
+                    node.prop_loc("focal_length"),
+                    format!("focal_length must be of the form <x>mm, got '{f}'"),
+                )
+            })?;
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(LoadError::at(
+                    node.prop_loc("focal_length"),
+                    format!("focal_length must be positive, got '{f}'"),
+                ));
+            }
+            let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
+            (2.0 * (diag / (2.0 * v)).atan().to_degrees(), "diagonal")
+        };
         if !(fov > 0.0 && fov < 180.0) {
             return Err(LoadError::at(
                 node.prop_loc("fov"),
                 format!("fov must be in (0, 180) degrees, got {fov}"),
             ));
         }
-        let axis = match node.string("fov_axis", "x")?.as_str() {
+        let axis_name = if node.has("fov") {
+            node.string("fov_axis", default_axis)?
+        } else {
+            // Mitsuba does not read `fov_axis` with a focal length (diagonal is implied).
+            let _ = node.string_opt("fov_axis")?;
+            default_axis.to_string()
+        };
+        let axis = match axis_name.as_str() {
             "x" => FovAxis::X,
             "y" => FovAxis::Y,
             "diagonal" => FovAxis::Diagonal,

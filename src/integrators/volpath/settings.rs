@@ -1,0 +1,63 @@
+//! Settings of `volpath` / `volpathmis`, with Mitsuba 3's meanings:
+//! - `max_depth` (default −1 = unbounded): the longest path in *real* interactions (surface
+//!   scattering and medium scattering both count; crossing a null/index-matched boundary or a
+//!   thin dielectric's straight transmission does not, as in Mitsuba's volpath), so 1 =
+//!   directly visible emission only.
+//! - `rr_depth` (default 5): Russian roulette once more than `rr_depth` interactions happened.
+//! - `hide_emitters` (default false): emitters seen before any real interaction are black.
+
+use crate::integrators::path::settings::depth_from_mitsuba;
+use crate::integrators::{spec_check_known, spec_param, IntegratorSpec};
+use crate::loader::LoadError;
+
+/// Which of Mitsuba's two volumetric path tracers was asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VolPathVariant {
+    /// `volpath`: MIS weights from the direction densities only.
+    VolPath,
+    /// `volpathmis`: MIS weights also include the free-flight pass probabilities of the
+    /// homogeneous segments between the scattering event and the emitter (see
+    /// [`super::tracer`]).
+    VolPathMis,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct VolPathSettings {
+    /// Maximum number of real interactions + 1; `u32::MAX` when unbounded.
+    pub max_depth: u32,
+    pub rr_depth: u32,
+    pub hide_emitters: bool,
+    pub variant: VolPathVariant,
+}
+
+impl Default for VolPathSettings {
+    fn default() -> Self {
+        VolPathSettings {
+            max_depth: u32::MAX,
+            rr_depth: 5,
+            hide_emitters: false,
+            variant: VolPathVariant::VolPath,
+        }
+    }
+}
+
+impl VolPathSettings {
+    pub fn from_spec(spec: &IntegratorSpec, variant: VolPathVariant) -> Result<Self, LoadError> {
+        spec_check_known(spec, &["max_depth", "rr_depth", "hide_emitters"])?;
+        let max_depth =
+            depth_from_mitsuba(spec_param(spec, "max_depth", -1i64)?, "max_depth", spec)?;
+        let rr = spec_param(spec, "rr_depth", 5i64)?;
+        if rr < 0 {
+            return Err(LoadError::at(
+                &spec.location,
+                format!("integrator '{}': rr_depth must be ≥ 0", spec.name),
+            ));
+        }
+        Ok(VolPathSettings {
+            max_depth,
+            rr_depth: rr.min(u32::MAX as i64) as u32,
+            hide_emitters: spec_param(spec, "hide_emitters", false)?,
+            variant,
+        })
+    }
+}
