@@ -1,6 +1,6 @@
-//! Every XML scene under `../shared/scenes` loads (walked, so a new shared scene is picked up).
-//! Scenes with participating media are listed separately until media support lands; fragments
-//! that only make sense inside the file including them are skipped by name.
+//! Every XML scene under `../shared/scenes` loads (walked, so a new shared scene is picked up),
+//! surface and media scenes alike. Fragments that only make sense inside the file including
+//! them are skipped by folder name.
 
 mod common;
 
@@ -29,7 +29,7 @@ fn is_fragment(p: &Path) -> bool {
 }
 
 #[test]
-fn all_surface_scenes_load() {
+fn all_shared_scenes_load() {
     let Some(shared) = common::shared_dir() else {
         return;
     };
@@ -41,30 +41,24 @@ fn all_surface_scenes_load() {
         files.len()
     );
     let mut loaded = 0;
-    let mut media = Vec::new();
+    let mut with_media = 0;
     for f in &files {
         if is_fragment(f) {
-            continue;
-        }
-        let text = std::fs::read_to_string(f).unwrap();
-        if text.contains("<medium") || f.to_string_lossy().contains("/media-tests/") {
-            media.push(f.clone());
             continue;
         }
         match load_scene(f, &LoadOptions::default()) {
             Ok(scene) => {
                 assert!(!scene.shapes.is_empty(), "{}: no shapes", f.display());
                 loaded += 1;
+                with_media += (!scene.media.is_empty()) as usize;
             }
             Err(e) => panic!("{}: {e}", f.display()),
         }
     }
-    println!(
-        "loaded {loaded} surface scenes; {} media scenes wait for media support",
-        media.len()
-    );
+    println!("loaded {loaded} scenes, {with_media} of them with media");
     assert!(
-        loaded >= 5,
-        "cbox, cbox-rgb, cornell-box, veach-mis and veach-bidir at least"
+        loaded >= 19,
+        "the 5 surface scenes, 2 volumetric ones and the media tests at least: {loaded}"
     );
+    assert!(with_media >= 13, "{with_media}");
 }
