@@ -29,7 +29,7 @@ pub struct RenderArgs {
     /// Render for this many seconds instead of a sample count.
     #[arg(long)]
     pub time: Option<f64>,
-    /// Integrator (overrides the scene's): path.
+    /// Integrator (overrides the scene's): path, volpath, volpathmis.
     #[arg(long)]
     pub integrator: Option<String>,
     /// Define a scene parameter, as Mitsuba's -D name=value (repeatable).
