@@ -198,3 +198,27 @@ fn a_scene_without_a_sensor_or_file_is_an_error() {
         .to_string();
     assert!(e.contains("/nonexistent/scene.xml"), "{e}");
 }
+
+#[test]
+fn obj_with_an_index_out_of_range_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("tri.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n",
+    )
+    .unwrap();
+    let p = dir.path().join("bad.xml");
+    std::fs::write(
+        &p,
+        scene_with(
+            r#"<shape type="obj"><string name="filename" value="tri.obj"/></shape>"#,
+            "",
+        ),
+    )
+    .unwrap();
+    let e = load_scene(&p, &LoadOptions::default())
+        .err()
+        .expect("an out-of-range OBJ index must fail")
+        .to_string();
+    assert!(e.contains("tri.obj") && e.contains("bad.xml:4:"), "{e}");
+}
