@@ -4,6 +4,9 @@
 //! emitters, camera) → an integrator from [`integrators`] → [`film::Film`] → EXR/PNG. See
 //! ARCHITECTURE.md for the module map and the rules of dependency between modules.
 
+// `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bsdfs;
 pub mod camera;
 pub mod emitters;
