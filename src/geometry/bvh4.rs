@@ -12,8 +12,8 @@ use glam::{Vec3, Vec4};
 use obvhs::bvh2::Bvh2;
 use std::mem::MaybeUninit;
 
-/// Traversal stack entries: at most 3 pushes per level, and the build's depth is checked
-/// against `STACK / 3` (see [`Bvh4::depth`]).
+/// Traversal stack entries kept on the machine stack (at most 3 pushes per level, so trees up to
+/// ~85 levels deep); deeper traversals spill to a heap vector rather than drop nodes.
 const STACK: usize = 256;
 
 /// Sentinel `count` of an empty child slot.
@@ -183,11 +183,20 @@ impl Bvh4 {
         let mut sp = 1usize;
         stack[0].write((0, 0, tmin));
         let vtmin = Vec4::splat(tmin);
-        while sp > 0 {
-            sp -= 1;
-            // SAFETY: every slot below the stack pointer has been written (pushes write before
-            // incrementing `sp`, and `sp` only decreases by popping).
-            let (first, count, t_enter) = unsafe { stack[sp].assume_init() };
+        // Entries beyond the fixed stack (pathologically deep trees) spill here, keeping LIFO
+        // order: while it is non-empty, pushes and pops use it. No allocation unless needed.
+        let mut spill: Vec<(u32, u32, f32)> = Vec::new();
+        loop {
+            let (first, count, t_enter) = if let Some(e) = spill.pop() {
+                e
+            } else if sp > 0 {
+                sp -= 1;
+                // SAFETY: every slot below the stack pointer has been written (pushes write
+                // before incrementing `sp`, and `sp` only decreases by popping).
+                unsafe { stack[sp].assume_init() }
+            } else {
+                break;
+            };
             if t_enter > tmax {
                 continue;
             }
@@ -231,10 +240,12 @@ impl Bvh4 {
                 }
             }
             for &slot in &order[..k] {
-                debug_assert!(sp < STACK, "BVH4 traversal stack overflow");
-                if sp < STACK {
-                    stack[sp].write((n.first[slot], n.count[slot], tn[slot]));
+                let entry = (n.first[slot], n.count[slot], tn[slot]);
+                if sp < STACK && spill.is_empty() {
+                    stack[sp].write(entry);
                     sp += 1;
+                } else {
+                    spill.push(entry);
                 }
             }
         }
