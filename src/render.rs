@@ -97,13 +97,12 @@ struct Counters {
     invalid: AtomicU64,
 }
 
-/// Renders samples `[s0, s1)` of every pixel of `tile` into a tile-sized film.
+/// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film.
 fn render_tile(
     scene: &Scene,
     integrator: &Integrator,
     tile: &Tile,
-    s0: u32,
-    s1: u32,
+    samples: std::ops::Range<u32>,
     seed: u64,
     cancel: &AtomicBool,
     counters: &Counters,
@@ -119,7 +118,7 @@ fn render_tile(
         for tx in 0..tile.w {
             let (px, py) = (tile.x0 + tx, tile.y0 + ty);
             let pixel_index = py as u64 * full_w + px as u64;
-            for s in s0..s1 {
+            for s in samples.clone() {
                 let mut sampler = IndependentSampler::for_pixel(seed, pixel_index, s as u64);
                 let l = sample_pixel(scene, integrator, px, py, &mut sampler, &mut pc);
                 let ok = l.is_finite() && l.min_element() >= 0.0;
@@ -234,7 +233,7 @@ pub fn render(
         let results: Vec<Film> = pool.install(|| {
             tile_list
                 .par_iter()
-                .map(|t| render_tile(scene, integrator, t, s0, s1, opts.seed, cancel, &counters))
+                .map(|t| render_tile(scene, integrator, t, s0..s1, opts.seed, cancel, &counters))
                 .collect()
         });
         for (t, f) in tile_list.iter().zip(&results) {

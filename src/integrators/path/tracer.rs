@@ -86,8 +86,8 @@ pub fn trace_path(
         let wo_local = si.frame.to_local(wo);
         let flags = bsdf.flags();
 
-        // Next-event estimation (paths of depth + 1 segments).
-        if flags.has_non_delta() && depth + 1 <= settings.max_depth && !scene.emitters.is_empty() {
+        // Next-event estimation (paths of depth + 1 segments; depth < max_depth holds here).
+        if flags.has_non_delta() && !scene.emitters.is_empty() {
             let u_sel = sampler.next_1d();
             let u1 = sampler.next_1d();
             let u2 = sampler.next_2d();
