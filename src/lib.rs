@@ -18,6 +18,7 @@ pub mod math;
 pub mod media;
 #[path = "../mutations/mod.rs"]
 pub mod mutations;
+pub mod path;
 pub mod phase;
 pub mod render;
 pub mod samplers;

@@ -10,6 +10,7 @@
 //! statistics) and the sample is recorded as zero radiance.
 
 use crate::film::Film;
+use crate::integrators::bdpt::tracer::{sample_bdpt, BdptOutput, BdptScratch, Splat};
 use crate::integrators::path::tracer::{trace_path, PathCounters};
 use crate::integrators::volpath::tracer::trace_volpath;
 use crate::integrators::Integrator;
@@ -97,7 +98,17 @@ struct Counters {
     invalid: AtomicU64,
 }
 
-/// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film.
+/// Per-tile state of estimators that need it (BDPT's subpath buffers), and the light-tracing
+/// splats the tile produced.
+#[derive(Default)]
+struct TileState {
+    bdpt: BdptScratch,
+    splats: Vec<Splat>,
+    invalid_splats: u64,
+}
+
+/// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film; splats
+/// are returned in sample order.
 fn render_tile(
     scene: &Scene,
     integrator: &Integrator,
@@ -106,10 +117,11 @@ fn render_tile(
     seed: u64,
     cancel: &AtomicBool,
     counters: &Counters,
-) -> Film {
+) -> (Film, Vec<Splat>) {
     let mut film = Film::new(tile.w, tile.h);
     let mut pc = PathCounters::default();
     let mut invalid = 0u64;
+    let mut state = TileState::default();
     let full_w = scene.film.width as u64;
     'rows: for ty in 0..tile.h {
         if cancel.load(Ordering::Relaxed) {
@@ -120,7 +132,17 @@ fn render_tile(
             let pixel_index = py as u64 * full_w + px as u64;
             for s in samples.clone() {
                 let mut sampler = IndependentSampler::for_pixel(seed, pixel_index, s as u64);
-                let l = sample_pixel(scene, integrator, px, py, &mut sampler, &mut pc);
+                let ids = (seed, pixel_index, s as u64);
+                let l = sample_pixel(
+                    scene,
+                    integrator,
+                    px,
+                    py,
+                    &mut sampler,
+                    ids,
+                    &mut pc,
+                    &mut state,
+                );
                 let ok = l.is_finite() && l.min_element() >= 0.0;
                 if !ok {
                     invalid += 1;
@@ -133,20 +155,25 @@ fn render_tile(
     counters
         .shadow_rays
         .fetch_add(pc.shadow_rays, Ordering::Relaxed);
-    counters.invalid.fetch_add(invalid, Ordering::Relaxed);
-    film
+    counters
+        .invalid
+        .fetch_add(invalid + state.invalid_splats, Ordering::Relaxed);
+    (film, state.splats)
 }
 
 /// One estimate for pixel (px, py): a film position drawn from the reconstruction filter, a
 /// camera ray through it, and the integrator's radiance along it.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 fn sample_pixel(
     scene: &Scene,
     integrator: &Integrator,
     px: u32,
     py: u32,
     sampler: &mut IndependentSampler,
+    (seed, pixel, sample): (u64, u64, u64),
     pc: &mut PathCounters,
+    state: &mut TileState,
 ) -> Rgb {
     use crate::samplers::Sampler;
     let u = sampler.next_2d();
@@ -166,6 +193,39 @@ fn sample_pixel(
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
         Integrator::VolPath(s) => trace_volpath(scene, s, ray, sampler, pc),
+        Integrator::Bdpt(s) => {
+            let mut light = IndependentSampler::for_pixel_stream(seed, pixel, sample, 1);
+            let mut conn = IndependentSampler::for_pixel_stream(seed, pixel, sample, 2);
+            let first = state.splats.len();
+            let mut out = BdptOutput {
+                splats: &mut state.splats,
+                techniques: None,
+            };
+            let l = sample_bdpt(
+                scene,
+                s,
+                ray,
+                sampler,
+                &mut light,
+                &mut conn,
+                pc,
+                &mut state.bdpt,
+                &mut out,
+            );
+            // Non-finite or negative splats are dropped and counted like pixel estimates.
+            let mut kept = first;
+            for i in first..state.splats.len() {
+                let sp = state.splats[i];
+                if sp.value.is_finite() && sp.value.min_element() >= 0.0 {
+                    state.splats[kept] = sp;
+                    kept += 1;
+                } else {
+                    state.invalid_splats += 1;
+                }
+            }
+            state.splats.truncate(kept);
+            l
+        }
     }
 }
 
@@ -230,14 +290,18 @@ pub fn render(
             }
         };
         let (s0, s1) = (done, done + pass);
-        let results: Vec<Film> = pool.install(|| {
+        let results: Vec<(Film, Vec<Splat>)> = pool.install(|| {
             tile_list
                 .par_iter()
                 .map(|t| render_tile(scene, integrator, t, s0..s1, opts.seed, cancel, &counters))
                 .collect()
         });
-        for (t, f) in tile_list.iter().zip(&results) {
+        // Tiles in index order, splats in sample order within a tile: deterministic sums.
+        for (t, (f, splats)) in tile_list.iter().zip(&results) {
             film.merge_tile(t.x0, t.y0, f);
+            for sp in splats {
+                film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
+            }
         }
         if cancel.load(Ordering::Relaxed) {
             partial = true;

@@ -11,7 +11,7 @@
 
 use super::conductor_materials::lookup_conductor;
 use super::fresnel::{fresnel_conductor, reflect};
-use super::{BsdfError, BsdfSample, LobeFlags, TransportMode};
+use super::{on_delta_lobe, BsdfError, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
 use crate::textures::Texture;
 use glam::{Vec2, Vec3};
@@ -94,6 +94,27 @@ impl Conductor {
     #[inline]
     pub fn pdf_solid_angle(&self, _wo: Vec3, _wi: Vec3, _uv: Vec2, _mode: TransportMode) -> f32 {
         0.0
+    }
+
+    /// The Dirac coefficient F·scale/cos θ_i and probability 1 of the mirror lobe when `wi` is
+    /// the mirror image of `wo` (see [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
+    pub fn eval_delta(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        _mode: TransportMode,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
+        let cos_o = wo.z;
+        if cos_o <= 0.0 || !on_delta_lobe(wi, reflect(wo)) {
+            return None;
+        }
+        let fr = fresnel_conductor(cos_o, self.eta.eval(uv), self.k.eval(uv));
+        Some((
+            self.specular_reflectance.eval(uv) * fr / cos_o,
+            1.0,
+            Self::FLAGS,
+        ))
     }
 }
 

@@ -21,7 +21,7 @@
 
 use super::fresnel::{fresnel_dielectric, reflect, refract};
 use super::ior::lookup_ior;
-use super::{BsdfError, BsdfSample, LobeFlags, TransportMode};
+use super::{on_delta_lobe, BsdfError, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
 use crate::textures::Texture;
 use glam::{Vec2, Vec3};
@@ -126,6 +126,40 @@ impl Dielectric {
     #[inline]
     pub fn pdf_solid_angle(&self, _wo: Vec3, _wi: Vec3, _uv: Vec2, _mode: TransportMode) -> f32 {
         0.0
+    }
+
+    /// The Dirac coefficient and lobe probability [`sample`](Self::sample) returns for the
+    /// reflection or refraction that maps `wo` to `wi` (see
+    /// [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
+    pub fn eval_delta(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        mode: TransportMode,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
+        let cos_o = wo.z;
+        if cos_o == 0.0 {
+            return None;
+        }
+        let fr = fresnel_dielectric(cos_o, self.eta);
+        if fr.r > 0.0 && on_delta_lobe(wi, reflect(wo)) {
+            let f = self.specular_reflectance.eval(uv) * (fr.r / cos_o.abs());
+            return Some((f, fr.r, LobeFlags::DELTA_REFLECTION));
+        }
+        let t = 1.0 - fr.r;
+        if t <= 0.0 || fr.cos_theta_t == 0.0 {
+            return None;
+        }
+        if !on_delta_lobe(wi, refract(wo, fr.cos_theta_t, fr.eta_ti)) {
+            return None;
+        }
+        let scale = match mode {
+            TransportMode::Radiance => fr.eta_ti * fr.eta_ti,
+            TransportMode::Importance => 1.0,
+        };
+        let f = self.specular_transmittance.eval(uv) * (t * scale / fr.cos_theta_t.abs());
+        Some((f, t, LobeFlags::DELTA_TRANSMISSION))
     }
 }
 

@@ -35,6 +35,8 @@ pub mod thindielectric;
 pub mod twosided;
 
 #[cfg(test)]
+mod delta_tests;
+#[cfg(test)]
 mod mitsuba_refs;
 #[cfg(test)]
 mod test_util;
@@ -206,6 +208,17 @@ pub enum BsdfError {
     TwoSidedTransmission,
 }
 
+/// Largest distance |wi − w_lobe| between unit vectors (≈ the angle in radians) at which
+/// [`Bsdf::eval_delta`] still attributes `wi` to the delta lobe direction `w_lobe`.
+pub const DELTA_LOBE_TOLERANCE: f32 = 1e-4;
+
+/// True when unit `wi` lies within [`DELTA_LOBE_TOLERANCE`] of the delta lobe direction
+/// `w_lobe` (unit).
+#[inline]
+pub(crate) fn on_delta_lobe(wi: Vec3, w_lobe: Vec3) -> bool {
+    (wi - w_lobe).length_squared() <= DELTA_LOBE_TOLERANCE * DELTA_LOBE_TOLERANCE
+}
+
 /// The closed set of BSDFs.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Bsdf {
@@ -299,6 +312,40 @@ impl Bsdf {
             );
         }
         s
+    }
+
+    /// For a (`wo`, `wi`) pair that a delta lobe of this BSDF connects (`wi` the mirror or
+    /// refracted direction of `wo`, or −`wo` for a `NULL` lobe, within
+    /// [`DELTA_LOBE_TOLERANCE`] of it), returns (f, prob, lobe): the Dirac coefficient f (the
+    /// `f` that [`sample`](Self::sample) returns for that lobe: F/|cos θ_i| times the
+    /// scale/texture, sr⁻¹ w.r.t. solid angle at `wi`), the discrete probability `sample`
+    /// assigns to the lobe (its `pdf`) and the lobe flag. `None` when no delta lobe maps `wo`
+    /// to `wi`, or its probability is zero.
+    ///
+    /// Adjoint: for reflection and `NULL` lobes f(wo, wi, Importance) = f(wi, wo, Radiance).
+    /// For a refraction with η = η_wi/η_wo (the `eta` of the sample) the coefficients of the
+    /// two Dirac distributions differ by the solid-angle Jacobian of refraction:
+    /// f(wo, wi, Importance)·|cos θ_i| = f(wi, wo, Radiance)·|cos θ_o|/η², while the
+    /// distributions themselves are adjoint (Veach 1997, §5.2; tested).
+    pub fn eval_delta(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        mode: TransportMode,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
+        match self {
+            Bsdf::Dielectric(b) => b.eval_delta(wo, wi, uv, mode),
+            Bsdf::Conductor(b) => b.eval_delta(wo, wi, uv, mode),
+            Bsdf::ThinDielectric(b) => b.eval_delta(wo, wi, uv, mode),
+            Bsdf::Plastic(b) => b.eval_delta(wo, wi, uv, mode),
+            Bsdf::TwoSided(front, back) => twosided::eval_delta(front, back, wo, wi, uv, mode),
+            Bsdf::Null => null::eval_delta(wo, wi, uv, mode),
+            Bsdf::Diffuse(_)
+            | Bsdf::RoughConductor(_)
+            | Bsdf::RoughDielectric(_)
+            | Bsdf::RoughPlastic(_) => None,
+        }
     }
 
     /// Union of the lobes this BSDF can produce.

@@ -5,7 +5,7 @@
 //! `eval` and `pdf` are 0. Integrators treat it as a non-event (`Bsdf::is_null`).
 //! No parameters.
 
-use super::{BsdfSample, LobeFlags, TransportMode};
+use super::{on_delta_lobe, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
 use glam::{Vec2, Vec3};
 
@@ -43,6 +43,18 @@ pub fn sample(
 #[inline]
 pub fn pdf_solid_angle(_wo: Vec3, _wi: Vec3, _uv: Vec2, _mode: TransportMode) -> f32 {
     0.0
+}
+
+/// The pass-through coefficient 1/|cos θ_i| with probability 1 when `wi` = −`wo` (see
+/// [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
+#[inline]
+pub fn eval_delta(
+    wo: Vec3,
+    wi: Vec3,
+    _uv: Vec2,
+    _mode: TransportMode,
+) -> Option<(Rgb, f32, LobeFlags)> {
+    (wo.z != 0.0 && on_delta_lobe(wi, -wo)).then(|| (Rgb::splat(1.0 / wo.z.abs()), 1.0, FLAGS))
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@
 
 use super::fresnel::{fresnel_dielectric, reflect};
 use super::ior::lookup_ior;
-use super::{BsdfError, BsdfSample, LobeFlags, TransportMode};
+use super::{on_delta_lobe, BsdfError, BsdfSample, LobeFlags, TransportMode};
 use crate::math::warp::{pdf_cosine_hemisphere, sample_cosine_hemisphere};
 use crate::math::Rgb;
 use crate::textures::Texture;
@@ -187,6 +187,27 @@ impl Plastic {
         }
         let f_o = fresnel_dielectric(wo.z, self.eta).r;
         (1.0 - self.prob_specular(f_o)) * pdf_cosine_hemisphere(wi)
+    }
+
+    /// The Dirac coefficient F_o·`specular_reflectance`/cos θ_i and the probability P_s of the
+    /// specular coating when `wi` is the mirror image of `wo` (see
+    /// [`Bsdf::eval_delta`](super::Bsdf::eval_delta)); the diffuse lobe is not a delta.
+    pub fn eval_delta(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        _mode: TransportMode,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
+        if wo.z <= 0.0 || !on_delta_lobe(wi, reflect(wo)) {
+            return None;
+        }
+        let f_o = fresnel_dielectric(wo.z, self.eta).r;
+        let ps = self.prob_specular(f_o);
+        (ps > 0.0).then(|| {
+            let f = self.specular_reflectance.eval(uv) * (f_o / wo.z);
+            (f, ps, LobeFlags::DELTA_REFLECTION)
+        })
     }
 }
 

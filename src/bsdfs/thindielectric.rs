@@ -14,7 +14,7 @@
 
 use super::fresnel::{fresnel_dielectric, reflect};
 use super::ior::lookup_ior;
-use super::{BsdfError, BsdfSample, LobeFlags, TransportMode};
+use super::{on_delta_lobe, BsdfError, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
 use crate::textures::Texture;
 use glam::{Vec2, Vec3};
@@ -109,6 +109,33 @@ impl ThinDielectric {
     #[inline]
     pub fn pdf_solid_angle(&self, _wo: Vec3, _wi: Vec3, _uv: Vec2, _mode: TransportMode) -> f32 {
         0.0
+    }
+
+    /// The Dirac coefficient and lobe probability [`sample`](Self::sample) returns for the
+    /// reflection (`wi` = mirror of `wo`) or the pass-through (`wi` = −`wo`, the `NULL` lobe)
+    /// (see [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
+    pub fn eval_delta(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        _mode: TransportMode,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
+        let cos_o = wo.z.abs();
+        if cos_o == 0.0 {
+            return None;
+        }
+        let r = self.reflectance(cos_o);
+        let t = 1.0 - r;
+        if r > 0.0 && on_delta_lobe(wi, reflect(wo)) {
+            let f = self.specular_reflectance.eval(uv) * (r / cos_o);
+            Some((f, r, LobeFlags::DELTA_REFLECTION))
+        } else if t > 0.0 && on_delta_lobe(wi, -wo) {
+            let f = self.specular_transmittance.eval(uv) * (t / cos_o);
+            Some((f, t, LobeFlags::NULL))
+        } else {
+            None
+        }
     }
 }
 

@@ -7,7 +7,7 @@
 //! [`Bsdf::two_sided`]). Variant `Bsdf::TwoSided(front, back)`; one nested BSDF is stored as
 //! two copies. No other parameters.
 
-use super::{Bsdf, BsdfSample, TransportMode};
+use super::{Bsdf, BsdfSample, LobeFlags, TransportMode};
 use crate::math::Rgb;
 use glam::{Vec2, Vec3};
 
@@ -60,6 +60,23 @@ pub fn pdf_solid_angle(
         back.pdf_solid_angle(flip(wo), flip(wi), uv, mode)
     } else {
         front.pdf_solid_angle(wo, wi, uv, mode)
+    }
+}
+
+/// The delta lobe of the side `wo` is on (mirrored frame for the back, as in [`sample`]).
+#[inline]
+pub fn eval_delta(
+    front: &Bsdf,
+    back: &Bsdf,
+    wo: Vec3,
+    wi: Vec3,
+    uv: Vec2,
+    mode: TransportMode,
+) -> Option<(Rgb, f32, LobeFlags)> {
+    if wo.z < 0.0 {
+        back.eval_delta(flip(wo), flip(wi), uv, mode)
+    } else {
+        front.eval_delta(wo, wi, uv, mode)
     }
 }
 

@@ -9,6 +9,8 @@
 //! (scene units) focused at `focus_distance` (along the optical axis): rays start on the lens
 //! disk and pass through the point the pinhole ray reaches at the focal plane.
 
+pub mod importance;
+
 use crate::geometry::Ray;
 use glam::{Mat4, Vec2, Vec3};
 

@@ -16,6 +16,7 @@
 pub mod area;
 pub mod constant;
 pub mod directional;
+pub mod emission;
 pub mod envmap;
 pub mod point;
 pub mod spot;
@@ -37,6 +38,17 @@ pub enum EmitterError {
     },
     #[error(transparent)]
     Load(#[from] TextureError),
+}
+
+pub use emission::EmissionSample;
+
+/// Bounding sphere of the scene's geometry, from which emitters at infinity send their rays
+/// (pbrt's world bound sphere).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneSphere {
+    pub center: Vec3,
+    /// Radius (m); positive.
+    pub radius: f32,
 }
 
 /// A light source.

@@ -23,11 +23,11 @@ pub struct SpotEmitter {
     /// Position of the light (world).
     pub position: Vec3,
     /// World → local directions (the inverse of `to_world`).
-    to_local: Mat4,
+    pub(crate) to_local: Mat4,
     /// On-axis radiant intensity (W/sr).
     pub intensity: Rgb,
     cutoff_rad: f32,
-    cos_cutoff: f32,
+    pub(crate) cos_cutoff: f32,
     cos_beam: f32,
     inv_transition_width: f32,
 }

@@ -1,13 +1,16 @@
 //! The film (Mitsuba 3 `hdrfilm`, `width`/`height` default 768×576, optional crop window):
 //! per-pixel sums of radiance estimates and sample counts, in f64 so long renders do not lose
 //! precision. Pixel value = sum / count. Every sample lands in exactly one pixel (see
-//! [`filter`]), so tiles own disjoint pixels; light-tracing splats (later estimators) go to
-//! per-worker films that are added in a fixed order.
+//! [`filter`]), so tiles own disjoint pixels. Light-tracing splats (BDPT's t = 1 techniques)
+//! land anywhere: tiles return them as lists, which the driver adds in tile order, so the sums
+//! do not depend on the thread count.
 
 pub mod filter;
 pub mod output;
 
 use crate::math::Rgb;
+use filter::Filter;
+use glam::Vec2;
 
 /// Accumulated radiance estimates for a rectangle of pixels.
 #[derive(Clone, Debug)]
@@ -20,6 +23,9 @@ pub struct Film {
     pub sum_sq: Vec<[f64; 3]>,
     /// Per pixel: number of samples.
     pub count: Vec<u32>,
+    /// Per pixel: Σ of light-tracing splats, each already weighted by the pixel's filter
+    /// density at the splat's position (empty until the first splat). See [`Film::image`].
+    pub splat: Vec<[f64; 3]>,
 }
 
 impl Film {
@@ -31,6 +37,68 @@ impl Film {
             sum: vec![[0.0; 3]; n],
             sum_sq: vec![[0.0; 3]; n],
             count: vec![0; n],
+            splat: Vec::new(),
+        }
+    }
+
+    /// Adds a light-tracing contribution `v` landing at film position `raster` (pixels, full
+    /// film) to every pixel of the crop window whose reconstruction filter covers it, weighted
+    /// by that pixel's filter density h_j(raster) — the same truncated, renormalised density
+    /// from which the pixel's own camera samples draw their film positions
+    /// (`Filter::sample_1d_within`), so both kinds of estimate measure ∫ h_j L.
+    pub fn add_splat(&mut self, filter: &Filter, crop: (u32, u32, u32, u32), raster: Vec2, v: Rgb) {
+        if self.splat.is_empty() {
+            self.splat = vec![[0.0; 3]; self.sum.len()];
+        }
+        let (cx, cy, cw, ch) = crop;
+        let r = filter.radius;
+        let x_lo = ((raster.x - r - 0.5).floor().max(cx as f32)) as u32;
+        let x_hi = ((raster.x + r - 0.5).ceil().min((cx + cw - 1) as f32)) as u32;
+        let y_lo = ((raster.y - r - 0.5).floor().max(cy as f32)) as u32;
+        let y_hi = ((raster.y + r - 0.5).ceil().min((cy + ch - 1) as f32)) as u32;
+        let weight_1d = |c: f32, p: f32, lo: f32, hi: f32| -> f32 {
+            let d = p - c;
+            let pdf = filter.pdf_1d(d);
+            if pdf == 0.0 {
+                return 0.0;
+            }
+            let z = filter.cdf_1d(hi - c) - filter.cdf_1d(lo - c);
+            if z > 0.0 {
+                pdf / z
+            } else {
+                0.0
+            }
+        };
+        let (xl, xh) = (cx as f32, (cx + cw) as f32);
+        let (yl, yh) = (cy as f32, (cy + ch) as f32);
+        for py in y_lo..=y_hi {
+            let wy = weight_1d(py as f32 + 0.5, raster.y, yl, yh);
+            if wy == 0.0 {
+                continue;
+            }
+            for px in x_lo..=x_hi {
+                let wx = weight_1d(px as f32 + 0.5, raster.x, xl, xh);
+                if wx == 0.0 {
+                    continue;
+                }
+                let w = (wx * wy) as f64;
+                let s = &mut self.splat[(py * self.width + px) as usize];
+                for c in 0..3 {
+                    s[c] += v[c] as f64 * w;
+                }
+            }
+        }
+    }
+
+    /// Scale turning splat sums into pixel values: light-tracing estimates use importance
+    /// normalised over the full film (W·H pixels) and one light path per camera sample, so a
+    /// pixel's value is (W·H / N) · Σ_k C_k h_j(r_k) with N the number of camera samples.
+    pub fn splat_scale(&self) -> f64 {
+        let n: u64 = self.count.iter().map(|&c| c as u64).sum();
+        if n == 0 {
+            0.0
+        } else {
+            (self.width as f64 * self.height as f64) / n as f64
         }
     }
 
@@ -62,18 +130,28 @@ impl Film {
         }
     }
 
-    /// The image: mean radiance per pixel (zero where no sample landed), row-major RGB.
+    /// The image: mean radiance per pixel (zero where no sample landed) plus the scaled
+    /// light-tracing splats, row-major RGB.
     pub fn image(&self) -> Vec<Rgb> {
+        let scale = self.splat_scale();
         self.sum
             .iter()
             .zip(&self.count)
-            .map(|(s, &n)| {
-                if n == 0 {
-                    Rgb::ZERO
-                } else {
+            .enumerate()
+            .map(|(i, (s, &n))| {
+                let mut v = [0.0f64; 3];
+                if n > 0 {
                     let k = 1.0 / n as f64;
-                    Rgb::new((s[0] * k) as f32, (s[1] * k) as f32, (s[2] * k) as f32)
+                    for c in 0..3 {
+                        v[c] = s[c] * k;
+                    }
                 }
+                if let Some(sp) = self.splat.get(i) {
+                    for c in 0..3 {
+                        v[c] += sp[c] * scale;
+                    }
+                }
+                Rgb::new(v[0] as f32, v[1] as f32, v[2] as f32)
             })
             .collect()
     }

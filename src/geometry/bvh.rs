@@ -100,6 +100,8 @@ pub struct Accel {
     disks: Vec<super::disk::Disk>,
     /// Wall time of the build, seconds.
     pub build_seconds: f64,
+    /// Bounding box of all finite primitives (lo, hi); (0, 0) for an empty scene.
+    pub bounds: (Vec3, Vec3),
 }
 
 impl Accel {
@@ -147,6 +149,14 @@ impl Accel {
         }
         // Drop primitives with non-finite bounds (NaN vertices): they can never be hit.
         prims.retain(|p| p.lo.is_finite() && p.hi.is_finite());
+        let bounds = if prims.is_empty() {
+            (Vec3::ZERO, Vec3::ZERO)
+        } else {
+            prims.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(p.lo), hi.max(p.hi)),
+            )
+        };
         let (bvh, order) = if prims.is_empty() {
             (Bvh4::default(), Vec::new())
         } else {
@@ -167,6 +177,7 @@ impl Accel {
             prims: ordered,
             disks,
             build_seconds: start.elapsed().as_secs_f64(),
+            bounds,
         }
     }
 

@@ -2,6 +2,7 @@
 //! variant of [`Integrator`], split into driver (in [`crate::render`]), per-path tracer and
 //! settings, in a folder named after it.
 
+pub mod bdpt;
 pub mod path;
 pub mod volpath;
 
@@ -25,6 +26,8 @@ pub enum Integrator {
     Path(path::settings::PathSettings),
     /// Mitsuba's `volpath` and `volpathmis` (the variant is in the settings).
     VolPath(volpath::settings::VolPathSettings),
+    /// Mitsuba 0.6's `bdpt`.
+    Bdpt(bdpt::settings::BdptSettings),
 }
 
 impl Integrator {
@@ -46,9 +49,14 @@ impl Integrator {
                     volpath::settings::VolPathVariant::VolPathMis,
                 )?,
             )),
+            "bdpt" => Ok(Integrator::Bdpt(bdpt::settings::BdptSettings::from_spec(
+                spec,
+            )?)),
             other => Err(LoadError::at(
                 &spec.location,
-                format!("unknown integrator '{other}' (supported: path, volpath, volpathmis)"),
+                format!(
+                    "unknown integrator '{other}' (supported: path, volpath, volpathmis, bdpt)"
+                ),
             )),
         }
     }
@@ -56,6 +64,7 @@ impl Integrator {
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Path(_) => "path",
+            Integrator::Bdpt(_) => "bdpt",
             Integrator::VolPath(s) => match s.variant {
                 volpath::settings::VolPathVariant::VolPath => "volpath",
                 volpath::settings::VolPathVariant::VolPathMis => "volpathmis",

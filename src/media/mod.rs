@@ -178,6 +178,15 @@ impl Medium {
         }
     }
 
+    /// Scattering coefficient σ_s at world point `p` (scene units⁻¹, scale applied).
+    #[inline]
+    pub fn sigma_s_at(&self, p: Vec3) -> Rgb {
+        match self {
+            Medium::Homogeneous(m) => m.sigma_s(),
+            Medium::Heterogeneous(m) => m.sigma_t_at(p) * m.albedo_at(p),
+        }
+    }
+
     /// True for [`Medium::Homogeneous`] (Mitsuba's `is_homogeneous`).
     #[inline]
     pub fn is_homogeneous(&self) -> bool {

@@ -59,6 +59,16 @@ impl IndependentSampler {
     pub fn for_pixel(seed: u64, pixel: u64, sample: u64) -> Self {
         Self::new(derive_seed(seed, pixel, sample))
     }
+
+    /// A further independent stream `stream` (≥ 1) of the same sample, for estimators that
+    /// keep separate streams (BDPT: 1 = light subpath, 2 = connections).
+    pub fn for_pixel_stream(seed: u64, pixel: u64, sample: u64, stream: u64) -> Self {
+        Self::new(derive_seed(
+            derive_seed(seed, pixel, sample),
+            stream,
+            0x5354_5245_414d,
+        ))
+    }
 }
 
 impl Sampler for IndependentSampler {

@@ -6,7 +6,7 @@ pub mod builder;
 
 use crate::bsdfs::Bsdf;
 use crate::camera::PerspectiveCamera;
-use crate::emitters::Emitter;
+use crate::emitters::{Emitter, SceneSphere};
 use crate::film::filter::Filter;
 use crate::geometry::bvh::Accel;
 use crate::geometry::offset::spawn_origin;
@@ -39,6 +39,8 @@ pub struct Scene {
     /// when a ray escapes.
     pub infinite_emitters: Vec<u32>,
     pub accel: Accel,
+    /// Bounding sphere of the geometry (emitters at infinity send light tracing rays from it).
+    pub sphere: SceneSphere,
     pub camera: PerspectiveCamera,
     /// Participating media (`<medium>` plugins), referenced by index from shapes'
     /// `interior`/`exterior` and from [`Scene::camera_medium`].
@@ -101,6 +103,45 @@ impl Scene {
             tmax: f32::INFINITY,
         };
         self.accel.occluded(&ray)
+    }
+
+    /// The bounding sphere of an accelerator's geometry (radius at least 1e-3, 1 when empty).
+    pub fn sphere_of(accel: &Accel) -> SceneSphere {
+        let (lo, hi) = accel.bounds;
+        let radius = ((hi - lo).length() * 0.5).max(1e-3);
+        SceneSphere {
+            center: (lo + hi) * 0.5,
+            radius: if lo == hi { 1.0 } else { radius },
+        }
+    }
+
+    /// The medium containing point `p`: found along a ray from `p` (first along +z, then along
+    /// a second direction if the first meets no medium boundary) as the medium on `p`'s side
+    /// of the first medium-transition surface it meets (its `interior` when the ray leaves the
+    /// shape there, its `exterior` when it enters); surfaces without media are passed. Without
+    /// any boundary on either ray, the camera's medium (an unbounded medium fills space).
+    pub fn medium_at(&self, p: Vec3) -> Option<u32> {
+        if !self.has_media() {
+            return None;
+        }
+        for d in [Vec3::Z, Vec3::new(0.267, -0.534, 0.802).normalize()] {
+            let mut ray = Ray::new(p, d);
+            for _ in 0..256 {
+                let Some(si) = self.intersect(&ray) else {
+                    break;
+                };
+                let shape = &self.shapes[si.shape as usize];
+                if shape.is_medium_transition() {
+                    return if d.dot(si.ng) > 0.0 {
+                        shape.interior
+                    } else {
+                        shape.exterior
+                    };
+                }
+                ray = Scene::spawn_ray(&si, d);
+            }
+        }
+        self.camera_medium
     }
 
     /// True when the scene has participating media (some medium is defined and used).

@@ -186,7 +186,9 @@ impl<'a> Builder<'a> {
         let infinite_emitters = (0..self.emitters.len() as u32)
             .filter(|&i| self.emitters[i as usize].is_infinite())
             .collect();
+        let sphere = Scene::sphere_of(&accel);
         Ok(Scene {
+            sphere,
             infinite_emitters,
             shapes: std::mem::take(&mut self.shapes),
             bsdfs: std::mem::take(&mut self.bsdfs),

@@ -1,0 +1,161 @@
+//! The measurement contribution f_j(x̄) and the technique densities p_{s,t}(x̄) of a complete
+//! path, recomputed from the vertices' positions and local geometry alone (no stored density),
+//! as the reference against which the sampler's stored values are checked (Veach 1997 §8.2,
+//! §10.2).
+//!
+//! Conventions (the module docs of [`super`] give f_j):
+//! * The camera's importance is normalised over the full film (`PerspectiveCamera::we`) and the
+//!   camera end is a surface whose normal is the optical axis (D = cos θ); its direction density
+//!   is `pdf_we` (uniform over the film). With this normalisation a camera-subpath technique's
+//!   f/p carries the factor W_e·cos θ/pdf_we = 1, the value the pixel estimator uses.
+//! * Surface scattering uses radiance-mode f_s(wo = camera side, wi = light side) times the
+//!   shading-normal factor |wi·n_s|/|wi·n_g|, with geometric cosines in G; this equals the
+//!   path tracer's and the bidirectional estimators' products (Veach §5.3).
+//! * A Dirac vertex contributes the coefficients of its Dirac: `Bsdf::eval_delta` gives f and
+//!   the lobe probability, which take the place of f_s and the solid-angle density.
+//! * Transmittance and free-flight factors come from [`super::segment::connect`]: exact in
+//!   homogeneous media; a ratio-tracking estimate (and a surrogate density) in heterogeneous
+//!   ones, where these functions are therefore not deterministic references.
+
+use super::segment::{connect, SubSegments};
+use super::vertex::{Vertex, VertexKind};
+use crate::bsdfs::TransportMode;
+use crate::integrators::path::tracer::PathCounters;
+use crate::math::Rgb;
+use crate::samplers::Sampler;
+use crate::scene::Scene;
+
+/// Densities of every vertex of a path from both ends, in path order (x_0 = light end).
+#[derive(Clone, Debug)]
+pub struct PathDensities {
+    /// a_k: density of x_k generated from the light side (a_0: the light-origin density).
+    pub from_light: Vec<f32>,
+    /// b_k: density of x_k generated from the camera side (b_{n−1}: the lens density).
+    pub from_camera: Vec<f32>,
+}
+
+impl PathDensities {
+    /// p_{s,t} for t = n − s: Π_{k<s} a_k · Π_{k≥s} b_k.
+    pub fn technique(&self, s: usize) -> f32 {
+        let a: f32 = self.from_light[..s].iter().product();
+        let b: f32 = self.from_camera[s..].iter().product();
+        a * b
+    }
+}
+
+/// Segment transport (τ, free-flight factor towards `b`, towards `a`) between path vertices.
+fn segment(scene: &Scene, a: &Vertex, b: &Vertex, sampler: &mut impl Sampler) -> (Rgb, f32, f32) {
+    let mut segs = SubSegments::default();
+    let mut pc = PathCounters::default();
+    let c = connect(scene, a, b, &mut segs, sampler, &mut pc);
+    (c.tr, c.fwd, c.rev)
+}
+
+/// D at a vertex towards unit direction `w`: |cos| with the geometric normal on surfaces and
+/// area lights, with the optical axis at the camera, 1 elsewhere.
+fn d_factor(scene: &Scene, v: &Vertex, w: glam::Vec3) -> f32 {
+    match v.kind {
+        VertexKind::Camera => scene.camera.forward().dot(w).abs(),
+        _ if v.is_on_surface() => v.ng.dot(w).abs(),
+        _ => 1.0,
+    }
+}
+
+/// f_j(x̄) for `path` (x_0 = light end … x_{n−1} = camera), full-film importance.
+pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> Rgb {
+    let n = path.len();
+    if n < 2 {
+        return Rgb::ZERO;
+    }
+    let mut f = path[0].emission(scene, &path[1]);
+    for k in 0..n - 1 {
+        let (a, b) = (&path[k], &path[k + 1]);
+        let Some(w) = a.direction_to(b) else {
+            return Rgb::ZERO;
+        };
+        let (tr, _, _) = segment(scene, a, b, sampler);
+        let g = if a.infinite {
+            d_factor(scene, b, w)
+        } else {
+            d_factor(scene, a, w) * d_factor(scene, b, w) / (b.p - a.p).length_squared()
+        };
+        f *= tr * g;
+    }
+    for k in 1..n - 1 {
+        let v = &path[k];
+        let (light_side, camera_side) = (&path[k - 1], &path[k + 1]);
+        let (Some(wo), Some(wi)) = (v.direction_to(camera_side), v.direction_to(light_side)) else {
+            return Rgb::ZERO;
+        };
+        let rho = match v.kind {
+            VertexKind::Surface => {
+                let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
+                let (wo_l, wi_l) = (v.frame.to_local(wo), v.frame.to_local(wi));
+                let fs = if v.delta {
+                    bsdf.eval_delta(wo_l, wi_l, v.uv, TransportMode::Radiance)
+                        .map_or(Rgb::ZERO, |(f, _, _)| f)
+                } else {
+                    bsdf.eval(wo_l, wi_l, v.uv, TransportMode::Radiance)
+                };
+                let cg = wi.dot(v.ng).abs();
+                if cg == 0.0 {
+                    return Rgb::ZERO;
+                }
+                fs * (wi.dot(v.frame.n).abs() / cg)
+            }
+            VertexKind::Medium => {
+                let m = &scene.media[v.medium.unwrap_or(0) as usize];
+                m.sigma_s_at(v.p) * m.phase().eval(wo, wi)
+            }
+            _ => return Rgb::ZERO,
+        };
+        f *= rho;
+    }
+    let cam = &path[n - 1];
+    let prev = &path[n - 2];
+    let Some(d) = cam.direction_to(prev) else {
+        return Rgb::ZERO;
+    };
+    let we = scene.camera.we(cam.p, d).map_or(0.0, |(we, _)| we);
+    f * we
+}
+
+/// Every vertex's density from both ends, recomputed from the geometry.
+pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> PathDensities {
+    let n = path.len();
+    let mut a = vec![0.0f32; n];
+    let mut b = vec![0.0f32; n];
+    if n < 2 {
+        return PathDensities {
+            from_light: a,
+            from_camera: b,
+        };
+    }
+    a[0] = path[0].pdf_light_origin(scene, &path[1]);
+    for k in 1..n {
+        let (_, fwd, _) = segment(scene, &path[k - 1], &path[k], sampler);
+        a[k] = if k == 1 {
+            path[0].pdf_light(scene, &path[1], fwd)
+        } else {
+            let pdf = path[k - 1].pdf_solid_angle(
+                scene,
+                Some(&path[k - 2]),
+                &path[k],
+                TransportMode::Importance,
+            );
+            path[k - 1].convert_density(pdf, &path[k], fwd)
+        };
+    }
+    let lens = scene.camera.lens_area();
+    b[n - 1] = if lens > 0.0 { 1.0 / lens } else { 1.0 };
+    for k in (0..n - 1).rev() {
+        let (_, _, rev) = segment(scene, &path[k], &path[k + 1], sampler);
+        let prev = if k + 2 < n { Some(&path[k + 2]) } else { None };
+        let pdf = path[k + 1].pdf_solid_angle(scene, prev, &path[k], TransportMode::Radiance);
+        b[k] = path[k + 1].convert_density(pdf, &path[k], rev);
+    }
+    PathDensities {
+        from_light: a,
+        from_camera: b,
+    }
+}

@@ -1,0 +1,409 @@
+//! Subpath sampling from the camera and from the lights (Veach 1997 §10.2; pbrt-v3
+//! `GenerateCameraSubpath`, `GenerateLightSubpath`, `RandomWalk`), over surfaces and media.
+//!
+//! Each new vertex is a surface or a medium vertex according to free-flight sampling along the
+//! ray (`Medium::sample_distance`, uniform channel weights). `null` interfaces and the
+//! straight-through lobe of `thindielectric` are crossed without making a vertex (as in
+//! `volpath`); the densities of such a segment are the products described in
+//! [`super::segment`]. For every vertex the walk stores the throughput `beta`, the forward
+//! density `pdf_fwd` and, once the next direction is sampled, the previous vertex's reverse
+//! density `pdf_rev`, both in the measure of the vertex (area, volume, or solid angle at
+//! infinity).
+//!
+//! Random numbers come from a caller-supplied [`Sampler`]; a subpath draws only from the
+//! sampler it is given, so primary-sample MLT can hand each subpath its own stream.
+//!
+//! Russian roulette after `rr_depth` vertices (survival min(max β, 0.95), Mitsuba 0.6's
+//! rule); its probabilities are not part of the MIS densities (as in pbrt and Mitsuba), which
+//! keeps the weights a partition of unity while the throughput stays unbiased.
+
+use crate::bsdfs::{LobeFlags, TransportMode};
+use crate::geometry::Ray;
+use crate::integrators::path::tracer::PathCounters;
+use crate::media::MediumSample;
+use crate::samplers::Sampler;
+use crate::scene::Scene;
+use glam::Vec3;
+
+use super::segment::{free_flight_factors, SubSegments, CHANNELS, MAX_NULL_CROSSINGS};
+use super::vertex::{Vertex, VertexKind};
+use crate::math::Rgb;
+
+/// Limits of a random walk.
+#[derive(Clone, Copy, Debug)]
+pub struct WalkLimits {
+    /// Most vertices the subpath may hold (including its end vertex).
+    pub max_vertices: usize,
+    /// Vertices after which Russian roulette applies.
+    pub rr_depth: u32,
+}
+
+/// Appends to `path` (which holds the end vertex) the vertices found by following `ray`
+/// (unit direction), sampled with solid-angle density `pdf_dir` at the last vertex; `beta` is
+/// the throughput carried along the ray and `medium` the medium it starts in.
+#[allow(clippy::too_many_arguments)]
+fn random_walk(
+    scene: &Scene,
+    mut ray: Ray,
+    mut beta: Rgb,
+    mut pdf_dir: f32,
+    mut medium: Option<u32>,
+    mode: TransportMode,
+    limits: WalkLimits,
+    path: &mut Vec<Vertex>,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    segs: &mut SubSegments,
+) {
+    let media = scene.has_media();
+    // For a walk leaving an emitter at infinity, the first vertex's density is the disk
+    // density times its cosine (parallel rays): no 1/d².
+    let mut from_infinity = path.last().is_some_and(|v| v.infinite);
+    let mut rr_count = 0u32;
+    let mut rr_weight = path.last().map_or(1.0, |v| v.rr_weight);
+    while path.len() < limits.max_vertices {
+        segs.clear();
+        let mut crossings = 0u32;
+        // Follow the ray through null interfaces to the next real vertex.
+        let (mut vertex, pre_sample) = loop {
+            counters.rays += 1;
+            let hit = scene.intersect(&ray);
+            let t_surf = hit.as_ref().map_or(ray.tmax, |h| h.t);
+            if media {
+                if let Some(m) = medium {
+                    let med = &scene.media[m as usize];
+                    match med.sample_distance(&ray, t_surf, CHANNELS, sampler) {
+                        MediumSample::Scatter { t, p, weight, .. } => {
+                            beta *= weight;
+                            segs.parts.push((Some(m), t));
+                            let mut v = Vertex::new(VertexKind::Medium, p);
+                            v.medium = Some(m);
+                            break (Some(v), None);
+                        }
+                        MediumSample::Pass { weight } => {
+                            beta *= weight;
+                            segs.parts.push((Some(m), t_surf));
+                        }
+                    }
+                } else {
+                    segs.parts.push((None, t_surf));
+                }
+            } else {
+                segs.parts.push((None, t_surf));
+            }
+            if beta == Rgb::ZERO {
+                break (None, None);
+            }
+            let Some(si) = hit else {
+                // Escaped. Camera subpaths end on the emitters at infinity.
+                if mode == TransportMode::Radiance && !scene.infinite_emitters.is_empty() {
+                    let mut v = Vertex::new(VertexKind::Light, ray.o + ray.d);
+                    v.infinite = true;
+                    v.ng = -ray.d;
+                    v.medium = medium;
+                    break (Some(v), None);
+                }
+                break (None, None);
+            };
+            let shape = &scene.shapes[si.shape as usize];
+            let bsdf = &scene.bsdfs[shape.bsdf as usize];
+            let wo_local = si.frame.to_local(-ray.d);
+            let mut pre = None;
+            let mut crossing = bsdf.is_null();
+            if !crossing && bsdf.null_lobe_probability(wo_local) > 0.0 {
+                // A thin dielectric: its lobe choice decides between crossing and scattering.
+                let u_lobe = sampler.next_1d();
+                let u = sampler.next_2d();
+                match bsdf.sample(wo_local, si.uv, u_lobe, u, mode) {
+                    Some(bs) if bs.lobe == LobeFlags::NULL => {
+                        beta *= bs.weight();
+                        segs.null_prob *= bs.pdf;
+                        crossing = true;
+                    }
+                    Some(bs) => pre = Some(bs),
+                    None => break (None, None),
+                }
+            }
+            if crossing {
+                crossings += 1;
+                if crossings >= MAX_NULL_CROSSINGS {
+                    break (None, None);
+                }
+                if shape.is_medium_transition() {
+                    medium = shape.target_medium(ray.d, si.ng);
+                }
+                ray = Scene::spawn_ray(&si, ray.d);
+                continue;
+            }
+            let mut v = Vertex::new(VertexKind::Surface, si.p);
+            v.ng = si.ng;
+            v.frame = si.frame;
+            v.uv = si.uv;
+            v.shape = si.shape;
+            v.emitter = shape.emitter;
+            v.medium = medium;
+            break (Some(v), pre);
+        };
+        let Some(v) = vertex.as_mut() else {
+            return;
+        };
+        // Densities of the segment from the previous vertex.
+        let prev = *path.last().expect("a walk starts from an end vertex");
+        let (fwd, rev) = free_flight_factors(
+            scene,
+            segs,
+            prev.kind == VertexKind::Medium,
+            v.kind == VertexKind::Medium,
+        );
+        v.seg_fwd = fwd;
+        v.seg_rev = rev;
+        v.beta = beta;
+        v.rr_weight = rr_weight;
+        v.pdf_fwd = if from_infinity {
+            let mut pdf = pdf_dir * fwd;
+            if v.is_on_surface() {
+                pdf *= v.ng.dot(prev.ng).abs();
+            }
+            pdf
+        } else {
+            prev.convert_density(pdf_dir, v, fwd)
+        };
+        from_infinity = false;
+        let v = *v;
+        path.push(v);
+        if v.infinite || path.len() >= limits.max_vertices {
+            return;
+        }
+        // Russian roulette.
+        rr_count += 1;
+        if rr_count > limits.rr_depth {
+            let q = beta.max_element().min(0.95);
+            if !(q > sampler.next_1d()) {
+                return;
+            }
+            beta /= q;
+            rr_weight /= q;
+        }
+        // Sample the next direction.
+        let wo = -ray.d;
+        let (wi, pdf_fwd_dir, pdf_rev_dir, delta) = match v.kind {
+            VertexKind::Medium => {
+                let phase = scene.media[v.medium.unwrap_or(0) as usize].phase();
+                let ps = phase.sample(wo, sampler.next_2d());
+                if !(ps.pdf_solid_angle > 0.0) {
+                    return;
+                }
+                beta *= ps.weight;
+                (
+                    ps.wi,
+                    ps.pdf_solid_angle,
+                    phase.pdf_solid_angle(ps.wi, wo),
+                    false,
+                )
+            }
+            _ => {
+                let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
+                let wo_l = v.frame.to_local(wo);
+                let bs = match pre_sample {
+                    Some(bs) => bs,
+                    None => {
+                        let u_lobe = sampler.next_1d();
+                        let u = sampler.next_2d();
+                        match bsdf.sample(wo_l, v.uv, u_lobe, u, mode) {
+                            Some(bs) => bs,
+                            None => return,
+                        }
+                    }
+                };
+                if !(bs.pdf > 0.0) {
+                    return;
+                }
+                let wi = v.frame.to_world(bs.wi);
+                let mut w = bs.f * (bs.wi.z.abs() / bs.pdf);
+                if mode == TransportMode::Importance {
+                    w *= v.shading_correction(wo, wi);
+                }
+                beta *= w;
+                let delta = bs.lobe.is_delta();
+                let rev_mode = match mode {
+                    TransportMode::Radiance => TransportMode::Importance,
+                    TransportMode::Importance => TransportMode::Radiance,
+                };
+                let pdf_rev = if delta {
+                    bsdf.eval_delta(bs.wi, wo_l, v.uv, rev_mode)
+                        .map_or(bs.pdf, |(_, prob, _)| prob)
+                } else {
+                    bsdf.pdf_solid_angle(bs.wi, wo_l, v.uv, rev_mode)
+                };
+                (wi, bs.pdf, pdf_rev, delta)
+            }
+        };
+        if beta == Rgb::ZERO {
+            return;
+        }
+        let n = path.len();
+        path[n - 1].delta = delta;
+        // The previous vertex's reverse density: sampled from this vertex towards it.
+        let cur = path[n - 1];
+        let pr = cur.convert_density(pdf_rev_dir, &path[n - 2], cur.seg_rev);
+        path[n - 2].pdf_rev = pr;
+        if v.kind == VertexKind::Surface {
+            let shape = &scene.shapes[v.shape as usize];
+            if shape.is_medium_transition() {
+                medium = shape.target_medium(wi, v.ng);
+            }
+            let si_ng = v.ng;
+            ray = Ray::new(crate::geometry::offset::spawn_origin(v.p, si_ng, wi), wi);
+        } else {
+            ray = Ray::new(v.p, wi);
+        }
+        pdf_dir = pdf_fwd_dir;
+    }
+}
+
+/// Scratch buffers of subpath sampling, reused across samples.
+#[derive(Default)]
+pub struct WalkScratch {
+    pub segs: SubSegments,
+}
+
+/// Samples a camera subpath starting with the primary ray `ray` (generated by the caller from
+/// its film position and lens sample; `beta` = 1 because the film position is drawn from the
+/// pixel filter). `path` is cleared; on return it holds the camera vertex and up to
+/// `limits.max_vertices − 1` more.
+pub fn camera_subpath(
+    scene: &Scene,
+    ray: Ray,
+    limits: WalkLimits,
+    path: &mut Vec<Vertex>,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut WalkScratch,
+) {
+    path.clear();
+    if limits.max_vertices == 0 {
+        return;
+    }
+    // The walk starts at the near-clip plane with a unit direction, as Mitsuba's cameras do.
+    let len = ray.d.length();
+    let d = ray.d / len;
+    let mut cam = Vertex::new(VertexKind::Camera, ray.o);
+    cam.medium = scene.camera_medium;
+    cam.beta = Rgb::ONE;
+    // Density of the lens point (a delta for a pinhole).
+    let lens = scene.camera.lens_area();
+    cam.pdf_fwd = if lens > 0.0 { 1.0 / lens } else { 1.0 };
+    path.push(cam);
+    let (_, pdf_dir) = scene.camera.pdf_we(ray.o, d);
+    let walk_ray = Ray {
+        o: ray.o + d * (ray.tmin * len),
+        d,
+        tmin: 0.0,
+        tmax: (ray.tmax - ray.tmin) * len,
+    };
+    random_walk(
+        scene,
+        walk_ray,
+        Rgb::ONE,
+        pdf_dir,
+        scene.camera_medium,
+        TransportMode::Radiance,
+        limits,
+        path,
+        sampler,
+        counters,
+        &mut scratch.segs,
+    );
+}
+
+/// Samples a light subpath: an emitter chosen uniformly, an emitted ray from
+/// `Emitter::sample_le`, then a random walk in importance mode. `path` is cleared.
+pub fn light_subpath(
+    scene: &Scene,
+    limits: WalkLimits,
+    path: &mut Vec<Vertex>,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut WalkScratch,
+) {
+    path.clear();
+    let n = scene.emitters.len();
+    let u_sel = sampler.next_1d();
+    let u1 = sampler.next_1d();
+    let u_pos = sampler.next_2d();
+    let u_dir = sampler.next_2d();
+    if n == 0 || limits.max_vertices == 0 {
+        return;
+    }
+    let idx = ((u_sel * n as f32) as usize).min(n - 1);
+    let emitter = &scene.emitters[idx];
+    let Some(es) = emitter.sample_le(&scene.shapes, scene.sphere, u1, u_pos, u_dir) else {
+        return;
+    };
+    if !(es.pdf_pos > 0.0) || !(es.pdf_dir > 0.0) || es.le == Rgb::ZERO {
+        return;
+    }
+    let select = scene.emitter_select_pdf();
+    let infinite = emitter.is_infinite();
+    let mut v = Vertex::new(VertexKind::Light, es.p);
+    v.emitter = Some(idx as u32);
+    v.infinite = infinite;
+    v.ng = if infinite { es.d } else { es.ng };
+    v.uv = es.uv;
+    // The emitted quantity is evaluated per connection (`emission`); beta keeps the origin's
+    // inverse density. Point and spot lights are not `delta` vertices: connections to them
+    // (next-event estimation) exist; only the s = 0 technique cannot reach them.
+    v.beta = Rgb::ONE / (select * es.pdf_pos);
+    if let crate::emitters::Emitter::Area(a) = emitter {
+        v.shape = a.shape;
+    }
+    let medium = if infinite {
+        // Emitters at infinity lie outside all geometry: in vacuum, unless the camera's medium
+        // is unbounded (no shape bounds any medium), in which case it fills all space.
+        if scene.shapes.iter().any(|s| s.is_medium_transition()) {
+            None
+        } else {
+            scene.camera_medium
+        }
+    } else if v.shape != u32::MAX && scene.shapes[v.shape as usize].is_medium_transition() {
+        scene.shapes[v.shape as usize].target_medium(es.d, es.ng)
+    } else {
+        scene.medium_at(es.p)
+    };
+    v.medium = medium;
+    v.pdf_fwd = if infinite {
+        // A vertex at infinity is found by camera paths in solid angle: its density as a light
+        // origin is the direction density (summed over the infinite emitters for envmaps).
+        v.pdf_light_origin(scene, &v)
+    } else {
+        select * es.pdf_pos
+    };
+    path.push(v);
+    let cos = if es.ng == Vec3::ZERO {
+        1.0
+    } else {
+        es.ng.dot(es.d).abs()
+    };
+    let beta = es.le * (cos / (select * es.pdf_pos * es.pdf_dir));
+    let origin = if infinite || es.ng == Vec3::ZERO {
+        es.p
+    } else {
+        crate::geometry::offset::spawn_origin(es.p, es.ng, es.d)
+    };
+    // For an emitter at infinity the first vertex's density is the disk's position density
+    // (times a cosine, in `random_walk`).
+    let pdf_first = if infinite { es.pdf_pos } else { es.pdf_dir };
+    random_walk(
+        scene,
+        Ray::new(origin, es.d),
+        beta,
+        pdf_first,
+        medium,
+        TransportMode::Importance,
+        limits,
+        path,
+        sampler,
+        counters,
+        &mut scratch.segs,
+    );
+}
