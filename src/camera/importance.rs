@@ -151,8 +151,9 @@ mod tests {
     use glam::Mat4;
 
     fn cameras() -> Vec<PerspectiveCamera> {
-        let tw = Mat4::look_at_rh(Vec3::new(1.0, 2.0, 3.0), Vec3::ZERO, Vec3::Y).inverse()
-            * Mat4::from_scale(Vec3::new(-1.0, 1.0, -1.0));
+        let tw = Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0))
+            * Mat4::from_rotation_y(2.6)
+            * Mat4::from_rotation_x(0.3);
         let mut out = Vec::new();
         for (axis, w, h) in [
             (FovAxis::X, 64, 48),

@@ -86,9 +86,10 @@ impl Emitter {
         match self {
             Emitter::Area(a) => {
                 let s = shapes[a.shape as usize].sample_area(u1, u_pos);
-                let n = if s.ng.dot(s.ns) >= 0.0 { s.ng } else { -s.ng };
+                let ng = s.ng.normalize_or_zero();
+                let n = if ng.dot(s.ns) >= 0.0 { ng } else { -ng };
                 let local = sample_cosine_hemisphere(u_dir);
-                let d = Frame::from_normal(n).to_world(local);
+                let d = Frame::from_normal(n).to_world(local).normalize_or_zero();
                 Some(EmissionSample {
                     p: s.p,
                     ng: n,

@@ -24,6 +24,7 @@ use crate::integrators::path::tracer::PathCounters;
 use crate::math::Rgb;
 use crate::samplers::Sampler;
 use crate::scene::Scene;
+use glam::DVec3;
 
 /// Densities of every vertex of a path from both ends, in path order (x_0 = light end).
 #[derive(Clone, Debug)]
@@ -35,10 +36,10 @@ pub struct PathDensities {
 }
 
 impl PathDensities {
-    /// p_{s,t} for t = n − s: Π_{k<s} a_k · Π_{k≥s} b_k.
-    pub fn technique(&self, s: usize) -> f32 {
-        let a: f32 = self.from_light[..s].iter().product();
-        let b: f32 = self.from_camera[s..].iter().product();
+    /// p_{s,t} for t = n − s: Π_{k<s} a_k · Π_{k≥s} b_k, in f64 (long paths underflow f32).
+    pub fn technique(&self, s: usize) -> f64 {
+        let a: f64 = self.from_light[..s].iter().map(|&x| x as f64).product();
+        let b: f64 = self.from_camera[s..].iter().map(|&x| x as f64).product();
         a * b
     }
 }
@@ -61,17 +62,18 @@ fn d_factor(scene: &Scene, v: &Vertex, w: glam::Vec3) -> f32 {
     }
 }
 
-/// f_j(x̄) for `path` (x_0 = light end … x_{n−1} = camera), full-film importance.
-pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> Rgb {
+/// f_j(x̄) for `path` (x_0 = light end … x_{n−1} = camera), full-film importance, in f64
+/// (products along long paths underflow f32).
+pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> DVec3 {
     let n = path.len();
     if n < 2 {
-        return Rgb::ZERO;
+        return DVec3::ZERO;
     }
-    let mut f = path[0].emission(scene, &path[1]);
+    let mut f = path[0].emission(scene, &path[1]).as_dvec3();
     for k in 0..n - 1 {
         let (a, b) = (&path[k], &path[k + 1]);
         let Some(w) = a.direction_to(b) else {
-            return Rgb::ZERO;
+            return DVec3::ZERO;
         };
         let (tr, _, _) = segment(scene, a, b, sampler);
         let g = if a.infinite {
@@ -79,13 +81,13 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
         } else {
             d_factor(scene, a, w) * d_factor(scene, b, w) / (b.p - a.p).length_squared()
         };
-        f *= tr * g;
+        f *= (tr * g).as_dvec3();
     }
     for k in 1..n - 1 {
         let v = &path[k];
         let (light_side, camera_side) = (&path[k - 1], &path[k + 1]);
         let (Some(wo), Some(wi)) = (v.direction_to(camera_side), v.direction_to(light_side)) else {
-            return Rgb::ZERO;
+            return DVec3::ZERO;
         };
         let rho = match v.kind {
             VertexKind::Surface => {
@@ -99,7 +101,7 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
                 };
                 let cg = wi.dot(v.ng).abs();
                 if cg == 0.0 {
-                    return Rgb::ZERO;
+                    return DVec3::ZERO;
                 }
                 fs * (wi.dot(v.frame.n).abs() / cg)
             }
@@ -107,17 +109,17 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
                 let m = &scene.media[v.medium.unwrap_or(0) as usize];
                 m.sigma_s_at(v.p) * m.phase().eval(wo, wi)
             }
-            _ => return Rgb::ZERO,
+            _ => return DVec3::ZERO,
         };
-        f *= rho;
+        f *= rho.as_dvec3();
     }
     let cam = &path[n - 1];
     let prev = &path[n - 2];
     let Some(d) = cam.direction_to(prev) else {
-        return Rgb::ZERO;
+        return DVec3::ZERO;
     };
     let we = scene.camera.we(cam.p, d).map_or(0.0, |(we, _)| we);
-    f * we
+    f * we as f64
 }
 
 /// Every vertex's density from both ends, recomputed from the geometry.

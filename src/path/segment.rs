@@ -163,6 +163,8 @@ pub fn connect(
     };
     let mut tr = Rgb::ONE;
     let mut done = false;
+    // Free-flight lengths between vertex and crossing positions (as the walks measure them).
+    let mut seg_from = from.p;
     for _ in 0..MAX_NULL_CROSSINGS {
         let (d, tmax, len) = match target {
             Some(t) => {
@@ -190,11 +192,18 @@ pub fn connect(
                 return BLOCKED;
             }
         }
-        segs.parts.push((medium, seg_len));
         let Some(si) = hit else {
+            let len = if to.infinite {
+                f32::INFINITY
+            } else {
+                (to.p - seg_from).length()
+            };
+            segs.parts.push((medium, len));
             done = true;
             break;
         };
+        segs.parts.push((medium, (si.p - seg_from).length()));
+        seg_from = si.p;
         let shape = &scene.shapes[si.shape as usize];
         let bsdf = &scene.bsdfs[shape.bsdf as usize];
         let wo_local = si.frame.to_local(-dir);

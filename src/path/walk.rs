@@ -56,14 +56,14 @@ fn random_walk(
     segs: &mut SubSegments,
 ) {
     let media = scene.has_media();
-    // For a walk leaving an emitter at infinity, the first vertex's density is the disk
-    // density times its cosine (parallel rays): no 1/d².
-    let mut from_infinity = path.last().is_some_and(|v| v.infinite);
     let mut rr_count = 0u32;
     let mut rr_weight = path.last().map_or(1.0, |v| v.rr_weight);
     while path.len() < limits.max_vertices {
         segs.clear();
         let mut crossings = 0u32;
+        // Sub-segment lengths are measured between vertex and crossing positions, exactly as
+        // `segment::connect` measures them, so stored and recomputed densities agree.
+        let mut seg_from = path.last().map_or(ray.o, |v| v.p);
         // Follow the ray through null interfaces to the next real vertex.
         let (mut vertex, pre_sample) = loop {
             counters.rays += 1;
@@ -73,23 +73,23 @@ fn random_walk(
                 if let Some(m) = medium {
                     let med = &scene.media[m as usize];
                     match med.sample_distance(&ray, t_surf, CHANNELS, sampler) {
-                        MediumSample::Scatter { t, p, weight, .. } => {
+                        MediumSample::Scatter { p, weight, .. } => {
                             beta *= weight;
-                            segs.parts.push((Some(m), t));
+                            segs.parts.push((Some(m), (p - seg_from).length()));
                             let mut v = Vertex::new(VertexKind::Medium, p);
                             v.medium = Some(m);
                             break (Some(v), None);
                         }
                         MediumSample::Pass { weight } => {
                             beta *= weight;
-                            segs.parts.push((Some(m), t_surf));
+                            segs.parts.push((Some(m), point_distance(&hit, seg_from)));
                         }
                     }
                 } else {
-                    segs.parts.push((None, t_surf));
+                    segs.parts.push((None, point_distance(&hit, seg_from)));
                 }
             } else {
-                segs.parts.push((None, t_surf));
+                segs.parts.push((None, point_distance(&hit, seg_from)));
             }
             if beta == Rgb::ZERO {
                 break (None, None);
@@ -132,6 +132,7 @@ fn random_walk(
                 if shape.is_medium_transition() {
                     medium = shape.target_medium(ray.d, si.ng);
                 }
+                seg_from = si.p;
                 ray = Scene::spawn_ray(&si, ray.d);
                 continue;
             }
@@ -159,18 +160,33 @@ fn random_walk(
         v.seg_rev = rev;
         v.beta = beta;
         v.rr_weight = rr_weight;
-        v.pdf_fwd = if from_infinity {
-            let mut pdf = pdf_dir * fwd;
-            if v.is_on_surface() {
-                pdf *= v.ng.dot(prev.ng).abs();
+        // Densities from the vertex positions (not from the sampled direction, which differs by
+        // the ray-origin offset), so every technique sees the same values; Dirac vertices keep
+        // their sampled lobe probability.
+        let m = path.len();
+        v.pdf_fwd = match prev.kind {
+            VertexKind::Light => prev.pdf_light(scene, v, fwd),
+            VertexKind::Camera => {
+                prev.convert_density(prev.pdf_solid_angle(scene, None, v, mode), v, fwd)
             }
-            pdf
-        } else {
-            prev.convert_density(pdf_dir, v, fwd)
+            _ if prev.delta => prev.convert_density(pdf_dir, v, fwd),
+            _ => {
+                let pdf = prev.pdf_solid_angle(scene, Some(&path[m - 2]), v, mode);
+                prev.convert_density(pdf, v, fwd)
+            }
         };
-        from_infinity = false;
         let v = *v;
         path.push(v);
+        // The reverse density of the vertex before the previous one, now that both neighbours
+        // of the previous vertex are known.
+        if m >= 2
+            && !prev.delta
+            && prev.kind != VertexKind::Light
+            && prev.kind != VertexKind::Camera
+        {
+            let pdf = prev.pdf_solid_angle(scene, Some(&path[m]), &path[m - 2], rev_mode(mode));
+            path[m - 2].pdf_rev = prev.convert_density(pdf, &path[m - 2], prev.seg_rev);
+        }
         if v.infinite || path.len() >= limits.max_vertices {
             return;
         }
@@ -194,12 +210,7 @@ fn random_walk(
                     return;
                 }
                 beta *= ps.weight;
-                (
-                    ps.wi,
-                    ps.pdf_solid_angle,
-                    phase.pdf_solid_angle(ps.wi, wo),
-                    false,
-                )
+                (ps.wi, ps.pdf_solid_angle, 0.0, false)
             }
             _ => {
                 let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
@@ -225,15 +236,11 @@ fn random_walk(
                 }
                 beta *= w;
                 let delta = bs.lobe.is_delta();
-                let rev_mode = match mode {
-                    TransportMode::Radiance => TransportMode::Importance,
-                    TransportMode::Importance => TransportMode::Radiance,
-                };
                 let pdf_rev = if delta {
-                    bsdf.eval_delta(bs.wi, wo_l, v.uv, rev_mode)
+                    bsdf.eval_delta(bs.wi, wo_l, v.uv, rev_mode(mode))
                         .map_or(bs.pdf, |(_, prob, _)| prob)
                 } else {
-                    bsdf.pdf_solid_angle(bs.wi, wo_l, v.uv, rev_mode)
+                    0.0
                 };
                 (wi, bs.pdf, pdf_rev, delta)
             }
@@ -243,10 +250,13 @@ fn random_walk(
         }
         let n = path.len();
         path[n - 1].delta = delta;
-        // The previous vertex's reverse density: sampled from this vertex towards it.
-        let cur = path[n - 1];
-        let pr = cur.convert_density(pdf_rev_dir, &path[n - 2], cur.seg_rev);
-        path[n - 2].pdf_rev = pr;
+        if delta {
+            // A Dirac vertex's reverse lobe probability, known now (for other vertices it is
+            // computed from positions once the next vertex exists).
+            let cur = path[n - 1];
+            let pr = cur.convert_density(pdf_rev_dir, &path[n - 2], cur.seg_rev);
+            path[n - 2].pdf_rev = pr;
+        }
         if v.kind == VertexKind::Surface {
             let shape = &scene.shapes[v.shape as usize];
             if shape.is_medium_transition() {
@@ -259,6 +269,20 @@ fn random_walk(
         }
         pdf_dir = pdf_fwd_dir;
     }
+}
+
+/// The opposite transport mode (densities of the reverse direction belong to the other end).
+fn rev_mode(mode: TransportMode) -> TransportMode {
+    match mode {
+        TransportMode::Radiance => TransportMode::Importance,
+        TransportMode::Importance => TransportMode::Radiance,
+    }
+}
+
+/// Distance from `from` to the hit point (infinite for a miss).
+fn point_distance(hit: &Option<crate::geometry::SurfaceInteraction>, from: Vec3) -> f32 {
+    hit.as_ref()
+        .map_or(f32::INFINITY, |h| (h.p - from).length())
 }
 
 /// Scratch buffers of subpath sampling, reused across samples.
