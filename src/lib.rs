@@ -9,6 +9,7 @@
 
 pub mod bsdfs;
 pub mod camera;
+pub mod converge;
 pub mod emitters;
 pub mod film;
 pub mod geometry;

@@ -1,4 +1,5 @@
-//! The `pathspace` command line: `pathspace render SCENE.xml [options]`.
+//! The `pathspace` command line: `pathspace render SCENE.xml [options]`,
+//! `pathspace converge SCENE.xml --time T [options]`.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -20,12 +21,15 @@ struct Cli {
 enum Command {
     /// Render a Mitsuba 3 XML scene to OpenEXR (plus a PNG preview).
     Render(cli::render::RenderArgs),
+    /// Convergence experiment: error against time for several integrators (CSV, JSON, plots).
+    Converge(cli::converge::ConvergeArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => cli::render::run(args),
+        Command::Converge(args) => cli::converge::run(args),
     };
     match result {
         Ok(code) => code,

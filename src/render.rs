@@ -46,6 +46,13 @@ pub struct RenderOptions {
 /// Progress reports: called with (samples per pixel completed, target spp if known, elapsed s).
 pub type ProgressFn<'a> = dyn Fn(u64, u64, f64) + Sync + 'a;
 
+/// Pass observer for [`render_observed`]: called after every completed pass with the film so
+/// far (full size), the samples per pixel completed and the elapsed seconds. It returns the
+/// elapsed time (s) at which it next wants to see the film, or `None`; under a time budget the
+/// driver then sizes passes to end just after that time instead of far past it. The pass sizes
+/// do not change the samples taken (sample k of pixel p always uses stream (seed, p, k)).
+pub type PassFn<'a> = dyn FnMut(&Film, u32, f64) -> Option<f64> + 'a;
+
 /// Figures of a finished (or interrupted) render.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RenderStats {
@@ -178,6 +185,21 @@ pub fn render(
     cancel: &AtomicBool,
     progress: &ProgressFn,
 ) -> (Film, RenderStats) {
+    render_observed(scene, integrator, opts, cancel, progress, &mut |_, _, _| {
+        None
+    })
+}
+
+/// [`render`] that shows the film to `on_pass` after every pass (for snapshots of one
+/// uninterrupted render, e.g. convergence experiments).
+pub fn render_observed(
+    scene: &Scene,
+    integrator: &Integrator,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &ProgressFn,
+    on_pass: &mut PassFn,
+) -> (Film, RenderStats) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build();
@@ -195,6 +217,7 @@ pub fn render(
     let start = Instant::now();
     let mut done: u32 = 0;
     let mut partial = false;
+    let mut deadline: Option<f64> = None;
     let target = match opts.budget {
         Budget::Spp(n) => n as u64,
         Budget::Time(_) => 0,
@@ -223,9 +246,15 @@ pub fn render(
                     if fit < 1.0 {
                         break;
                     }
-                    ((fit * 0.5).max(1.0) as u32)
+                    let mut pass = ((fit * 0.5).max(1.0) as u32)
                         .min(1 << 16)
-                        .min(done.max(1) * 4)
+                        .min(done.max(1) * 4);
+                    if let Some(d) = deadline.filter(|&d| d > elapsed) {
+                        // End just after the observer's next time point.
+                        let to_deadline = ((d - elapsed) / per_spp).ceil().max(1.0);
+                        pass = pass.min(to_deadline as u32);
+                    }
+                    pass
                 }
             }
         };
@@ -244,7 +273,9 @@ pub fn render(
             break;
         }
         done = s1;
-        progress(done as u64, target, start.elapsed().as_secs_f64());
+        let elapsed = start.elapsed().as_secs_f64();
+        progress(done as u64, target, elapsed);
+        deadline = on_pass(&film, done, elapsed);
     }
     let seconds = start.elapsed().as_secs_f64();
     let (lo, hi) = {

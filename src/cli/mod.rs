@@ -1,2 +1,3 @@
 //! Sub-commands of the binary.
+pub mod converge;
 pub mod render;

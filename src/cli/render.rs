@@ -55,7 +55,7 @@ pub struct RenderArgs {
     pub quiet: bool,
 }
 
-fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
+pub(crate) fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
     defs.iter()
         .map(|d| match d.split_once('=') {
             Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
