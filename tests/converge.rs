@@ -1,0 +1,245 @@
+//! `pathspace converge` end to end: a short experiment (path and volpath on the glass Cornell
+//! box at 32², reference = a 1024-spp path render made by the test) writes every report file in
+//! a parseable form and its error falls with time; bad references are refused clearly.
+
+use pathspace::converge::{load_reference, ConvergeError};
+use pathspace::film::output::write_exr;
+use pathspace::math::Rgb;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_pathspace");
+
+fn scene() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.xml")
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("run pathspace")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Columns of `results.csv` as (integrator, rel_mse_mean) rows in file order.
+fn csv_rel_mse(path: &Path) -> Vec<(String, f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (ci, cs, cr) = (col("integrator"), col("seconds"), col("rel_mse_mean"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), header.len(), "ragged row: {l}");
+            (
+                f[ci].to_string(),
+                f[cs].parse().unwrap(),
+                f[cr].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn short_experiment_writes_a_report_whose_error_falls() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = dir.path().join("ref.exr");
+    let o = run(&[
+        "render",
+        s(&scene()),
+        "-o",
+        s(&reference),
+        "--spp",
+        "1024",
+        "-D",
+        "res=32",
+        "--integrator",
+        "path",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = dir.path().join("report");
+    let o = run(&[
+        "converge",
+        s(&scene()),
+        "--reference",
+        s(&reference),
+        "--integrators",
+        "path,volpath",
+        "--time",
+        "1.5",
+        "--runs",
+        "2",
+        "-D",
+        "res=32",
+        "-o",
+        s(&report),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let rows = csv_rel_mse(&report.join("results.csv"));
+    for name in ["path", "volpath"] {
+        let r: Vec<_> = rows.iter().filter(|r| r.0 == name).collect();
+        assert!(r.len() >= 3, "{name}: only {} snapshots", r.len());
+        let (first, last) = (r[0], r[r.len() - 1]);
+        assert!(
+            first.1 < last.1 && last.1 > 1.0,
+            "{name}: times {first:?} {last:?}"
+        );
+        // The first snapshot holds a sample or two per pixel, the last some hundreds: relMSE
+        // must fall by far more than half even with the 1024-spp reference's own noise.
+        assert!(
+            last.2 > 0.0 && last.2 < 0.5 * first.2,
+            "{name}: relMSE {} -> {}",
+            first.2,
+            last.2
+        );
+    }
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("results.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["width"], 32);
+    assert_eq!(json["runs"], 2);
+    assert_eq!(json["epsilon"], 0.01);
+    assert!(json["error_source"]["reference"].is_string());
+    let ints = json["integrators"].as_array().unwrap();
+    assert_eq!(ints.len(), 2);
+    assert_eq!(ints[0]["name"], "path");
+    assert_eq!(ints[1]["runs"].as_array().unwrap().len(), 2);
+    assert!(ints[0]["fitted_slope_rel_mse"].as_f64().unwrap() < 0.0);
+
+    for png_name in ["error.png", "contact.png"] {
+        let file = std::fs::File::open(report.join(png_name)).unwrap();
+        let reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let info = reader.info();
+        assert!(info.width > 32 && info.height > 32, "{png_name}");
+    }
+    let svg = std::fs::read_to_string(report.join("error.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert!(
+        svg.matches("<polyline").count() >= 2,
+        "no curves in the SVG"
+    );
+
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| path |") && md.contains("| volpath |"),
+        "{md}"
+    );
+    assert!(md.contains("slope") && md.contains("ε = 0.01"), "{md}");
+}
+
+#[test]
+fn without_reference_the_error_comes_from_the_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r");
+    let scene = scene();
+    let args = [
+        "converge",
+        s(&scene),
+        "--time",
+        "0.5",
+        "-D",
+        "res=16",
+        "-o",
+        s(&report),
+        "--quiet",
+    ];
+    // One run cannot estimate its own error.
+    let o = run(&[&args[..], &["--runs", "1"]].concat());
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--runs must be at least 2"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = run(&[&args[..], &["--runs", "2"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    assert!(md.contains("No reference was given"), "{md}");
+    let rows = csv_rel_mse(&report.join("results.csv"));
+    assert!(rows.iter().all(|r| r.2.is_finite() && r.2 > 0.0));
+}
+
+fn write_image(path: &Path, w: u32, h: u32, bad: Option<(u32, u32)>) {
+    let mut px = vec![Rgb::splat(0.5); (w * h) as usize];
+    if let Some((x, y)) = bad {
+        px[(y * w + x) as usize].y = f32::NAN;
+    }
+    write_exr(path, w, h, &px).unwrap();
+}
+
+#[test]
+fn reference_of_the_wrong_size_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("small.exr");
+    write_image(&p, 16, 8, None);
+    match load_reference(&p, 32, 32) {
+        Err(ConvergeError::ReferenceSize {
+            got_w: 16,
+            got_h: 8,
+            want_w: 32,
+            want_h: 32,
+            ..
+        }) => {}
+        other => panic!("{other:?}"),
+    }
+    let o = run(&[
+        "converge",
+        s(&scene()),
+        "--reference",
+        s(&p),
+        "--time",
+        "0.1",
+        "-D",
+        "res=32",
+        "-o",
+        s(&dir.path().join("r")),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("small.exr") && err.contains("16x8") && err.contains("32x32"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!dir.path().join("r").exists(), "a report was written");
+}
+
+#[test]
+fn reference_with_nan_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("nan.exr");
+    write_image(&p, 32, 32, Some((3, 2)));
+    let e = load_reference(&p, 32, 32).unwrap_err();
+    assert!(matches!(
+        e,
+        ConvergeError::ReferenceNonFinite {
+            count: 1,
+            x: 3,
+            y: 2,
+            ..
+        }
+    ));
+    let msg = e.to_string();
+    assert!(
+        msg.contains("nan.exr") && msg.contains("NaN") && msg.contains("(3, 2)"),
+        "{msg}"
+    );
+    // A missing file is an error naming it, not a panic.
+    let missing = dir.path().join("missing.exr");
+    assert!(load_reference(&missing, 32, 32)
+        .unwrap_err()
+        .to_string()
+        .contains("missing.exr"));
+}
