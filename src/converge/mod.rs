@@ -135,28 +135,22 @@ pub fn contact_columns(points: usize, columns: usize) -> Vec<usize> {
     v
 }
 
-/// Renders `scene` with `integrator` for `seconds` from scratch, calling `on_pass` with the
-/// film after every pass (see [`crate::render::PassFn`]). The one place where each estimator
-/// is plugged into the experiment.
+/// Renders `scene` with `integrator` from scratch under `opts` (a [`Budget::Time`] in the
+/// experiments), calling `on_pass` with the film after every pass (see
+/// [`crate::render::PassFn`]). The one place where each estimator is plugged into the
+/// experiment: one with its own driver (MLT) joins as one match arm.
 pub fn run_estimator(
     scene: &Scene,
     integrator: &Integrator,
-    seconds: f64,
-    seed: u64,
-    threads: usize,
+    opts: &RenderOptions,
     cancel: &AtomicBool,
     progress: &crate::render::ProgressFn,
     on_pass: &mut crate::render::PassFn,
 ) -> (Film, RenderStats) {
-    let opts = RenderOptions {
-        budget: Budget::Time(seconds),
-        seed,
-        threads,
-    };
     match integrator {
         // Pixel estimators share the tile driver.
         Integrator::Path(_) | Integrator::VolPath(_) => {
-            render_observed(scene, integrator, &opts, cancel, progress, on_pass)
+            render_observed(scene, integrator, opts, cancel, progress, on_pass)
         }
     }
 }
@@ -342,16 +336,13 @@ pub fn run_experiment(
                 }
                 Some(points[next])
             };
-            let (film, stats) = run_estimator(
-                scene,
-                integrator,
-                config.seconds,
+            let opts = RenderOptions {
+                budget: Budget::Time(config.seconds),
                 seed,
-                config.threads,
-                cancel,
-                &progress,
-                &mut on_pass,
-            );
+                threads: config.threads,
+            };
+            let (film, stats) =
+                run_estimator(scene, integrator, &opts, cancel, &progress, &mut on_pass);
             if stats.partial {
                 partial = true;
                 events(Event::RunEnd {

@@ -73,8 +73,13 @@ fn series_color(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-/// The (seconds, mean, min, max) of each plottable point of a curve.
-fn plot_points(pts: &[PointStats], m: Metric) -> Vec<(f64, f64, f64, f64)> {
+/// (seconds, mean, min, max) of a plotted point.
+type PlotPoint = (f64, f64, f64, f64);
+/// An integrator's name and its points.
+type Curve = (String, Vec<PlotPoint>);
+
+/// The plottable points of a curve.
+fn plot_points(pts: &[PointStats], m: Metric) -> Vec<PlotPoint> {
     pts.iter()
         .filter_map(|p| {
             let b = p.band(m);
@@ -86,7 +91,7 @@ fn plot_points(pts: &[PointStats], m: Metric) -> Vec<(f64, f64, f64, f64)> {
 
 fn draw_error_plot<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    curves: &[(String, Vec<(f64, f64, f64, f64)>)],
+    curves: &[Curve],
     title: &str,
     text: bool,
 ) -> PlotResult
@@ -171,7 +176,7 @@ pub fn write_error_plot(
     title: &str,
 ) -> Result<bool, ConvergeError> {
     let text = font_available();
-    let curves: Vec<(String, Vec<(f64, f64, f64, f64)>)> = results
+    let curves: Vec<Curve> = results
         .integrators
         .iter()
         .map(|r| {
