@@ -79,7 +79,7 @@ def cmd_table(a):
     w, h = ps["width"], ps["height"]
     spp = st["spp_min"]
     ps_rate = w * h * spp / st["seconds"]
-    rows = [("pathspace", "path, f32 RGB", st["seconds"], ps_rate, "1.00")]
+    rows = [("pathspace", f"{ps.get('integrator', 'path')}, f32 RGB", st["seconds"], ps_rate, "1.00")]
     notes = [
         f"pathspace: {st['threads']} threads, {st['rays_per_second'] / 1e6:.2f} M rays/s "
         f"(incl. shadow rays), load {ps['load_seconds']:.2f} s, BVH {ps['bvh_build_seconds'] * 1e3:.1f} ms"

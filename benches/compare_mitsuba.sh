@@ -14,6 +14,10 @@
 #   --scene PATH   Mitsuba 3 XML scene (default ../shared/scenes/cbox/cbox.xml, 256x256)
 #   -D key=value   scene parameter, passed to both renderers (repeatable)
 #   --threads N    worker threads for both renderers (default: all cores)
+#   --media        instead of --scene: the two media scenes at 256x256 with `volpath`, one
+#                  table each, in one run (../shared/scenes/cornell-vol/cornell-vol.xml -D res=256
+#                  and ../shared/scenes/volumetric-caustic/scene.xml -D resx=256 -D resy=256,
+#                  the scenes' default max_depth 12 and 7, as the references in ../shared)
 #
 # Environment:
 #   MITSUBA_PYTHON       a python that already has mitsuba and numpy (skips the venv); otherwise
@@ -37,6 +41,7 @@ threads=0
 variants="llvm_ad_rgb scalar_rgb"
 warmup_spp=4
 defines=()
+media=0
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --spp) spp="$2"; shift 2 ;;
@@ -44,18 +49,13 @@ while [[ $# -gt 0 ]]; do
         --threads) threads="$2"; shift 2 ;;
         --variants) variants="$2"; shift 2 ;;
         --warmup-spp) warmup_spp="$2"; shift 2 ;;
+        --media) media=1; shift ;;
         -D) defines+=("$2"); shift 2 ;;
         -D*) defines+=("${1#-D}"); shift ;;
         -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
         *) echo "compare_mitsuba.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
     esac
 done
-if [[ ! -f "$scene" ]]; then
-    echo "compare_mitsuba.sh: scene '$scene' not found" >&2
-    exit 1
-fi
-scene="$(cd "$(dirname "$scene")" && pwd)/$(basename "$scene")"
-
 tmp="$(mktemp -d "${TMPDIR:-/tmp}/pathspace-compare.XXXXXX")"
 trap 'rm -rf "$tmp"' EXIT
 
@@ -102,29 +102,54 @@ fi
 # --- pathspace --------------------------------------------------------------------------------
 (cd "$root" && cargo build --release --quiet --bin pathspace)
 bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
-dargs=()
-for d in "${defines[@]+"${defines[@]}"}"; do dargs+=(-D "$d"); done
 
-echo "pathspace: $spp spp" >&2
-read -r load_before _ </proc/loadavg || load_before="?"
-"$bin" render "$scene" -o "$tmp/pathspace.exr" --spp "$spp" --threads "$threads" \
-    --stats "$tmp/pathspace.json" --quiet "${dargs[@]+"${dargs[@]}"}"
-read -r load_after _ </proc/loadavg || load_after="?"
+# bench_one SCENE [key=value ...]: one table for one scene.
+bench_one() {
+    local scene="$1"; shift
+    local defines=("$@")
+    if [[ ! -f "$scene" ]]; then
+        echo "compare_mitsuba.sh: scene '$scene' not found" >&2
+        exit 1
+    fi
+    scene="$(cd "$(dirname "$scene")" && pwd)/$(basename "$scene")"
+    local out
+    out="$(mktemp -d "$tmp/scene.XXXXXX")"
+    local dargs=()
+    for d in "${defines[@]+"${defines[@]}"}"; do dargs+=(-D "$d"); done
 
-# --- Mitsuba ----------------------------------------------------------------------------------
-records=()
-for v in $variants; do
-    echo "Mitsuba $v: $spp spp" >&2
-    # An empty HOME gives Dr.Jit an empty on-disk kernel cache (~/.drjit), so the first render
-    # of the llvm variant really compiles.
-    mkdir -p "$tmp/home-$v"
-    HOME="$tmp/home-$v" "$py" "$here/compare_mitsuba.py" render "$scene" --variant "$v" \
-        --spp "$spp" --warmup-spp "$warmup_spp" --threads "$threads" \
-        --pathspace-exr "$tmp/pathspace.exr" --json "$tmp/mitsuba-$v.json" "${dargs[@]+"${dargs[@]}"}"
-    records+=("$tmp/mitsuba-$v.json")
-done
+    echo "pathspace: $spp spp" >&2
+    read -r load_before _ </proc/loadavg || load_before="?"
+    "$bin" render "$scene" -o "$out/pathspace.exr" --spp "$spp" --threads "$threads" \
+        --stats "$out/pathspace.json" --quiet "${dargs[@]+"${dargs[@]}"}"
+    read -r load_after _ </proc/loadavg || load_after="?"
 
-label="$(realpath --relative-to="$root" "$scene" 2>/dev/null || echo "$scene")"
-for d in "${defines[@]+"${defines[@]}"}"; do label+=" -D $d"; done
-python3 "$here/compare_mitsuba.py" table --pathspace "$tmp/pathspace.json" \
-    --scene-label "$label" --pathspace-loadavg "$load_before" "$load_after" "${records[@]+"${records[@]}"}"
+    # --- Mitsuba ----------------------------------------------------------------------------------
+    local records=()
+    for v in $variants; do
+        echo "Mitsuba $v: $spp spp" >&2
+        # An empty HOME gives Dr.Jit an empty on-disk kernel cache (~/.drjit), so the first render
+        # of the llvm variant really compiles.
+        mkdir -p "$out/home-$v"
+        HOME="$out/home-$v" "$py" "$here/compare_mitsuba.py" render "$scene" --variant "$v" \
+            --spp "$spp" --warmup-spp "$warmup_spp" --threads "$threads" \
+            --pathspace-exr "$out/pathspace.exr" --json "$out/mitsuba-$v.json" "${dargs[@]+"${dargs[@]}"}"
+        records+=("$out/mitsuba-$v.json")
+    done
+
+    local label
+    label="$(realpath --relative-to="$root" "$scene" 2>/dev/null || echo "$scene")"
+    for d in "${defines[@]+"${defines[@]}"}"; do label+=" -D $d"; done
+    python3 "$here/compare_mitsuba.py" table --pathspace "$out/pathspace.json" \
+        --scene-label "$label" --pathspace-loadavg "$load_before" "$load_after" "${records[@]+"${records[@]}"}"
+}
+
+if [[ "$media" == 1 ]]; then
+    shared="$root/../shared/scenes"
+    echo "## cornell-vol"
+    bench_one "$shared/cornell-vol/cornell-vol.xml" res=256 "${defines[@]+"${defines[@]}"}"
+    echo
+    echo "## volumetric-caustic"
+    bench_one "$shared/volumetric-caustic/scene.xml" resx=256 resy=256 "${defines[@]+"${defines[@]}"}"
+else
+    bench_one "$scene" "${defines[@]+"${defines[@]}"}"
+fi
