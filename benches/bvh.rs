@@ -325,7 +325,13 @@ fn bench_cbox(c: &mut Criterion<Clock>) {
         return;
     }
     let defines = vec![("res".to_string(), RES.to_string())];
-    let scene = match load_scene(&path, &LoadOptions { defines }) {
+    let scene = match load_scene(
+        &path,
+        &LoadOptions {
+            defines,
+            ..Default::default()
+        },
+    ) {
         Ok(s) => s,
         Err(e) => {
             println!("skipping the cbox benchmarks: {e}");

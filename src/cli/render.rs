@@ -7,7 +7,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::integrators::Integrator;
 use pathspace::render::{render, Budget, RenderOptions, RenderStats};
-use pathspace::scene::builder::{load_scene, LoadOptions};
+use pathspace::scene::builder::limits::parse_memory_size;
+use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -53,6 +54,43 @@ pub struct RenderArgs {
     /// No progress output.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Largest memory estimate a scene may have (film + meshes + grids), e.g. 16G
+    /// [env: PATHSPACE_MAX_MEMORY; default 8G].
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
+    /// Largest film in pixels (width·height) [env: PATHSPACE_MAX_PIXELS; default 67108864].
+    #[arg(long, value_name = "N")]
+    pub max_pixels: Option<u64>,
+    /// Largest finite max_depth/rr_depth [env: PATHSPACE_MAX_PATH_DEPTH; default 10000; at most 100000].
+    #[arg(long, value_name = "N")]
+    pub max_path_depth: Option<u64>,
+}
+
+/// The loading limits: defaults, then the environment, then the flags.
+fn limits(args: &RenderArgs) -> Result<Limits, String> {
+    let mut l = Limits::default();
+    let pick = |flag: Option<String>, limit: Limit| -> Option<(String, String)> {
+        flag.map(|v| (limit.flag().to_string(), v)).or_else(|| {
+            std::env::var(limit.env_var())
+                .ok()
+                .map(|v| (limit.env_var().to_string(), v))
+        })
+    };
+    let count = |(from, v): (String, String)| -> Result<u64, String> {
+        v.trim()
+            .parse::<u64>()
+            .map_err(|_| format!("{from}: expected a whole number, got '{v}'"))
+    };
+    if let Some(v) = pick(args.max_memory.clone(), Limit::Memory) {
+        l.max_memory = parse_memory_size(&v.1).map_err(|e| format!("{}: {e}", v.0))?;
+    }
+    if let Some(v) = pick(args.max_pixels.map(|n| n.to_string()), Limit::Pixels) {
+        l.max_pixels = count(v)?;
+    }
+    if let Some(v) = pick(args.max_path_depth.map(|n| n.to_string()), Limit::PathDepth) {
+        l.max_path_depth = count(v)?;
+    }
+    Ok(l)
 }
 
 fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
@@ -71,6 +109,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         &args.scene,
         &LoadOptions {
             defines: defines.clone(),
+            limits: limits(&args)?,
         },
     )
     .map_err(|e| e.to_string())?;

@@ -180,6 +180,14 @@ impl VolumeGridData {
             path: path.to_path_buf(),
             source,
         };
+        // Only regular files: `/dev/zero` or a FIFO would read forever (or block on open).
+        let meta = std::fs::metadata(path).map_err(io)?;
+        if !meta.is_file() {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file",
+            )));
+        }
         let mut file = std::fs::File::open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         Self::read_from(&mut file, len, path)

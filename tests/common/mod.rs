@@ -34,7 +34,13 @@ pub fn load(path: &Path, defines: &[(&str, &str)]) -> Scene {
         .iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
-    match load_scene(path, &LoadOptions { defines }) {
+    match load_scene(
+        path,
+        &LoadOptions {
+            defines,
+            ..Default::default()
+        },
+    ) {
         Ok(s) => s,
         Err(e) => panic!("loading {}: {e}", path.display()),
     }

@@ -1,4 +1,6 @@
-//! Mesh-file readers: PLY ([`read_ply`]) and Mitsuba's `.serialized` ([`read_serialized`]).
+//! Mesh-file readers: PLY ([`read_ply`]), Wavefront OBJ ([`read_obj`], through tobj) and
+//! Mitsuba's `.serialized` ([`read_serialized`]). Each has a `_bytes` twin that parses data
+//! already in memory (what the fuzz targets and regression tests drive).
 //!
 //! Both return a [`RawMesh`] in the file's own coordinates. Applying `to_world`, flipping
 //! normals or computing missing normals is the scene builder's job.
@@ -8,11 +10,13 @@
 //! a small multiple of its own size in memory. Every error is a [`MeshError`] whose `Display`
 //! names the file, what is wrong and, where it makes sense, the byte offset or line.
 
+mod obj;
 mod ply;
 mod serialized;
 
-pub use ply::read_ply;
-pub use serialized::read_serialized;
+pub use obj::{read_obj, read_obj_bytes};
+pub use ply::{read_ply, read_ply_bytes};
+pub use serialized::{read_serialized, read_serialized_bytes};
 
 use glam::{Vec2, Vec3};
 use std::fmt;
@@ -38,6 +42,8 @@ pub enum MeshFormat {
     Ply,
     /// A Mitsuba `.serialized` file.
     Serialized,
+    /// A Wavefront OBJ file.
+    Obj,
 }
 
 impl fmt::Display for MeshFormat {
@@ -45,6 +51,7 @@ impl fmt::Display for MeshFormat {
         f.write_str(match self {
             MeshFormat::Ply => "PLY",
             MeshFormat::Serialized => "serialized",
+            MeshFormat::Obj => "OBJ",
         })
     }
 }
@@ -154,12 +161,21 @@ impl Fail {
     }
 }
 
-/// Reads a whole file, mapping failure to [`MeshError::Io`].
+/// Reads a whole file, mapping failure to [`MeshError::Io`]. Only regular files are read: a
+/// scene naming `/dev/zero` or a FIFO would otherwise read forever.
 fn read_file(path: &Path) -> Result<Vec<u8>, MeshError> {
-    std::fs::read(path).map_err(|source| MeshError::Io {
+    let io = |source| MeshError::Io {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        )));
+    }
+    std::fs::read(path).map_err(io)
 }
 
 /// Most elements any reader reserves up front; beyond it vectors grow as data actually arrives.

@@ -29,7 +29,12 @@ use std::path::Path;
 /// (binary body) of the problem.
 pub fn read_ply(path: &Path) -> Result<RawMesh, MeshError> {
     let data = read_file(path)?;
-    parse_ply(&data).map_err(|e| e.into_error(path, MeshFormat::Ply))
+    read_ply_bytes(&data, path)
+}
+
+/// Parses PLY data already in memory; `path` only names the data in errors.
+pub fn read_ply_bytes(data: &[u8], path: &Path) -> Result<RawMesh, MeshError> {
+    parse_ply(data).map_err(|e| e.into_error(path, MeshFormat::Ply))
 }
 
 /// A scalar property type.

@@ -44,7 +44,17 @@ const MAX_INFLATE_RATIO: u64 = 1040;
 /// [`MeshError::ShapeIndexOutOfRange`].
 pub fn read_serialized(path: &Path, shape_index: u32) -> Result<RawMesh, MeshError> {
     let data = read_file(path)?;
-    parse_serialized(&data, shape_index).map_err(|e| match e {
+    read_serialized_bytes(&data, shape_index, path)
+}
+
+/// Parses shape `shape_index` of `.serialized` data already in memory; `path` only names the
+/// data in errors.
+pub fn read_serialized_bytes(
+    data: &[u8],
+    shape_index: u32,
+    path: &Path,
+) -> Result<RawMesh, MeshError> {
+    parse_serialized(data, shape_index).map_err(|e| match e {
         Error::Fail(f) => f.into_error(path, MeshFormat::Serialized),
         Error::OutOfRange { count } => MeshError::ShapeIndexOutOfRange {
             path: path.to_path_buf(),

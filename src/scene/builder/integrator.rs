@@ -3,6 +3,27 @@
 use super::*;
 
 impl<'a> Builder<'a> {
+    /// Refuses a finite `max_depth` or `rr_depth` beyond `limits.max_path_depth`: with an
+    /// albedo-1 scene (and Russian roulette starting that late) one path could run that long.
+    pub(super) fn check_path_depth(&self, spec: &IntegratorSpec) -> Result<(), LoadError> {
+        let limit = self.limits.max_path_depth;
+        for name in ["max_depth", "rr_depth"] {
+            let Some(v) = spec.params.get(name).and_then(|t| t.parse::<i64>().ok()) else {
+                continue; // absent, or not an integer: `Integrator::from_spec` reports it
+            };
+            if v > 0 && v as u64 > limit {
+                return Err(LoadError::at(
+                    &spec.location,
+                    format!(
+                        "{name} = {v} is over the path depth limit of {limit}; {}",
+                        Limit::PathDepth.how_to_raise()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     // ---------------------------------------------------------------- integrator
 
     /// The integrator request: its name and parameters as strings, interpreted (and checked for

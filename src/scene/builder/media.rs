@@ -137,6 +137,18 @@ impl<'a> Builder<'a> {
                 let wrap = VolumeWrap::parse(&wm, &path)
                     .map_err(|e| LoadError::at(child.prop_loc("wrap_mode"), e.to_string()))?;
                 let use_grid_bbox = child.bool("use_grid_bbox", false)?;
+                // The reader refuses a file whose length does not match its header, so the
+                // length tells the voxel count before anything is allocated.
+                if let Ok(meta) = std::fs::metadata(&path) {
+                    let values = meta.len().saturating_sub(48) / 4;
+                    self.memory.charge(
+                        Charge::Grid,
+                        values.saturating_mul(limits::GRID_BYTES_PER_VALUE),
+                        &format!("grid {} ({values} values)", path.display()),
+                        self.limits.max_memory,
+                        child.prop_loc("filename"),
+                    )?;
+                }
                 let g = GridVolume::open(&path, filter, wrap, use_grid_bbox, to_world)
                     .map_err(|e| LoadError::at(child.prop_loc("filename"), e.to_string()))?;
                 Volume::Grid(g)

@@ -28,7 +28,7 @@ use crate::geometry::shape::{Geometry, Shape};
 use crate::geometry::sphere::Sphere;
 use crate::integrators::IntegratorSpec;
 use crate::loader::xml::{parse_file, Node, Tag, Value};
-use crate::loader::LoadError;
+use crate::loader::{LoadError, Location};
 use crate::math::Rgb;
 use crate::media::{
     ConstVolume, FilterType as VolumeFilter, GridVolume, Heterogeneous, Homogeneous, Medium,
@@ -39,6 +39,8 @@ use crate::textures::bitmap::{BitmapOptions, BitmapTexture, FilterType, WrapMode
 use crate::textures::checkerboard::Checkerboard;
 use crate::textures::Texture;
 use glam::{Mat4, Vec2, Vec3};
+use limits::{Charge, MemoryEstimate};
+pub use limits::{Limit, Limits};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -50,13 +52,28 @@ pub const MAX_FILM_EDGE: u32 = 1 << 15;
 pub struct LoadOptions {
     /// `-D name=value` overrides of `<default>` values.
     pub defines: Vec<(String, String)>,
+    /// Resource limits checked while loading (see [`limits`]).
+    pub limits: Limits,
 }
 
 /// Loads and builds a scene file.
 pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
     let root = parse_file(path, &opts.defines)?;
+    build_scene(&root, path, &opts.limits)
+}
+
+/// Loads and builds a scene from XML text; `path` names it in errors and anchors relative file
+/// names and includes (it need not exist).
+pub fn load_scene_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
+    let root = crate::loader::parse_str(text, path, &opts.defines)?;
+    build_scene(&root, path, &opts.limits)
+}
+
+fn build_scene(root: &Node, path: &Path, limits: &Limits) -> Result<Scene, LoadError> {
     let mut b = Builder {
-        root: &root,
+        root,
+        limits: *limits,
+        memory: MemoryEstimate::default(),
         bsdf_ids: HashMap::new(),
         textures: HashMap::new(),
         bsdfs: Vec::new(),
@@ -71,6 +88,9 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, LoadError> {
 
 struct Builder<'a> {
     root: &'a Node,
+    limits: Limits,
+    /// What the scene built so far is estimated to need, checked against `limits.max_memory`.
+    memory: MemoryEstimate,
     /// BSDF nodes already built, keyed by node address (shared `<bsdf id>` nodes build once).
     bsdf_ids: HashMap<usize, u32>,
     /// Textures already built, keyed by node address (shared `<texture id>` nodes load once).
@@ -151,6 +171,7 @@ impl<'a> Builder<'a> {
                 params: Default::default(),
             },
         };
+        self.check_path_depth(&integrator)?;
         // Validate now, so an unknown integrator or parameter is reported at load time with
         // its line (the CLI may still override the integrator later).
         crate::integrators::Integrator::from_spec(&integrator)?;
@@ -206,6 +227,7 @@ impl<'a> Builder<'a> {
 
 mod emitters;
 mod integrator;
+pub mod limits;
 mod materials;
 mod media;
 mod sensor;

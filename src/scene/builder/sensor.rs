@@ -117,12 +117,15 @@ impl<'a> Builder<'a> {
         }
         let film = match film {
             Some(f) => f,
-            None => FilmSettings {
-                width: 768,
-                height: 576,
-                crop: (0, 0, 768, 576),
-                filter: Filter::new(FilterKind::Gaussian { stddev: 0.5 }),
-            },
+            None => {
+                self.charge_film(768, 576, &node.loc)?;
+                FilmSettings {
+                    width: 768,
+                    height: 576,
+                    crop: (0, 0, 768, 576),
+                    filter: Filter::new(FilterKind::Gaussian { stddev: 0.5 }),
+                }
+            }
         };
         node.finish()?;
         let mut camera = PerspectiveCamera::new(
@@ -137,6 +140,28 @@ impl<'a> Builder<'a> {
         camera.aperture_radius = aperture_radius;
         camera.focus_distance = focus_distance;
         Ok((camera, film, spp, medium))
+    }
+
+    /// Checks a `width`×`height` film against the pixel limit and charges its memory.
+    fn charge_film(&mut self, width: u32, height: u32, loc: &Location) -> Result<(), LoadError> {
+        let pixels = width as u64 * height as u64;
+        if pixels > self.limits.max_pixels {
+            return Err(LoadError::at(
+                loc,
+                format!(
+                    "a {width}×{height} film has {pixels} pixels, over the limit of {}; {}",
+                    self.limits.max_pixels,
+                    Limit::Pixels.how_to_raise()
+                ),
+            ));
+        }
+        self.memory.charge(
+            Charge::Film,
+            pixels * limits::FILM_BYTES_PER_PIXEL,
+            &format!("the {width}×{height} film"),
+            self.limits.max_memory,
+            loc,
+        )
     }
 
     pub(super) fn film(&mut self, node: &Node) -> Result<FilmSettings, LoadError> {
@@ -158,6 +183,7 @@ impl<'a> Builder<'a> {
         };
         let width = edge("width", 768)?;
         let height = edge("height", 576)?;
+        self.charge_film(width, height, &node.loc)?;
         let cx = node.int("crop_offset_x", 0)?;
         let cy = node.int("crop_offset_y", 0)?;
         let cw = node.int("crop_width", width as i64 - cx)?;

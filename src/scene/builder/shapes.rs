@@ -2,6 +2,7 @@
 //! area emitter and media (Mitsuba 3 semantics).
 
 use super::*;
+use crate::geometry::meshio::RawMesh;
 
 /// Mitsuba's `rectangle`: [-1, 1]² in the local xy-plane, normal +z, uv = (x+1)/2, (y+1)/2.
 fn rectangle(to_world: Mat4, flip_normals: bool) -> Mesh {
@@ -182,6 +183,28 @@ impl<'a> Builder<'a> {
         Ok(())
     }
 
+    /// Charges a mesh just read (its vertices, triangles and their share of the BVH, which is
+    /// built only after every shape passed) to the memory estimate.
+    fn charge_mesh(&mut self, raw: &RawMesh, path: &Path, node: &Node) -> Result<(), LoadError> {
+        let bytes = (raw.positions.len() as u64)
+            .saturating_mul(limits::MESH_BYTES_PER_VERTEX)
+            .saturating_add(
+                (raw.indices.len() as u64).saturating_mul(limits::MESH_BYTES_PER_TRIANGLE),
+            );
+        self.memory.charge(
+            Charge::Mesh,
+            bytes,
+            &format!(
+                "mesh {} ({} vertices, {} triangles)",
+                path.display(),
+                raw.positions.len(),
+                raw.indices.len()
+            ),
+            self.limits.max_memory,
+            node.prop_loc("filename"),
+        )
+    }
+
     /// `ply` and `serialized` meshes (Mitsuba 3: `filename`, `face_normals`, `flip_normals`,
     /// `to_world`; `serialized` also `shape_index`, default 0).
     pub(super) fn mesh_file(
@@ -211,6 +234,7 @@ impl<'a> Builder<'a> {
             meshio::read_serialized(&path, index)
         }
         .map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
+        self.charge_mesh(&raw, &path, node)?;
         if raw.indices.is_empty() {
             self.warnings
                 .push(format!("{}: mesh has no faces", path.display()));
@@ -241,87 +265,24 @@ impl<'a> Builder<'a> {
         let path = self
             .root
             .resolve_path(&filename, node.prop_loc("filename"))?;
-        let opts = tobj::LoadOptions {
-            triangulate: true,
-            single_index: true,
-            ignore_points: true,
-            ignore_lines: true,
-        };
-        let (models, _materials) = tobj::load_obj(&path, &opts).map_err(|e| {
-            LoadError::at(
-                node.prop_loc("filename"),
-                format!("{}: cannot read OBJ: {e}", path.display()),
-            )
-        })?;
-        let mut positions = Vec::new();
-        let mut normals = Vec::new();
-        let mut uvs = Vec::new();
-        let mut indices = Vec::new();
-        let mut all_normals = true;
-        let mut all_uvs = true;
-        for m in &models {
-            let mesh = &m.mesh;
-            let base = positions.len() as u32;
-            let nv = mesh.positions.len() / 3;
-            for i in 0..nv {
-                let p = Vec3::new(
-                    mesh.positions[3 * i],
-                    mesh.positions[3 * i + 1],
-                    mesh.positions[3 * i + 2],
-                );
-                if !p.is_finite() {
-                    return Err(LoadError::at(
-                        node.prop_loc("filename"),
-                        format!("{}: vertex {} is not finite", path.display(), i + 1),
-                    ));
-                }
-                positions.push(p);
-            }
-            if mesh.normals.len() == 3 * nv {
-                normals.extend((0..nv).map(|i| {
-                    Vec3::new(
-                        mesh.normals[3 * i],
-                        mesh.normals[3 * i + 1],
-                        mesh.normals[3 * i + 2],
-                    )
-                }));
-            } else {
-                all_normals = false;
-            }
-            if mesh.texcoords.len() == 2 * nv {
-                uvs.extend((0..nv).map(|i| {
-                    let v = mesh.texcoords[2 * i + 1];
-                    Vec2::new(
-                        mesh.texcoords[2 * i],
-                        if flip_tex_coords { 1.0 - v } else { v },
-                    )
-                }));
-            } else {
-                all_uvs = false;
-            }
-            for t in mesh.indices.chunks_exact(3) {
-                for &i in t {
-                    if i as usize >= nv {
-                        return Err(LoadError::at(
-                            node.prop_loc("filename"),
-                            format!(
-                                "{}: face index {} out of range ({} vertices)",
-                                path.display(),
-                                i + 1,
-                                nv
-                            ),
-                        ));
-                    }
-                }
-                indices.push([base + t[0], base + t[1], base + t[2]]);
-            }
-        }
+        let raw = meshio::read_obj(&path)
+            .map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
+        self.charge_mesh(&raw, &path, node)?;
+        let indices = raw.indices;
+        let positions = raw.positions;
+        let normals = raw.normals.unwrap_or_default();
+        let uvs: Vec<Vec2> = raw
+            .uvs
+            .unwrap_or_default()
+            .into_iter()
+            .map(|t| Vec2::new(t.x, if flip_tex_coords { 1.0 - t.y } else { t.y }))
+            .collect();
         if indices.is_empty() {
             self.warnings
                 .push(format!("{}: OBJ file has no faces", path.display()));
         }
-        let normals = (all_normals && !face_normals && !normals.is_empty()).then_some(normals);
-        let uvs = (all_uvs && !uvs.is_empty()).then_some(uvs);
+        let normals = (!face_normals && !normals.is_empty()).then_some(normals);
+        let uvs = (!uvs.is_empty()).then_some(uvs);
         Ok(Mesh::new(
             positions,
             normals,

@@ -1,0 +1,206 @@
+//! Limits that protect the machine from a scene asking for more than it can give: the film's
+//! pixel count, the longest path, and an estimate of the memory the scene will need (film,
+//! meshes with their BVH, volume grids), all checked while loading, before the big allocations
+//! (the BVH is built and the film allocated only after every check passed).
+//!
+//! Defaults ([`Limits::default`]): 2²⁶ pixels (8192 × 8192), path depth 10 000 (the integrators
+//! themselves accept at most 100 000), memory 8 GiB.
+//! Each can be raised from the command line (`--max-pixels`, `--max-path-depth`,
+//! `--max-memory`) or the environment (`PATHSPACE_MAX_PIXELS`, `PATHSPACE_MAX_PATH_DEPTH`,
+//! `PATHSPACE_MAX_MEMORY`); the error for an exceeded limit names both.
+//!
+//! The memory estimate is deliberately simple (bytes per pixel, per vertex, per triangle and per
+//! voxel, see the constants below); it is meant to refuse the absurd, not to predict the
+//! resident size to the byte. Textures are not counted: the image decoder enforces its own
+//! allocation limit.
+
+use crate::loader::{LoadError, Location};
+
+/// Estimated bytes per film pixel: the accumulation film (Σ L, Σ L² in f64, a u32 count) plus
+/// the output image and variance image (f32 RGB each).
+pub const FILM_BYTES_PER_PIXEL: u64 = 24 + 24 + 4 + 12 + 12;
+/// Estimated bytes per mesh vertex: position, normal, uv (f32).
+pub const MESH_BYTES_PER_VERTEX: u64 = 12 + 12 + 8;
+/// Estimated bytes per triangle: the index triple plus the BVH (binary build with its
+/// temporaries, then the collapsed 4-wide tree).
+pub const MESH_BYTES_PER_TRIANGLE: u64 = 12 + 128;
+/// Estimated bytes per volume value (f32), including the majorant grid and the copy made while
+/// reading.
+pub const GRID_BYTES_PER_VALUE: u64 = 4 + 4 + 1;
+
+/// Limits checked while loading a scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Largest film, in pixels (width · height).
+    pub max_pixels: u64,
+    /// Largest finite `max_depth` (and `rr_depth`) an integrator may ask for, in path segments.
+    /// `max_depth = -1` (unbounded, ended by Russian roulette) stays allowed.
+    pub max_path_depth: u64,
+    /// Largest memory estimate of the scene, in bytes.
+    pub max_memory: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_pixels: 1 << 26,
+            max_path_depth: 10_000,
+            max_memory: 8 << 30,
+        }
+    }
+}
+
+/// Which limit an error is about, with the flag and environment variable that raise it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    Pixels,
+    PathDepth,
+    Memory,
+}
+
+impl Limit {
+    /// The command-line flag that raises this limit.
+    pub fn flag(self) -> &'static str {
+        match self {
+            Limit::Pixels => "--max-pixels",
+            Limit::PathDepth => "--max-path-depth",
+            Limit::Memory => "--max-memory",
+        }
+    }
+
+    /// The environment variable that raises this limit.
+    pub fn env_var(self) -> &'static str {
+        match self {
+            Limit::Pixels => "PATHSPACE_MAX_PIXELS",
+            Limit::PathDepth => "PATHSPACE_MAX_PATH_DEPTH",
+            Limit::Memory => "PATHSPACE_MAX_MEMORY",
+        }
+    }
+
+    /// "raise it with --flag or the ENV environment variable".
+    pub fn how_to_raise(self) -> String {
+        format!(
+            "raise the limit with {} or the {} environment variable",
+            self.flag(),
+            self.env_var()
+        )
+    }
+}
+
+/// Parses a memory size: a whole number of bytes with an optional binary suffix `K`, `M`, `G`,
+/// `T` (optionally followed by `B` or `iB`), e.g. `512M`, `16GiB`, `1073741824`.
+pub fn parse_memory_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let upper = t.to_ascii_uppercase();
+    let digits_end = upper
+        .find(|c: char| !c.is_ascii_digit())
+        .unwrap_or(upper.len());
+    let (num, suffix) = upper.split_at(digits_end);
+    let shift = match suffix.trim() {
+        "" | "B" => 0,
+        "K" | "KB" | "KIB" => 10,
+        "M" | "MB" | "MIB" => 20,
+        "G" | "GB" | "GIB" => 30,
+        "T" | "TB" | "TIB" => 40,
+        _ => return Err(format!("cannot parse memory size '{t}' (e.g. 512M, 16G)")),
+    };
+    let n: u64 = num
+        .parse()
+        .map_err(|_| format!("cannot parse memory size '{t}' (e.g. 512M, 16G)"))?;
+    n.checked_mul(1u64 << shift)
+        .ok_or_else(|| format!("memory size '{t}' is too large"))
+}
+
+/// Formats a byte count for messages (`1.5 GiB`).
+pub fn format_bytes(b: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b} B")
+    } else {
+        format!("{v:.1} {}", UNITS[u])
+    }
+}
+
+/// The running memory estimate of a scene being built, by kind.
+#[derive(Clone, Debug, Default)]
+pub(super) struct MemoryEstimate {
+    pub film: u64,
+    pub meshes: u64,
+    pub grids: u64,
+}
+
+/// What a [`MemoryEstimate::charge`] is for.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Charge {
+    Film,
+    Mesh,
+    Grid,
+}
+
+impl MemoryEstimate {
+    fn total(&self) -> u64 {
+        self.film
+            .saturating_add(self.meshes)
+            .saturating_add(self.grids)
+    }
+
+    /// Adds `bytes` for `what` (described in the message) and refuses the scene at `loc` if the
+    /// total passes `limit`.
+    pub fn charge(
+        &mut self,
+        kind: Charge,
+        bytes: u64,
+        what: &str,
+        limit: u64,
+        loc: &Location,
+    ) -> Result<(), LoadError> {
+        let slot = match kind {
+            Charge::Film => &mut self.film,
+            Charge::Mesh => &mut self.meshes,
+            Charge::Grid => &mut self.grids,
+        };
+        *slot = slot.saturating_add(bytes);
+        if self.total() <= limit {
+            return Ok(());
+        }
+        Err(LoadError::at(
+            loc,
+            format!(
+                "{what} needs an estimated {}, bringing the scene to {} (film {}, meshes {}, \
+                 grids {}), over the memory limit of {}; {}",
+                format_bytes(bytes),
+                format_bytes(self.total()),
+                format_bytes(self.film),
+                format_bytes(self.meshes),
+                format_bytes(self.grids),
+                format_bytes(limit),
+                Limit::Memory.how_to_raise()
+            ),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_sizes() {
+        assert_eq!(parse_memory_size("1024"), Ok(1024));
+        assert_eq!(parse_memory_size("512M"), Ok(512 << 20));
+        assert_eq!(parse_memory_size("16GiB"), Ok(16 << 30));
+        assert_eq!(parse_memory_size("2 tb"), Ok(2 << 40));
+        assert!(parse_memory_size("lots").is_err());
+        assert!(parse_memory_size("1.5G").is_err());
+        assert!(parse_memory_size("").is_err());
+        assert!(parse_memory_size("99999999999T").is_err());
+        assert_eq!(format_bytes(1536 << 20), "1.5 GiB");
+        assert_eq!(format_bytes(12), "12 B");
+    }
+}
