@@ -216,7 +216,7 @@ fn random_well_formed_scenes_load_and_render_finite() {
     let config = Config {
         cases: 96,
         rng_algorithm: RngAlgorithm::ChaCha,
-        rng_seed: RngSeed::Fixed(0x5eed_9),
+        rng_seed: RngSeed::Fixed(0x0005_eed9),
         failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
         ..Config::default()
     };
