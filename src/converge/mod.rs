@@ -148,8 +148,8 @@ pub fn run_estimator(
     on_pass: &mut crate::render::PassFn,
 ) -> (Film, RenderStats) {
     match integrator {
-        // Pixel estimators share the tile driver.
-        Integrator::Path(_) | Integrator::VolPath(_) => {
+        // Pixel estimators (BDPT's light-tracing splats included) share the tile driver.
+        Integrator::Path(_) | Integrator::VolPath(_) | Integrator::Bdpt(_) => {
             render_observed(scene, integrator, opts, cancel, progress, on_pass)
         }
     }
