@@ -119,17 +119,20 @@ pub fn time_points(total: f64) -> Vec<f64> {
 }
 
 /// Indices (into the time points) of the contact sheet's columns: at most `columns`, spread
-/// evenly over the points, always including the last.
+/// evenly over the last 13 points (T/64 … T, where the first pass no longer hides the early
+/// points), always including the last.
 pub fn contact_columns(points: usize, columns: usize) -> Vec<usize> {
     if points == 0 || columns == 0 {
         return Vec::new();
     }
-    let c = columns.min(points);
+    let first = points.saturating_sub(13);
+    let span = points - first;
+    let c = columns.min(span);
     if c == 1 {
         return vec![points - 1];
     }
     let mut v: Vec<usize> = (0..c)
-        .map(|i| ((i * (points - 1)) as f64 / (c - 1) as f64).round() as usize)
+        .map(|i| first + ((i * (span - 1)) as f64 / (c - 1) as f64).round() as usize)
         .collect();
     v.dedup();
     v
@@ -468,6 +471,7 @@ mod tests {
     #[test]
     fn contact_columns_spread_and_include_the_end() {
         assert_eq!(contact_columns(13, 5), vec![0, 3, 6, 9, 12]);
+        assert_eq!(contact_columns(20, 5), vec![7, 10, 13, 16, 19]);
         assert_eq!(contact_columns(3, 5), vec![0, 1, 2]);
         assert_eq!(contact_columns(7, 1), vec![6]);
         assert!(contact_columns(0, 4).is_empty());

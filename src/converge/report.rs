@@ -153,8 +153,9 @@ pub fn time_to_reach(points: &[PointStats], target: f64) -> Reach {
     Reach::NotReached
 }
 
-/// Target relMSE values for the summary: from the sequence 1, 3 × 10^k, those between a third
-/// of the lowest final error and the highest first error, at most five, largest first.
+/// Target relMSE values for the summary, largest first: the powers of ten between a third of
+/// the lowest final error and the highest first error when there are at least three, else the
+/// sequence 1, 3 × 10^k over that range; at most five, spread evenly.
 pub fn targets(curves: &[Vec<PointStats>]) -> Vec<f64> {
     let first = curves
         .iter()
@@ -169,15 +170,16 @@ pub fn targets(curves: &[Vec<PointStats>]) -> Vec<f64> {
     if !(first.is_finite() && last.is_finite()) {
         return Vec::new();
     }
-    let mut all = Vec::new();
-    for k in -12..=6 {
-        for m in [1.0, 3.0] {
-            let v = m * 10f64.powi(k);
-            if v >= last / 3.0 && v <= first {
-                all.push(v);
-            }
-        }
-    }
+    let in_range = |v: &f64| *v >= last / 3.0 && *v <= first;
+    let decades: Vec<f64> = (-12..=6).map(|k| 10f64.powi(k)).filter(in_range).collect();
+    let mut all = if decades.len() >= 3 {
+        decades
+    } else {
+        (-12..=6)
+            .flat_map(|k| [10f64.powi(k), 3.0 * 10f64.powi(k)])
+            .filter(in_range)
+            .collect()
+    };
     all.reverse();
     if all.len() > 5 {
         let step = (all.len() - 1) as f64 / 4.0;
