@@ -4,7 +4,7 @@
 //! a contact sheet and a Markdown summary into `-o`. Progress: one bar for the whole experiment
 //! and one for the integrator running. Ctrl-C stops and writes the report of what was finished.
 
-use super::render::parse_defines;
+use super::render::{load_limits, parse_defines};
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use pathspace::converge::report::{aggregate, fitted_slope};
@@ -79,7 +79,10 @@ pub fn run(args: ConvergeArgs) -> Result<ExitCode, String> {
         ));
     }
     let defines = parse_defines(&args.define)?;
-    let scene = load_scene(&args.scene, &LoadOptions { defines }).map_err(|e| e.to_string())?;
+    // Loading limits from the environment (PATHSPACE_MAX_*) or their defaults, as `render`.
+    let limits = load_limits(None, None, None)?;
+    let scene =
+        load_scene(&args.scene, &LoadOptions { defines, limits }).map_err(|e| e.to_string())?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }

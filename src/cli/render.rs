@@ -68,6 +68,20 @@ pub struct RenderArgs {
 
 /// The loading limits: defaults, then the environment, then the flags.
 fn limits(args: &RenderArgs) -> Result<Limits, String> {
+    load_limits(
+        args.max_memory.clone(),
+        args.max_pixels,
+        args.max_path_depth,
+    )
+}
+
+/// The loading limits from defaults, the environment and the given flag values (in that
+/// order of precedence, last wins); shared with `converge`, which has no limit flags.
+pub(crate) fn load_limits(
+    max_memory: Option<String>,
+    max_pixels: Option<u64>,
+    max_path_depth: Option<u64>,
+) -> Result<Limits, String> {
     let mut l = Limits::default();
     let pick = |flag: Option<String>, limit: Limit| -> Option<(String, String)> {
         flag.map(|v| (limit.flag().to_string(), v)).or_else(|| {
@@ -81,13 +95,13 @@ fn limits(args: &RenderArgs) -> Result<Limits, String> {
             .parse::<u64>()
             .map_err(|_| format!("{from}: expected a whole number, got '{v}'"))
     };
-    if let Some(v) = pick(args.max_memory.clone(), Limit::Memory) {
+    if let Some(v) = pick(max_memory, Limit::Memory) {
         l.max_memory = parse_memory_size(&v.1).map_err(|e| format!("{}: {e}", v.0))?;
     }
-    if let Some(v) = pick(args.max_pixels.map(|n| n.to_string()), Limit::Pixels) {
+    if let Some(v) = pick(max_pixels.map(|n| n.to_string()), Limit::Pixels) {
         l.max_pixels = count(v)?;
     }
-    if let Some(v) = pick(args.max_path_depth.map(|n| n.to_string()), Limit::PathDepth) {
+    if let Some(v) = pick(max_path_depth.map(|n| n.to_string()), Limit::PathDepth) {
         l.max_path_depth = count(v)?;
     }
     Ok(l)

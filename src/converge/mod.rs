@@ -151,8 +151,9 @@ pub fn run_estimator(
     on_pass: &mut crate::render::PassFn,
 ) -> (Film, RenderStats) {
     match integrator {
-        // Pixel estimators share the tile driver.
-        Integrator::Path(_) | Integrator::VolPath(_) => {
+        // Pixel estimators (and BDPT, whose light-tracing splats the tile driver merges into
+        // the film after each pass) share the tile driver.
+        Integrator::Path(_) | Integrator::VolPath(_) | Integrator::Bdpt(_) => {
             render_observed(scene, integrator, opts, cancel, progress, on_pass)
         }
     }
