@@ -268,26 +268,22 @@ impl<'a> Builder<'a> {
         let raw = meshio::read_obj(&path)
             .map_err(|e| LoadError::at(node.prop_loc("filename"), e.to_string()))?;
         self.charge_mesh(&raw, &path, node)?;
-        let indices = raw.indices;
-        let positions = raw.positions;
-        let normals = raw.normals.unwrap_or_default();
-        let uvs: Vec<Vec2> = raw
-            .uvs
-            .unwrap_or_default()
-            .into_iter()
-            .map(|t| Vec2::new(t.x, if flip_tex_coords { 1.0 - t.y } else { t.y }))
-            .collect();
-        if indices.is_empty() {
+        if raw.indices.is_empty() {
             self.warnings
                 .push(format!("{}: OBJ file has no faces", path.display()));
         }
-        let normals = (!face_normals && !normals.is_empty()).then_some(normals);
-        let uvs = (!uvs.is_empty()).then_some(uvs);
+        // Mitsuba flips v by default (OBJ's origin is the bottom left, its textures' the top).
+        let uvs = raw.uvs.map(|uvs| {
+            uvs.into_iter()
+                .map(|t| Vec2::new(t.x, if flip_tex_coords { 1.0 - t.y } else { t.y }))
+                .collect()
+        });
+        let normals = if face_normals { None } else { raw.normals };
         Ok(Mesh::new(
-            positions,
+            raw.positions,
             normals,
             uvs,
-            indices,
+            raw.indices,
             to_world,
             flip_normals,
         ))
