@@ -57,6 +57,10 @@ pub struct Bvh4 {
     pub nodes: Vec<Node4>,
     /// If the whole tree is one leaf (tiny scenes), its range; `nodes` is then empty.
     pub root_leaf: Option<(u32, u32)>,
+    /// Levels of inner nodes (0 without `nodes`). Traversal keeps at most 3·depth + 1 entries
+    /// pending, so trees with 3·depth + 1 ≤ `STACK` (all but pathological ones) are traversed
+    /// without the spill checks.
+    pub depth: u32,
 }
 
 /// A ray prepared for slab tests.
@@ -99,16 +103,19 @@ impl Bvh4 {
             return Bvh4 {
                 nodes: Vec::new(),
                 root_leaf: Some((root.first_index, root.prim_count)),
+                depth: 0,
             };
         }
         let mut out = Bvh4 {
             nodes: Vec::new(),
             root_leaf: None,
+            depth: 0,
         };
         out.nodes.push(Node4::empty());
-        // (bvh2 node index, bvh4 node to fill)
-        let mut todo = vec![(0usize, 0usize)];
-        while let Some((n2, n4)) = todo.pop() {
+        // (bvh2 node index, bvh4 node to fill, its level counted from 1)
+        let mut todo = vec![(0usize, 0usize, 1u32)];
+        while let Some((n2, n4, level)) = todo.pop() {
+            out.depth = out.depth.max(level);
             let node = &b.nodes[n2];
             let first = node.first_index as usize;
             let mut kids: Vec<usize> = vec![first, first + 1];
@@ -150,7 +157,7 @@ impl Bvh4 {
                     out.nodes.push(Node4::empty());
                     filled.first[slot] = idx as u32;
                     filled.count[slot] = 0;
-                    todo.push((k, idx));
+                    todo.push((k, idx, level + 1));
                 }
             }
             out.nodes[n4] = filled;
@@ -163,6 +170,24 @@ impl Bvh4 {
     /// queries), or `None` to stop traversal (any-hit queries).
     #[inline(always)]
     pub fn traverse(
+        &self,
+        ray: &SlabRay,
+        tmin: f32,
+        tmax: f32,
+        leaf: impl FnMut(u32, u32) -> Option<f32>,
+    ) {
+        if 3 * self.depth as usize + 1 <= STACK {
+            self.traverse_impl::<false>(ray, tmin, tmax, leaf)
+        } else {
+            self.traverse_impl::<true>(ray, tmin, tmax, leaf)
+        }
+    }
+
+    /// [`traverse`](Self::traverse); `SPILL = false` only for trees whose pending entries fit
+    /// the fixed stack (then the spill vector is never touched; the fixed stack's indexing is
+    /// still bounds-checked).
+    #[inline(always)]
+    fn traverse_impl<const SPILL: bool>(
         &self,
         ray: &SlabRay,
         tmin: f32,
@@ -187,7 +212,8 @@ impl Bvh4 {
         // order: while it is non-empty, pushes and pops use it. No allocation unless needed.
         let mut spill: Vec<(u32, u32, f32)> = Vec::new();
         loop {
-            let (first, count, t_enter) = if let Some(e) = spill.pop() {
+            let spilled = if SPILL { spill.pop() } else { None };
+            let (first, count, t_enter) = if let Some(e) = spilled {
                 e
             } else if sp > 0 {
                 sp -= 1;
@@ -241,7 +267,7 @@ impl Bvh4 {
             }
             for &slot in &order[..k] {
                 let entry = (n.first[slot], n.count[slot], tn[slot]);
-                if sp < STACK && spill.is_empty() {
+                if !SPILL || (sp < STACK && spill.is_empty()) {
                     stack[sp].write(entry);
                     sp += 1;
                 } else {

@@ -45,6 +45,9 @@ pub struct Scene {
     pub media: Vec<Medium>,
     /// The medium the camera sits in (Mitsuba: the sensor's nested or referenced `medium`).
     pub camera_medium: Option<u32>,
+    /// True when some shape's BSDF has a straight-through (`NULL`) lobe (`null`,
+    /// `thindielectric`): shadow rays must then look past the first surface they meet.
+    pub has_null_interfaces: bool,
     pub film: FilmSettings,
     /// `sample_count` of the scene's sampler (Mitsuba default 4).
     pub spp: u32,

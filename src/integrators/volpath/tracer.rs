@@ -44,7 +44,8 @@
 //! **No media work without media**: [`trace_volpath`] dispatches to a tracer monomorphised on
 //! `const MEDIA: bool`; for a scene without media and without a camera medium the `false`
 //! instance is used, in which every free-flight sampling and transmittance call is compiled
-//! out (the surface code path, with null interfaces handled as above).
+//! out (the surface code path, with null interfaces handled as above); when moreover no BSDF
+//! has a null lobe, shadow rays are any-hit occlusion queries, as in `path`.
 
 use super::settings::{VolPathSettings, VolPathVariant};
 use crate::bsdfs::{LobeFlags, TransportMode};
@@ -136,6 +137,33 @@ fn shadow_transmittance<const MEDIA: bool>(
         Some(ng) => spawn_origin(start, ng, ls.wi),
         None => start,
     };
+    if !MEDIA && !scene.has_null_interfaces {
+        // Surfaces only, none of them transmits: the first surface on the way blocks, so the
+        // any-hit query answers (cheaper than closest hits and surface interactions).
+        let ray = match target {
+            Some(t) => Ray {
+                o,
+                d: t - o,
+                tmin: 0.0,
+                tmax: 1.0 - SHADOW_EPSILON,
+            },
+            None => Ray {
+                o,
+                d: ls.wi,
+                tmin: 0.0,
+                tmax: f32::INFINITY,
+            },
+        };
+        if !positive(ray.d.length()) {
+            return (tr, pdf);
+        }
+        counters.shadow_rays += 1;
+        return if scene.accel.occluded(&ray) {
+            (Rgb::ZERO, pdf)
+        } else {
+            (tr, pdf)
+        };
+    }
     for _ in 0..MAX_NULL_CROSSINGS {
         let (d, tmax, len) = match target {
             Some(t) => {

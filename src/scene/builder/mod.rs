@@ -186,8 +186,14 @@ impl<'a> Builder<'a> {
         let infinite_emitters = (0..self.emitters.len() as u32)
             .filter(|&i| self.emitters[i as usize].is_infinite())
             .collect();
+        let has_null_interfaces = self.shapes.iter().any(|s| {
+            self.bsdfs[s.bsdf as usize]
+                .flags()
+                .intersects(crate::bsdfs::LobeFlags::NULL)
+        });
         Ok(Scene {
             infinite_emitters,
+            has_null_interfaces,
             shapes: std::mem::take(&mut self.shapes),
             bsdfs: std::mem::take(&mut self.bsdfs),
             emitters: std::mem::take(&mut self.emitters),
