@@ -26,6 +26,9 @@
 # build, default $CARGO_TARGET_DIR/media-overhead-base, kept between runs so a rerun does not
 # rebuild BASE). BASE is checked out in a temporary `git worktree` that is removed on exit.
 # samples/s is the render driver's figure from `--stats` (loading and BVH build excluded).
+# Note: `volpath` starts Russian roulette one interaction later than `path` (Mitsuba 3's
+# `depth > rr_depth` in volpath against `depth >= rr_depth` in path), so on cbox it traces
+# ≈ 10 % more rays per sample; its rays/s column is the like-for-like figure.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -105,11 +108,15 @@ import json, statistics, sys
 tmp, rounds, base_rev, head_rev, spp, threads, seed, lb, la, scene = sys.argv[1:]
 rounds = int(rounds)
 rate = {}
+rays = {}
 for name in ("base-path", "head-path", "head-volpath"):
     rate[name] = []
+    rays[name] = []
     for r in range(rounds):
         with open(f"{tmp}/{name}-{r}.json") as f:
-            rate[name].append(json.load(f)["stats"]["samples_per_second"])
+            st = json.load(f)["stats"]
+        rate[name].append(st["samples_per_second"])
+        rays[name].append(st["rays_per_second"])
 med = {n: statistics.median(v) for n, v in rate.items()}
 # Paired ratios (same round, adjacent in time) are less sensitive to load drift than the
 # ratio of medians; both are printed.
@@ -119,14 +126,15 @@ print(f"scene `{scene}`, {spp} spp, {threads} threads, seed {seed}, {rounds} int
       f"{lb} before, {la} after")
 print()
 print("| build | integrator | median samples/s | min | max | spread (max−min)/median | "
-      "median / BASE median | median of per-round ratios |")
-print("|---|---|---:|---:|---:|---:|---:|---:|")
+      "median / BASE median | median of per-round ratios | median rays/s (incl. shadow) |")
+print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
 for n, label in (("base-path", "BASE path"), ("head-path", "HEAD path"),
                  ("head-volpath", "HEAD volpath")):
     b, i = label.split()
     v = rate[n]
     print(f"| {b} | {i} | {med[n] / 1e6:.4f} M | {min(v) / 1e6:.4f} M | {max(v) / 1e6:.4f} M | "
-          f"{(max(v) - min(v)) / med[n]:.3f} | {med[n] / med['base-path']:.3f} | {paired[n]:.3f} |")
+          f"{(max(v) - min(v)) / med[n]:.3f} | {med[n] / med['base-path']:.3f} | {paired[n]:.3f} | "
+          f"{statistics.median(rays[n]) / 1e6:.3f} M |")
 print()
 print("per-round samples/s (M): " + "; ".join(
     f"{n} " + ", ".join(f"{x / 1e6:.4f}" for x in v) for n, v in rate.items()))

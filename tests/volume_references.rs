@@ -27,9 +27,10 @@
 //!   (cornell-vol), 2.66 σ (volumetric-caustic). The two differ little in these scenes: with the
 //!   same seed their images agree to the printed digits of every statistic above.
 //!
-//! Cost (2 threads): each render of cornell-vol at 256 spp is ≈ 1.1·10⁵ samples/s at load ≈ 2
-//! (measured 153 s at load ≈ 13), volumetric-caustic similar; the two tests render four
-//! images.
+//! Cost (2 threads, measured on the shared 2-core machine at a 1-min load average of 11–14):
+//! the cornell-vol test (two 256-spp renders) took 447 s (renders of 208 s and 239 s); the
+//! ignored volumetric-caustic test renders two images of 160–240 s each at that load. (A
+//! 16-spp cornell-vol render at load 7.5 ran at 0.122 M samples/s, i.e. ≈ 140 s per 256 spp.)
 
 mod common;
 
