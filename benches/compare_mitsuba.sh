@@ -26,6 +26,7 @@
 #   DRJIT_LIBLLVM_PATH   libLLVM for the llvm variants; otherwise libLLVM-19 is looked up and,
 #                        when missing and running as root, `apt-get install -y libllvm19`
 #   CARGO_TARGET_DIR     where `cargo build --release` puts pathspace (default target/)
+#   PATHSPACE_BIN        an already built pathspace binary (skips the build)
 #
 # Everything rendered goes to a temporary directory that is removed on exit. The 1-min load
 # average before and after each renderer is printed: on a shared machine, compare runs with
@@ -100,8 +101,12 @@ if [[ " $variants " == *" llvm"* && -z "${DRJIT_LIBLLVM_PATH:-}" ]]; then
 fi
 
 # --- pathspace --------------------------------------------------------------------------------
-(cd "$root" && cargo build --release --quiet --bin pathspace)
-bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
+if [[ -n "${PATHSPACE_BIN:-}" ]]; then
+    bin="$PATHSPACE_BIN"
+else
+    (cd "$root" && cargo build --release --quiet --bin pathspace)
+    bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
+fi
 
 # bench_one SCENE [key=value ...]: one table for one scene.
 bench_one() {

@@ -24,7 +24,7 @@
 #
 # Environment: CARGO_TARGET_DIR (HEAD's build, default target/); BASE_TARGET_DIR (BASE's
 # build, default $CARGO_TARGET_DIR/media-overhead-base, kept between runs so a rerun does not
-# rebuild BASE). BASE is checked out in a temporary `git worktree` that is removed on exit.
+# rebuild BASE); HEAD_BIN: an already built HEAD binary (skips HEAD's build). BASE is checked out in a temporary `git worktree` that is removed on exit.
 # samples/s is the render driver's figure from `--stats` (loading and BVH build excluded).
 # Note: `volpath` starts Russian roulette one interaction later than `path` (Mitsuba 3's
 # `depth > rr_depth` in volpath against `depth >= rr_depth` in path), so on cbox it traces
@@ -64,22 +64,28 @@ dirty=""
 git -C "$root" diff --quiet HEAD -- src Cargo.toml Cargo.lock || dirty=" (+ uncommitted changes)"
 
 tmp="$(mktemp -d "${TMPDIR:-/tmp}/pathspace-media-overhead.XXXXXX")"
+head_target="${CARGO_TARGET_DIR:-$root/target}"
+base_target="${BASE_TARGET_DIR:-$head_target/media-overhead-base}"
+base_src="$base_target/src"
 cleanup() {
-    git -C "$root" worktree remove --force "$tmp/base" 2>/dev/null || true
+    git -C "$root" worktree remove --force "$base_src" 2>/dev/null || true
     rm -rf "$tmp"
 }
 trap cleanup EXIT
+mkdir -p "$base_target"
+git -C "$root" worktree remove --force "$base_src" 2>/dev/null || true
 
-head_target="${CARGO_TARGET_DIR:-$root/target}"
-base_target="${BASE_TARGET_DIR:-$head_target/media-overhead-base}"
-
-echo "building BASE ${base_rev:0:10} in a temporary worktree (target $base_target)" >&2
-git -C "$root" worktree add --detach --quiet "$tmp/base" "$base_rev"
-(cd "$tmp/base" && CARGO_TARGET_DIR="$base_target" cargo build --release --quiet --bin pathspace)
+echo "building BASE ${base_rev:0:10} in worktree $base_src (target $base_target)" >&2
+git -C "$root" worktree add --detach --quiet "$base_src" "$base_rev"
+(cd "$base_src" && CARGO_TARGET_DIR="$base_target" cargo build --release --quiet --bin pathspace)
 cp "$base_target/release/pathspace" "$tmp/pathspace-base"
-echo "building HEAD ${head_rev:0:10}$dirty (target $head_target)" >&2
-(cd "$root" && CARGO_TARGET_DIR="$head_target" cargo build --release --quiet --bin pathspace)
-cp "$head_target/release/pathspace" "$tmp/pathspace-head"
+if [[ -n "${HEAD_BIN:-}" ]]; then
+    cp "$HEAD_BIN" "$tmp/pathspace-head"
+else
+    echo "building HEAD ${head_rev:0:10}$dirty (target $head_target)" >&2
+    (cd "$root" && CARGO_TARGET_DIR="$head_target" cargo build --release --quiet --bin pathspace)
+    cp "$head_target/release/pathspace" "$tmp/pathspace-head"
+fi
 
 dargs=()
 for d in "${defines[@]+"${defines[@]}"}"; do dargs+=(-D "$d"); done
