@@ -208,9 +208,15 @@ impl<'a> Builder<'a> {
             .filter(|&i| self.emitters[i as usize].is_infinite())
             .collect();
         let sphere = Scene::sphere_of(&accel);
+        let has_null_interfaces = self.shapes.iter().any(|s| {
+            self.bsdfs[s.bsdf as usize]
+                .flags()
+                .intersects(crate::bsdfs::LobeFlags::NULL)
+        });
         Ok(Scene {
             sphere,
             infinite_emitters,
+            has_null_interfaces,
             shapes: std::mem::take(&mut self.shapes),
             bsdfs: std::mem::take(&mut self.bsdfs),
             emitters: std::mem::take(&mut self.emitters),
