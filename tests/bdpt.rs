@@ -184,3 +184,66 @@ fn bdpt_is_identical_for_one_and_two_threads() {
     let a2 = image(&scene, &b, 4, 9, 2);
     assert!(a1 == a2, "images differ between 1 and 2 threads");
 }
+
+/// E₁(x) (exponential integral): series below 1, continued fraction above.
+fn exp_int_e1(x: f64) -> f64 {
+    if x < 1.0 {
+        let (mut sum, mut term) = (0.0, 1.0);
+        for k in 1..60 {
+            term *= -x / k as f64;
+            sum -= term / k as f64;
+        }
+        -0.577_215_664_901_532_9 - x.ln() + sum
+    } else {
+        let mut f = 0.0;
+        for k in (1..80).rev() {
+            f = k as f64 / (1.0 + k as f64 / (x + f));
+        }
+        (-x).exp() / (x + f)
+    }
+}
+
+/// Single scattering of a point light in an infinite homogeneous medium (the closed form of
+/// `tests/volpath_analytic.rs`: L = σ_s p(π) I e^{σ_t r₁} E₂(2σ_t r₁)/r₁ on the axis, camera
+/// looking away from the light, 2° field of view, max_depth 2). It caught next-event
+/// connections that ignored the medium around a point light (the light point carries no
+/// medium; connections are now traced from the camera side). σ from the spread of 4 seeds;
+/// k = 4; off-axis pixels deviate by < 2·10⁻⁴ relative (see the volpath test).
+#[test]
+fn bdpt_point_light_in_infinite_medium_matches_the_closed_form() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let xml = r#"<scene version="3.0.0">
+    <integrator type="bdpt"><integer name="max_depth" value="2"/></integrator>
+    <medium type="homogeneous" id="fog"><float name="sigma_t" value="1"/>
+        <float name="albedo" value="0.9"/><phase type="isotropic"/></medium>
+    <sensor type="perspective"><float name="fov" value="2"/>
+        <transform name="to_world"><lookat origin="0, 0, 1" target="0, 0, 2" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/>
+            <rfilter type="box"/></film>
+        <ref id="fog"/></sensor>
+    <emitter type="point"><point name="position" x="0" y="0" z="0"/>
+        <rgb name="intensity" value="10"/></emitter>
+</scene>"#;
+    let p = dir.path().join("scene.xml");
+    std::fs::write(&p, xml).expect("write scene");
+    let scene = load(&p, &[]);
+    let b = with_integrator(&scene, "bdpt", &[("max_depth", "2")]);
+    let means: Vec<f64> = (0..4)
+        .map(|seed| {
+            let img = image(&scene, &b, 256, 40 + seed, 2);
+            img.iter().map(|p| p.x as f64).sum::<f64>() / img.len() as f64
+        })
+        .collect();
+    let m = means.iter().sum::<f64>() / 4.0;
+    let sd = (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 3.0 / 4.0).sqrt();
+    let (st, r1) = (1.0f64, 1.01f64);
+    let e2 = (-2.0 * st * r1).exp() - 2.0 * st * r1 * exp_int_e1(2.0 * st * r1);
+    let expected = 0.9 * st / (4.0 * std::f64::consts::PI) * 10.0 * (st * r1).exp() * e2 / r1;
+    let tol = 4.0 * sd + 2e-4 * expected;
+    println!("bdpt point light in fog: mean {m}, σ {sd}, closed form {expected}");
+    assert!(sd < 0.02 * expected, "test too weak: σ {sd}");
+    assert!(
+        (m - expected).abs() < tol,
+        "mean {m} vs closed form {expected} (σ {sd})"
+    );
+}

@@ -115,8 +115,8 @@ pub struct Connection {
     pub rev: f32,
 }
 
-/// Traces the straight segment from vertex `a` to vertex `b` (either may be at infinity, not
-/// both), through null interfaces, accumulating transmittance (ratio tracking in heterogeneous
+/// Traces the straight segment between vertex `a` (light side) and vertex `b` (camera side;
+/// either may be at infinity, not both), through null interfaces, accumulating transmittance (ratio tracking in heterogeneous
 /// media, exact in homogeneous ones) and the free-flight factors. `segs` is scratch space.
 pub fn connect(
     scene: &Scene,
@@ -131,11 +131,12 @@ pub fn connect(
         fwd: 0.0,
         rev: 0.0,
     };
-    // Trace from the finite end; a vertex at infinity is always the far end.
-    let (from, to, swapped) = if a.infinite {
-        (b, a, true)
-    } else {
+    // Trace from `b` (the camera side, whose medium is always known: a light point sampled
+    // for next-event estimation knows none), unless `b` is at infinity.
+    let (from, to, swapped) = if b.infinite {
         (a, b, false)
+    } else {
+        (b, a, true)
     };
     let Some(dir) = from.direction_to(to) else {
         return BLOCKED;

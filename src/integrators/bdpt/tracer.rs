@@ -101,8 +101,15 @@ pub fn sample_bdpt(
     let mut l = Rgb::ZERO;
     let n_cam = scratch.camera.len();
     let n_light = scratch.light.len();
+    // Next-event estimation (s = 1 with `sample_direct`) needs no light subpath: it runs even
+    // when light sampling produced none, as its MIS weight assumes.
+    let s_max = if settings.sample_direct {
+        n_light.max(1)
+    } else {
+        n_light
+    };
     for t in 1..=n_cam {
-        for s in 0..=n_light {
+        for s in 0..=s_max {
             let depth = s + t - 1;
             if s + t < 2 || (s == 1 && t == 1) || depth as u64 > settings.max_depth as u64 {
                 continue;
@@ -427,10 +434,10 @@ fn weight_of(
             }
         }
     }
-    let x0 = if s == 0 { pt } else { &light[0] };
     let delta_light = match qs {
         Some(q) if s == 1 => q.is_delta_light(scene),
-        _ => x0.is_delta_light(scene),
+        _ if s == 0 => pt.is_delta_light(scene),
+        _ => light[0].is_delta_light(scene),
     };
     mis_weight(
         mis,
