@@ -118,7 +118,8 @@ fn bdpt_matches_the_path_tracer_on_cbox() {
 }
 
 /// KNOWN FAILING (open in issue 5): BDPT's light-tracing (t = 1) techniques are biased on this
-/// scene (+4 % at max_depth 2; with `light_image = false` the image agrees with volpath to
+/// scene (at max_depth 2 the unweighted (2,1) image is 5 % above (1,2) for σ_t = 1, 18 % for
+/// σ_t = 3, 0.35 % in near vacuum; with `light_image = false` the image agrees with volpath to
 /// 0.25 %). Run with `cargo test --release --test bdpt -- --ignored` while fixing it.
 #[test]
 #[ignore]
@@ -162,7 +163,10 @@ fn stored_densities_equal_their_recomputation() {
 }
 
 /// KNOWN FAILING (open in issue 5): on these scenes some stored contributions differ from
-/// f/p by up to 3 % (first seen for t = 1 techniques), the same defect as the bias above.
+/// f/p by up to 3 % (seen for t = 1 techniques). Part of it is the offset effect described in
+/// `bdpt::verify` (sharp glossy lobes in veach-bidir turn the small angle between the sampled
+/// direction and the direction between vertex positions into percent-level differences of
+/// f and p); whether all of it is, is not yet known.
 #[test]
 #[ignore]
 fn stored_densities_equal_their_recomputation_glass_scenes() {
