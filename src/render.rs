@@ -10,6 +10,7 @@
 //! statistics) and the sample is recorded as zero radiance.
 
 use crate::film::Film;
+use crate::integrators::bdpt::techniques::camera_ray;
 use crate::integrators::bdpt::tracer::{sample_bdpt, BdptOutput, BdptScratch, Splat};
 use crate::integrators::path::tracer::{trace_path, PathCounters};
 use crate::integrators::volpath::tracer::trace_volpath;
@@ -17,7 +18,6 @@ use crate::integrators::Integrator;
 use crate::math::Rgb;
 use crate::samplers::IndependentSampler;
 use crate::scene::Scene;
-use glam::Vec2;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -182,21 +182,7 @@ fn sample_pixel(
     pc: &mut PathCounters,
     state: &mut TileState,
 ) -> Rgb {
-    use crate::samplers::Sampler;
-    let u = sampler.next_2d();
-    let f = &scene.film.filter;
-    // Offsets are drawn from the filter truncated to the crop window, as Mitsuba's weighted
-    // splatting implies for border pixels (see `Filter::sample_1d_within`).
-    let (cx, cy, cw, ch) = scene.film.crop;
-    let (fx, fy) = (px as f32 + 0.5, py as f32 + 0.5);
-    let dx = f.sample_1d_within(u.x, cx as f32 - fx, (cx + cw) as f32 - fx);
-    let dy = f.sample_1d_within(u.y, cy as f32 - fy, (cy + ch) as f32 - fy);
-    let pos = Vec2::new(fx + dx, fy + dy);
-    let ray = if scene.camera.needs_lens_sample() {
-        scene.camera.generate_ray_lens(pos, sampler.next_2d())
-    } else {
-        scene.camera.generate_ray(pos)
-    };
+    let ray = camera_ray(scene, px, py, sampler);
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
         Integrator::VolPath(s) => trace_volpath(scene, s, ray, sampler, pc),

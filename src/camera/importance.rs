@@ -46,7 +46,7 @@ impl PerspectiveCamera {
     /// Film position of the ray leaving lens point `o` in unit direction `d`, or None behind
     /// the camera or outside the film.
     pub fn raster_of(&self, o: Vec3, d: Vec3) -> Option<Vec2> {
-        let inv = self.to_world.inverse();
+        let inv = self.to_camera;
         let dc = inv.transform_vector3(d);
         if !(dc.z > 0.0) {
             return None;

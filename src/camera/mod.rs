@@ -28,6 +28,8 @@ pub enum FovAxis {
 pub struct PerspectiveCamera {
     /// Camera-to-world rigid transform (origin, and the columns x, y, z of the camera frame).
     pub to_world: Mat4,
+    /// Its inverse, computed once (light tracing maps world directions to the film per splat).
+    pub to_camera: Mat4,
     pub origin: Vec3,
     /// tan(fov_x / 2).
     pub tan_half_x: f32,
@@ -83,6 +85,7 @@ impl PerspectiveCamera {
         };
         PerspectiveCamera {
             to_world,
+            to_camera: to_world.inverse(),
             origin: to_world.transform_point3(Vec3::ZERO),
             tan_half_x,
             tan_half_y: tan_half_x / aspect,

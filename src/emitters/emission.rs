@@ -114,11 +114,7 @@ impl Emitter {
             }
             Emitter::Spot(s) => {
                 let local = sample_uniform_cone(u_dir, s.cos_cutoff);
-                let d = s
-                    .to_local
-                    .inverse()
-                    .transform_vector3(local)
-                    .normalize_or_zero();
+                let d = s.to_world.transform_vector3(local).normalize_or_zero();
                 Some(EmissionSample {
                     p: s.position,
                     ng: Vec3::ZERO,

@@ -24,6 +24,8 @@ pub struct SpotEmitter {
     pub position: Vec3,
     /// World → local directions (the inverse of `to_world`).
     pub(crate) to_local: Mat4,
+    /// Local → world directions (emission sampling).
+    pub(crate) to_world: Mat4,
     /// On-axis radiant intensity (W/sr).
     pub intensity: Rgb,
     cutoff_rad: f32,
@@ -76,6 +78,7 @@ impl SpotEmitter {
         Ok(SpotEmitter {
             position: to_world.transform_point3(Vec3::ZERO),
             to_local: to_world.inverse(),
+            to_world,
             intensity,
             cutoff_rad,
             cos_cutoff: cutoff_rad.cos(),

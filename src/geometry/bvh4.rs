@@ -176,7 +176,7 @@ impl Bvh4 {
         tmax: f32,
         leaf: impl FnMut(u32, u32) -> Option<f32>,
     ) {
-        if 3 * self.depth as usize + 1 <= STACK {
+        if 3 * (self.depth as usize) < STACK {
             self.traverse_impl::<false>(ray, tmin, tmax, leaf)
         } else {
             self.traverse_impl::<true>(ray, tmin, tmax, leaf)

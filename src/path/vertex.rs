@@ -156,14 +156,11 @@ impl Vertex {
     /// The medium a segment leaving this vertex in unit direction `d` travels through.
     #[inline]
     pub fn medium_towards(&self, scene: &Scene, d: Vec3) -> Option<u32> {
-        if self.kind == VertexKind::Surface
-            || (self.kind == VertexKind::Light && self.is_on_surface())
-        {
-            if self.shape != u32::MAX {
-                let shape = &scene.shapes[self.shape as usize];
-                if shape.is_medium_transition() {
-                    return shape.target_medium(d, self.ng);
-                }
+        // Only surface and area-light vertices carry a shape.
+        if self.shape != u32::MAX {
+            let shape = &scene.shapes[self.shape as usize];
+            if shape.is_medium_transition() {
+                return shape.target_medium(d, self.ng);
             }
         }
         self.medium

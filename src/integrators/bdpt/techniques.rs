@@ -31,6 +31,10 @@ pub struct TechniqueImages {
     pub full: Film,
 }
 
+/// One film row's output: its y, the technique records (x, y, record), the full-image
+/// estimates of its pixels and its light-tracing splats.
+type Row = (u32, Vec<(u32, u32, TechniqueSample)>, Vec<Rgb>, Vec<Splat>);
+
 /// Renders `spp` samples per pixel of the crop window, recording every technique.
 pub fn render_techniques(
     scene: &Scene,
@@ -40,7 +44,7 @@ pub fn render_techniques(
 ) -> TechniqueImages {
     let (cx, cy, cw, ch) = scene.film.crop;
     let (w, h) = (scene.film.width, scene.film.height);
-    let rows: Vec<(u32, Vec<(u32, u32, TechniqueSample)>, Vec<Rgb>, Vec<Splat>)> = (cy..cy + ch)
+    let rows: Vec<Row> = (cy..cy + ch)
         .into_par_iter()
         .map(|py| {
             let mut scratch = BdptScratch::default();

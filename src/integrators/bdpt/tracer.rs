@@ -300,9 +300,7 @@ pub fn connect_bdpt(
         if c.tr == Rgb::ZERO {
             return None;
         }
-        let Some(w) = qs.direction_to(&pt) else {
-            return None;
-        };
+        let w = qs.direction_to(&pt)?;
         let fq = if s == 1 {
             // The light subpath's own emitter point (sample_direct = false).
             qs.emission(scene, &pt)
@@ -379,8 +377,7 @@ fn weight_of(
     mis: &mut Vec<MisVertex>,
 ) -> f32 {
     mis.clear();
-    for k in 0..s {
-        let v = &light[k];
+    for v in &light[..s] {
         mis.push(MisVertex {
             from_light: v.pdf_fwd,
             from_camera: v.pdf_rev,
