@@ -25,6 +25,10 @@ pub struct Filter {
     pub radius: f32,
     /// CDF of |f| over [-radius, radius] at TABLE_SIZE+1 evenly spaced nodes.
     cdf: Vec<f32>,
+    /// `guide[k]` = the first node index j with `cdf[j] > k / TABLE_SIZE`: where the search
+    /// for u ∈ [k, k+1) / TABLE_SIZE starts (a guide table; the search then moves a node or
+    /// two instead of bisecting the whole table on every camera ray).
+    guide: Vec<u32>,
 }
 
 impl Filter {
@@ -38,6 +42,7 @@ impl Filter {
             kind,
             radius,
             cdf: Vec::new(),
+            guide: Vec::new(),
         };
         let n = TABLE_SIZE;
         let mut cdf = vec![0.0f64; n + 1];
@@ -48,7 +53,30 @@ impl Filter {
         }
         let total = cdf[n].max(1e-300);
         f.cdf = cdf.iter().map(|c| (c / total) as f32).collect();
+        f.guide = (0..n)
+            .map(|k| {
+                let u0 = k as f32 / n as f32;
+                f.cdf.partition_point(|&c| c <= u0) as u32
+            })
+            .collect();
         f
+    }
+
+    /// The first node index j with `cdf[j] > u` (`cdf.len()` if none), as
+    /// `partition_point(|c| c <= u)` returns it, found from the guide table.
+    #[inline]
+    fn first_above(&self, u: f32) -> usize {
+        let n = TABLE_SIZE;
+        let k = ((u * n as f32) as usize).min(n - 1);
+        let mut j = self.guide[k] as usize;
+        // Rounding of u·n may put u in a neighbouring bucket: move either way until exact.
+        while j > 0 && self.cdf[j - 1] > u {
+            j -= 1;
+        }
+        while j < self.cdf.len() && self.cdf[j] <= u {
+            j += 1;
+        }
+        j
     }
 
     /// The 1D filter profile f(x).
@@ -75,7 +103,7 @@ impl Filter {
             return (u - 0.5) * 2.0 * self.radius;
         }
         let n = TABLE_SIZE;
-        let i = self.cdf.partition_point(|&c| c <= u).clamp(1, n) - 1;
+        let i = self.first_above(u).clamp(1, n) - 1;
         let (c0, c1) = (self.cdf[i], self.cdf[i + 1]);
         let frac = if c1 > c0 { (u - c0) / (c1 - c0) } else { 0.5 };
         -self.radius + (i as f32 + frac) / n as f32 * 2.0 * self.radius
@@ -123,6 +151,34 @@ impl Filter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The guide-table search returns exactly what bisection returns, for every filter kind
+    /// and for u at, just below and just above every table node and bucket boundary.
+    #[test]
+    fn guided_search_equals_bisection() {
+        for kind in [
+            FilterKind::Gaussian { stddev: 0.5 },
+            FilterKind::Tent { radius: 1.5 },
+            FilterKind::Gaussian { stddev: 0.1 },
+        ] {
+            let f = Filter::new(kind);
+            let mut us: Vec<f32> = (0..=4096).map(|i| i as f32 / 4096.0).collect();
+            for &c in &f.cdf {
+                us.extend([
+                    c,
+                    f32::from_bits(c.to_bits().saturating_sub(1)),
+                    f32::from_bits(c.to_bits() + 1),
+                ]);
+            }
+            for u in us.into_iter().filter(|u| (0.0..1.0).contains(u)) {
+                assert_eq!(
+                    f.first_above(u),
+                    f.cdf.partition_point(|&c| c <= u),
+                    "u = {u}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn truncated_sampling_stays_inside_and_matches_the_renormalised_filter() {

@@ -10,6 +10,7 @@
 
 use super::bvh4::{Bvh4, SlabRay};
 use super::shape::{Geometry, Shape};
+use super::tri4::{Tri4, WatertightRay4};
 use super::triangle::{intersect_triangle, WatertightRay};
 use super::{Hit, Ray};
 use glam::{Vec2, Vec3, Vec3A};
@@ -23,6 +24,8 @@ enum Kind {
     Triangle,
     Sphere,
     Disk,
+    /// Padding that fills a leaf up to a multiple of four records; never hit.
+    Empty,
 }
 
 /// One BVH primitive, 64 bytes (one cache line). Triangles store their vertices inline so the
@@ -94,8 +97,12 @@ fn padded(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
 /// Bounding volume hierarchy over all shapes of a scene.
 pub struct Accel {
     bvh: Bvh4,
-    /// Primitives in BVH order (reordered after the build, so `primitive_id` indexes directly).
+    /// Primitives in BVH order (reordered after the build, so `primitive_id` indexes directly),
+    /// each leaf starting at a multiple of four and padded with `Kind::Empty` records to a
+    /// multiple of four, so record `i` is lane `i % 4` of block `i / 4`.
     prims: Vec<Prim>,
+    /// The triangles of `prims`, four per block (SIMD tests); other kinds leave lanes empty.
+    blocks: Vec<Tri4>,
     /// Disk shapes, indexed by `Prim::index` for `Kind::Disk`.
     disks: Vec<super::disk::Disk>,
     /// Wall time of the build, seconds.
@@ -163,18 +170,34 @@ impl Accel {
             let mut params = BvhBuildParams::medium_build();
             // Two per leaf measured best for BVH4 traversal (fewer primitive tests per ray than
             // four, fewer node visits than one).
-            params.max_prims_per_leaf = 2;
+            params.max_prims_per_leaf = 4;
             let b2 = obvhs::bvh2::builder::build_bvh2(&prims, params, &mut Duration::default());
             (Bvh4::from_bvh2(&b2), b2.primitive_indices)
         };
-        let ordered = if prims.is_empty() {
-            Vec::new()
-        } else {
-            order.iter().map(|&i| prims[i as usize].prim).collect()
-        };
+        let mut bvh = bvh;
+        let mut ordered = Vec::with_capacity(prims.len() + prims.len() / 2);
+        let mut blocks = Vec::with_capacity(prims.len() / 2);
+        let pad = Prim::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, 0, 0, Kind::Empty);
+        bvh.remap_leaves(|first, count| {
+            let start = ordered.len() as u32;
+            for chunk in order[first as usize..(first + count) as usize].chunks(4) {
+                let mut tris = [None; 4];
+                for (lane, &i) in chunk.iter().enumerate() {
+                    let p = prims[i as usize].prim;
+                    if p.kind == Kind::Triangle {
+                        tris[lane] = Some((p.p0, p.p1, p.p2));
+                    }
+                    ordered.push(p);
+                }
+                ordered.resize(ordered.len() + 4 - chunk.len(), pad);
+                blocks.push(Tri4::new(tris));
+            }
+            (start, ordered.len() as u32 - start)
+        });
         Accel {
             bvh,
             prims: ordered,
+            blocks,
             disks,
             build_seconds: start.elapsed().as_secs_f64(),
             bounds,
@@ -223,22 +246,69 @@ impl Accel {
             Kind::Disk => self.disks[p.index as usize]
                 .intersect(ray.o, ray.d, ray.tmin, tmax)
                 .map(|t| (t, Vec2::ZERO)),
+            Kind::Empty => None,
         }
+    }
+
+    /// Tests the four records of block `b` in record order, shrinking `tmax` on each hit.
+    /// Triangles go through the SIMD test; lanes it cannot decide in single precision and
+    /// the other kinds go through the scalar tests. Returns the lane of the closest hit.
+    #[inline(always)]
+    fn intersect_block(
+        &self,
+        b: usize,
+        wr: &WatertightRay,
+        wr4: &WatertightRay4,
+        ray: &Ray,
+        tmax: &mut f32,
+        bary: &mut Vec2,
+    ) -> Option<usize> {
+        let blk = &self.blocks[b];
+        let h = blk.intersect(wr4, ray.tmin, *tmax);
+        // Lanes to look at: SIMD hits, retests, and non-triangle records.
+        let mut todo = h.hit | h.retest | (!blk.mask & 0xf);
+        let mut best = None;
+        while todo != 0 {
+            let lane = todo.trailing_zeros() as usize;
+            todo &= todo - 1;
+            if h.hit & (1 << lane) != 0 {
+                // Lanes are visited in order, so the first of equal distances wins, as in
+                // the scalar loop's strict `t < tmax`.
+                if h.t[lane] < *tmax {
+                    *tmax = h.t[lane];
+                    *bary = Vec2::new(h.b1[lane], h.b2[lane]);
+                    best = Some(lane);
+                }
+            } else {
+                let p = &self.prims[4 * b + lane];
+                if p.kind == Kind::Empty {
+                    continue;
+                }
+                if let Some((t, bb)) = self.intersect_prim(p, wr, ray, *tmax) {
+                    *tmax = t;
+                    *bary = bb;
+                    best = Some(lane);
+                }
+            }
+        }
+        best
     }
 
     /// Closest hit with `t ∈ (tmin, tmax)`.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let wr = WatertightRay::new(ray);
+        let wr4 = WatertightRay4::new(&wr);
         let slab = SlabRay::new(ray.o, ray.d);
         let mut best: Option<(u32, f32, Vec2)> = None;
         let mut tmax = ray.tmax;
         self.bvh
             .traverse(&slab, ray.tmin, ray.tmax, |first, count| {
-                for id in first..first + count {
-                    let p = &self.prims[id as usize];
-                    if let Some((t, b)) = self.intersect_prim(p, &wr, ray, tmax) {
-                        tmax = t;
-                        best = Some((id, t, b));
+                let mut bary = Vec2::ZERO;
+                for b in first / 4..(first + count) / 4 {
+                    if let Some(lane) =
+                        self.intersect_block(b as usize, &wr, &wr4, ray, &mut tmax, &mut bary)
+                    {
+                        best = Some((4 * b + lane as u32, tmax, bary));
                     }
                 }
                 Some(tmax)
@@ -257,17 +327,27 @@ impl Accel {
     /// True if anything blocks the ray within `(tmin, tmax)`.
     pub fn occluded(&self, ray: &Ray) -> bool {
         let wr = WatertightRay::new(ray);
+        let wr4 = WatertightRay4::new(&wr);
         let slab = SlabRay::new(ray.o, ray.d);
         let mut hit = false;
         self.bvh
             .traverse(&slab, ray.tmin, ray.tmax, |first, count| {
-                for id in first..first + count {
-                    if self
-                        .intersect_prim(&self.prims[id as usize], &wr, ray, ray.tmax)
-                        .is_some()
-                    {
+                for b in first / 4..(first + count) / 4 {
+                    let blk = &self.blocks[b as usize];
+                    let h = blk.intersect(&wr4, ray.tmin, ray.tmax);
+                    if h.hit != 0 {
                         hit = true;
                         return None;
+                    }
+                    let mut todo = h.retest | (!blk.mask & 0xf);
+                    while todo != 0 {
+                        let lane = todo.trailing_zeros() as usize;
+                        todo &= todo - 1;
+                        let p = &self.prims[4 * b as usize + lane];
+                        if self.intersect_prim(p, &wr, ray, ray.tmax).is_some() {
+                            hit = true;
+                            return None;
+                        }
                     }
                 }
                 Some(ray.tmax)

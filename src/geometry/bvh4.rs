@@ -165,6 +165,21 @@ impl Bvh4 {
         out
     }
 
+    /// Rewrites every leaf's primitive range `(first, count)` (the caller relaid its
+    /// primitive records).
+    pub fn remap_leaves(&mut self, mut f: impl FnMut(u32, u32) -> (u32, u32)) {
+        if let Some((first, count)) = self.root_leaf {
+            self.root_leaf = Some(f(first, count));
+        }
+        for n in &mut self.nodes {
+            for slot in 0..4 {
+                if n.count[slot] != 0 && n.count[slot] != EMPTY {
+                    (n.first[slot], n.count[slot]) = f(n.first[slot], n.count[slot]);
+                }
+            }
+        }
+    }
+
     /// Visits the leaves a ray may hit within `(tmin, tmax)`, near to far. `leaf(first, count)`
     /// tests the primitives and returns the new `tmax` (shrink it on a hit for closest-hit
     /// queries), or `None` to stop traversal (any-hit queries).

@@ -13,6 +13,7 @@ pub mod meshio;
 pub mod offset;
 pub mod shape;
 pub mod sphere;
+pub mod tri4;
 pub mod triangle;
 
 use crate::math::frame::Frame;

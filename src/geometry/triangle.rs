@@ -72,6 +72,14 @@ impl WatertightRay {
     }
 }
 
+impl WatertightRay {
+    /// The three rows of the permutation-and-shear transform (sheared x, y and z).
+    #[inline]
+    pub fn rows(&self) -> (Vec3, Vec3, Vec3) {
+        (self.mx, self.my, self.mz)
+    }
+}
+
 /// Intersects the triangle (p0, p1, p2) with the ray. Returns the distance `t ∈ (tmin, tmax)` and
 /// barycentrics (b1, b2) of p1 and p2 (so the hit point is `(1-b1-b2) p0 + b1 p1 + b2 p2`).
 #[inline]
