@@ -22,6 +22,7 @@ pub mod mutations;
 pub mod path;
 pub mod phase;
 pub mod render;
+pub mod replay;
 pub mod samplers;
 pub mod scene;
 pub mod spectrum;

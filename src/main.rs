@@ -23,6 +23,9 @@ enum Command {
     Render(cli::render::RenderArgs),
     /// Convergence experiment: error against time for several integrators (CSV, JSON, plots).
     Converge(cli::converge::ConvergeArgs),
+    /// Re-run the non-finite samples a render quarantined (<output>.replay.json), with
+    /// diagnostics.
+    Replay(cli::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +33,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => cli::render::run(args),
         Command::Converge(args) => cli::converge::run(args),
+        Command::Replay(args) => cli::replay::run(args),
     };
     match result {
         Ok(code) => code,

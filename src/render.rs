@@ -7,7 +7,8 @@
 //! So a fixed seed and sample count give bit-identical images for any thread count.
 //!
 //! Non-finite or negative estimates never reach the film: they are counted (and reported in the
-//! statistics) and the sample is recorded as zero radiance.
+//! statistics), the sample is recorded as zero radiance, and the first few are kept with their
+//! sampler state for `pathspace replay` (see [`crate::replay`]).
 
 use crate::film::Film;
 use crate::integrators::bdpt::techniques::camera_ray;
@@ -16,6 +17,9 @@ use crate::integrators::path::tracer::{trace_path, PathCounters};
 use crate::integrators::volpath::tracer::trace_volpath;
 use crate::integrators::Integrator;
 use crate::math::Rgb;
+use crate::replay::{
+    injected_fault, is_valid, InvalidSample, Replay, MAX_RECORDS, MAX_RECORDS_PER_TILE,
+};
 use crate::samplers::IndependentSampler;
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -67,6 +71,8 @@ pub struct RenderStats {
     pub rays_per_second: f64,
     /// Estimates that were NaN, infinite or negative (recorded as zero).
     pub invalid_samples: u64,
+    /// The first of them (tile order, then sample order), with the state to replay them.
+    pub invalid_records: Vec<InvalidSample>,
     /// True if the render stopped before its budget (Ctrl-C).
     pub partial: bool,
     pub threads: usize,
@@ -112,10 +118,28 @@ struct TileState {
     bdpt: BdptScratch,
     splats: Vec<Splat>,
     invalid_splats: u64,
+    records: Vec<InvalidSample>,
+    /// Fault-injection threshold ([`crate::replay::fault_from_env`]).
+    fault: Option<f32>,
+}
+
+impl TileState {
+    fn record(&mut self, px: u32, py: u32, sample: u64, v: Rgb, splat: bool) {
+        if self.records.len() < MAX_RECORDS_PER_TILE {
+            self.records.push(InvalidSample {
+                px,
+                py,
+                sample,
+                value_bits: [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()],
+                splat,
+            });
+        }
+    }
 }
 
 /// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film; splats
 /// are returned in sample order.
+#[allow(clippy::too_many_arguments)]
 fn render_tile(
     scene: &Scene,
     integrator: &Integrator,
@@ -124,11 +148,15 @@ fn render_tile(
     seed: u64,
     cancel: &AtomicBool,
     counters: &Counters,
-) -> (Film, Vec<Splat>) {
+    fault: Option<f32>,
+) -> TileResult {
     let mut film = Film::new(tile.w, tile.h);
     let mut pc = PathCounters::default();
     let mut invalid = 0u64;
-    let mut state = TileState::default();
+    let mut state = TileState {
+        fault,
+        ..TileState::default()
+    };
     let full_w = scene.film.width as u64;
     'rows: for ty in 0..tile.h {
         if cancel.load(Ordering::Relaxed) {
@@ -150,9 +178,10 @@ fn render_tile(
                     &mut pc,
                     &mut state,
                 );
-                let ok = l.is_finite() && l.min_element() >= 0.0;
+                let ok = is_valid(l);
                 if !ok {
                     invalid += 1;
+                    state.record(px, py, s as u64, l, false);
                 }
                 film.add(tx, ty, if ok { l } else { Rgb::ZERO });
             }
@@ -165,7 +194,50 @@ fn render_tile(
     counters
         .invalid
         .fetch_add(invalid + state.invalid_splats, Ordering::Relaxed);
-    (film, state.splats)
+    (film, state.splats, state.records)
+}
+
+/// A rendered tile: its film, its splats in sample order, its quarantined estimates.
+type TileResult = (Film, Vec<Splat>, Vec<InvalidSample>);
+
+/// Re-runs sample `sample` of pixel (px, py) exactly as the render driver ran it with `seed`
+/// (same streams, same code, same fault injection `fault`), for `pathspace replay`.
+pub fn replay_sample(
+    scene: &Scene,
+    integrator: &Integrator,
+    px: u32,
+    py: u32,
+    seed: u64,
+    sample: u64,
+    fault: Option<f32>,
+) -> Replay {
+    let pixel_index = py as u64 * scene.film.width as u64 + px as u64;
+    let mut sampler = IndependentSampler::for_pixel(seed, pixel_index, sample);
+    let ray = camera_ray(scene, px, py, &mut sampler.clone());
+    let mut state = TileState {
+        fault,
+        ..TileState::default()
+    };
+    let mut pc = PathCounters::default();
+    let value = sample_pixel(
+        scene,
+        integrator,
+        px,
+        py,
+        &mut sampler,
+        (seed, pixel_index, sample),
+        &mut pc,
+        &mut state,
+    );
+    // sample_pixel quarantines bad splats; report them as they came out.
+    let mut splats = state.splats;
+    for r in &state.records {
+        splats.push(Splat {
+            raster: glam::Vec2::splat(f32::NAN),
+            value: r.value(),
+        });
+    }
+    Replay { value, splats, ray }
 }
 
 /// One estimate for pixel (px, py): a film position drawn from the reconstruction filter, a
@@ -182,6 +254,9 @@ fn sample_pixel(
     pc: &mut PathCounters,
     state: &mut TileState,
 ) -> Rgb {
+    if let Some(nan) = injected_fault(state.fault, sampler) {
+        return nan;
+    }
     let ray = camera_ray(scene, px, py, sampler);
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
@@ -209,11 +284,12 @@ fn sample_pixel(
             let mut kept = first;
             for i in first..state.splats.len() {
                 let sp = state.splats[i];
-                if sp.value.is_finite() && sp.value.min_element() >= 0.0 {
+                if is_valid(sp.value) {
                     state.splats[kept] = sp;
                     kept += 1;
                 } else {
                     state.invalid_splats += 1;
+                    state.record(px, py, sample, sp.value, true);
                 }
             }
             state.splats.truncate(kept);
@@ -260,6 +336,8 @@ pub fn render_observed(
     let tile_list = tiles(cx, cy, cw, ch);
     let mut film = Film::new(scene.film.width, scene.film.height);
     let counters = Counters::default();
+    let fault = crate::replay::fault_from_env();
+    let mut records: Vec<InvalidSample> = Vec::new();
     let start = Instant::now();
     let mut done: u32 = 0;
     let mut partial = false;
@@ -305,14 +383,27 @@ pub fn render_observed(
             }
         };
         let (s0, s1) = (done, done + pass);
-        let results: Vec<(Film, Vec<Splat>)> = pool.install(|| {
+        let results: Vec<TileResult> = pool.install(|| {
             tile_list
                 .par_iter()
-                .map(|t| render_tile(scene, integrator, t, s0..s1, opts.seed, cancel, &counters))
+                .map(|t| {
+                    render_tile(
+                        scene,
+                        integrator,
+                        t,
+                        s0..s1,
+                        opts.seed,
+                        cancel,
+                        &counters,
+                        fault,
+                    )
+                })
                 .collect()
         });
         // Tiles in index order, splats in sample order within a tile: deterministic sums.
-        for (t, (f, splats)) in tile_list.iter().zip(&results) {
+        for (t, (f, splats, recs)) in tile_list.iter().zip(&results) {
+            let room = MAX_RECORDS - records.len().min(MAX_RECORDS);
+            records.extend(recs.iter().take(room));
             film.merge_tile(t.x0, t.y0, f);
             for sp in splats {
                 film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
@@ -353,6 +444,7 @@ pub fn render_observed(
         samples_per_second: samples as f64 / seconds.max(1e-9),
         rays_per_second: (rays + shadow_rays) as f64 / seconds.max(1e-9),
         invalid_samples: counters.invalid.load(Ordering::Relaxed),
+        invalid_records: records,
         partial,
         threads,
     };

@@ -1,3 +1,4 @@
 //! Sub-commands of the binary.
 pub mod converge;
 pub mod render;
+pub mod replay;

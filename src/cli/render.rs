@@ -107,6 +107,23 @@ pub(crate) fn load_limits(
     Ok(l)
 }
 
+/// The scene's integrator, or `name` instead (which inherits only the scene's depth
+/// parameters: a different integrator does not know the others).
+pub(crate) fn resolve_integrator(
+    scene: &pathspace::scene::Scene,
+    name: Option<&str>,
+) -> Result<Integrator, String> {
+    let mut spec = scene.integrator.clone();
+    if let Some(name) = name {
+        if name != spec.name {
+            spec.name = name.to_string();
+            spec.params
+                .retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
+        }
+    }
+    Integrator::from_spec(&spec).map_err(|e| e.to_string())
+}
+
 pub(crate) fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
     defs.iter()
         .map(|d| match d.split_once('=') {
@@ -131,16 +148,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let mut spec = scene.integrator.clone();
-    if let Some(name) = &args.integrator {
-        if *name != spec.name {
-            // A different integrator does not inherit the scene's parameters that it does not know.
-            spec.name = name.clone();
-            spec.params
-                .retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
-        }
-    }
-    let integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
+    let integrator = resolve_integrator(&scene, args.integrator.as_deref())?;
     let budget = match (args.spp, args.time) {
         (_, Some(t)) if !(t > 0.0 && t.is_finite()) => {
             return Err(format!(
@@ -266,6 +274,27 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     }
     if !args.quiet {
         print_summary(&stats, &output);
+    }
+    if !stats.invalid_records.is_empty() {
+        // The quarantined samples with what it takes to re-run them (`pathspace replay`).
+        let replay = output.with_extension("replay.json");
+        let json = serde_json::json!({
+            "scene": std::fs::canonicalize(&args.scene).unwrap_or(args.scene.clone()).display().to_string(),
+            "defines": defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+            "integrator": args.integrator,
+            "seed": args.seed,
+            "invalid_samples": stats.invalid_samples,
+            "records": stats.invalid_records,
+        });
+        let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+        std::fs::write(&replay, text).map_err(|e| format!("{}: {e}", replay.display()))?;
+        eprintln!(
+            "{} non-finite or negative estimates were dropped; the first {} are in {} (pathspace replay {})",
+            stats.invalid_samples,
+            stats.invalid_records.len(),
+            replay.display(),
+            replay.display()
+        );
     }
     if let Some(path) = &args.stats {
         let json = serde_json::json!({

@@ -155,7 +155,7 @@ mod tests {
     #[test]
     fn lanes_equal_the_scalar_test_bit_for_bit() {
         let mut rng = rand_pcg::Pcg32::seed_from_u64(11);
-        let mut v3 = |rng: &mut rand_pcg::Pcg32, s: f32| {
+        let v3 = |rng: &mut rand_pcg::Pcg32, s: f32| {
             Vec3::new(
                 rng.random::<f32>() - 0.5,
                 rng.random::<f32>() - 0.5,

@@ -17,7 +17,6 @@
 //! - `long_paths`: a furnace at max_depth 1000 matches Le/(1−ρ).
 
 #[path = "../common/mod.rs"]
-#[allow(dead_code)]
 mod common;
 
 mod harness;
