@@ -7,6 +7,7 @@
 // `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod analysis;
 pub mod bsdfs;
 pub mod camera;
 pub mod converge;

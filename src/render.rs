@@ -63,6 +63,9 @@ pub struct RenderStats {
     pub samples: u64,
     pub rays: u64,
     pub shadow_rays: u64,
+    /// Camera paths traced by a loop instance with medium code (volpath's general loop);
+    /// zero when the surface-only instance ran.
+    pub media_loop_paths: u64,
     pub samples_per_second: f64,
     pub rays_per_second: f64,
     /// Estimates that were NaN, infinite or negative (recorded as zero).
@@ -102,6 +105,7 @@ fn tiles(x0: u32, y0: u32, w: u32, h: u32) -> Vec<Tile> {
 struct Counters {
     rays: AtomicU64,
     shadow_rays: AtomicU64,
+    media_loop_paths: AtomicU64,
     invalid: AtomicU64,
 }
 
@@ -162,6 +166,9 @@ fn render_tile(
     counters
         .shadow_rays
         .fetch_add(pc.shadow_rays, Ordering::Relaxed);
+    counters
+        .media_loop_paths
+        .fetch_add(pc.media_loop_paths, Ordering::Relaxed);
     counters
         .invalid
         .fetch_add(invalid + state.invalid_splats, Ordering::Relaxed);
@@ -246,6 +253,8 @@ pub fn render_observed(
     progress: &ProgressFn,
     on_pass: &mut PassFn,
 ) -> (Film, RenderStats) {
+    // Per-scene loop instances not decided by the caller are decided here, once.
+    let integrator = &crate::analysis::specialise(scene, integrator);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build();
@@ -350,6 +359,7 @@ pub fn render_observed(
         samples,
         rays,
         shadow_rays,
+        media_loop_paths: counters.media_loop_paths.load(Ordering::Relaxed),
         samples_per_second: samples as f64 / seconds.max(1e-9),
         rays_per_second: (rays + shadow_rays) as f64 / seconds.max(1e-9),
         invalid_samples: counters.invalid.load(Ordering::Relaxed),

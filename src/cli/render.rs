@@ -4,6 +4,7 @@
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pathspace::analysis::{decisions, Effects};
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::integrators::Integrator;
 use pathspace::render::{render, Budget, RenderOptions, RenderStats};
@@ -30,9 +31,14 @@ pub struct RenderArgs {
     /// Render for this many seconds instead of a sample count.
     #[arg(long)]
     pub time: Option<f64>,
-    /// Integrator (overrides the scene's): path, volpath, volpathmis.
+    /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, or auto (chosen
+    /// from the scene analysis; the reason is printed and written to the stats).
     #[arg(long)]
     pub integrator: Option<String>,
+    /// Run the general (medium-aware) loop of volpath/volpathmis even on a scene without
+    /// media (as the integrator parameter force_media_code=true).
+    #[arg(long)]
+    pub force_media_code: bool,
     /// Define a scene parameter, as Mitsuba's -D name=value (repeatable).
     #[arg(short = 'D', value_name = "NAME=VALUE")]
     pub define: Vec<String>,
@@ -131,16 +137,42 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    let t_analysis = Instant::now();
+    let effects = Effects::of(&scene);
+    let analysis_seconds = t_analysis.elapsed().as_secs_f64();
+    let auto = decisions::choose_integrator(&effects);
     let mut spec = scene.integrator.clone();
-    if let Some(name) = &args.integrator {
-        if *name != spec.name {
-            // A different integrator does not inherit the scene's parameters that it does not know.
-            spec.name = name.clone();
-            spec.params
-                .retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
+    let (requested, integrator_from) = match args.integrator.as_deref() {
+        Some("auto") => (Some(auto.name), "auto"),
+        Some(name) => (Some(name), "flag"),
+        None => (None, "scene"),
+    };
+    if let Some(name) = requested {
+        if name != spec.name {
+            // A different integrator does not inherit the scene's parameters that it does not
+            // know (bdpt has no hide_emitters).
+            spec.name = name.to_string();
+            let keep: &[&str] = if name == "bdpt" {
+                &["max_depth", "rr_depth"]
+            } else {
+                &["max_depth", "rr_depth", "hide_emitters"]
+            };
+            if integrator_from == "auto"
+                && name == "bdpt"
+                && spec
+                    .params
+                    .get("hide_emitters")
+                    .is_some_and(|v| v == "true")
+            {
+                eprintln!("warning: --integrator auto chose bdpt, which has no hide_emitters");
+            }
+            spec.params.retain(|k, _| keep.contains(&k.as_str()));
         }
     }
-    let integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
+    let mut integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
+    let loop_choice =
+        decisions::apply_media_loop(&mut integrator, &effects.media, args.force_media_code);
+    let decisions = decisions::record(&effects, &integrator, integrator_from, loop_choice);
     let budget = match (args.spp, args.time) {
         (_, Some(t)) if !(t > 0.0 && t.is_finite()) => {
             return Err(format!(
@@ -193,6 +225,25 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             },
             load_seconds
         );
+        eprintln!("effects ({analysis_seconds:.3} s): {}", effects.summary());
+        eprintln!(
+            "decisions: integrator '{}' ({}); auto would pick '{}': {}",
+            decisions.integrator,
+            decisions.integrator_from,
+            decisions.auto_integrator.name,
+            decisions.auto_integrator.reason
+        );
+        if matches!(integrator, Integrator::VolPath(_)) {
+            eprintln!(
+                "decisions: volpath loop {}: {}",
+                decisions.volpath_loop.media_loop, decisions.volpath_loop.reason
+            );
+        } else if args.force_media_code {
+            eprintln!(
+                "warning: --force-media-code only affects volpath/volpathmis ({})",
+                decisions.other_loops
+            );
+        }
     }
     let tty = std::io::stderr().is_terminal();
     let bar = if args.quiet || !tty {
@@ -281,6 +332,9 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             "crop": [crop.0, crop.1, crop.2, crop.3],
             "load_seconds": load_seconds,
             "bvh_build_seconds": scene.accel.build_seconds,
+            "analysis_seconds": analysis_seconds,
+            "effects": effects,
+            "decisions": decisions,
             "stats": stats,
         });
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;

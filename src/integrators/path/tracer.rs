@@ -18,6 +18,8 @@ use crate::scene::Scene;
 pub struct PathCounters {
     pub rays: u64,
     pub shadow_rays: u64,
+    /// Paths traced by a loop instance with medium code (volpath's general loop).
+    pub media_loop_paths: u64,
 }
 
 /// Radiance arriving along the camera ray `ray`.

@@ -5,6 +5,9 @@
 //!   directly visible emission only.
 //! - `rr_depth` (default 5): Russian roulette once more than `rr_depth` interactions happened.
 //! - `hide_emitters` (default false): emitters seen before any real interaction are black.
+//! - `force_media_code` (pathspace's own, default false): run the general loop even on a scene
+//!   without media (otherwise [`crate::analysis::decisions`] picks the surface-only instance
+//!   there). Not a Mitsuba parameter; it changes speed only, never the expectation.
 
 use crate::integrators::path::settings::depth_from_mitsuba;
 use crate::integrators::{spec_check_known, spec_param, IntegratorSpec};
@@ -21,6 +24,20 @@ pub enum VolPathVariant {
     VolPathMis,
 }
 
+/// Which instance of the loop runs (see [`super::tracer`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MediaLoop {
+    /// Not decided yet: the render driver asks [`crate::analysis::specialise`]; a tracer
+    /// called with it runs the general loop.
+    #[default]
+    Auto,
+    /// Free-flight sampling and transmittance compiled out; chosen by the analysis only for
+    /// scenes without media (the tracer falls back to the general loop otherwise).
+    SurfaceOnly,
+    /// The loop with medium code.
+    General,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct VolPathSettings {
     /// Maximum number of real interactions + 1; `u32::MAX` when unbounded.
@@ -28,6 +45,7 @@ pub struct VolPathSettings {
     pub rr_depth: u32,
     pub hide_emitters: bool,
     pub variant: VolPathVariant,
+    pub media_loop: MediaLoop,
 }
 
 impl Default for VolPathSettings {
@@ -37,13 +55,17 @@ impl Default for VolPathSettings {
             rr_depth: 5,
             hide_emitters: false,
             variant: VolPathVariant::VolPath,
+            media_loop: MediaLoop::Auto,
         }
     }
 }
 
 impl VolPathSettings {
     pub fn from_spec(spec: &IntegratorSpec, variant: VolPathVariant) -> Result<Self, LoadError> {
-        spec_check_known(spec, &["max_depth", "rr_depth", "hide_emitters"])?;
+        spec_check_known(
+            spec,
+            &["max_depth", "rr_depth", "hide_emitters", "force_media_code"],
+        )?;
         let max_depth =
             depth_from_mitsuba(spec_param(spec, "max_depth", -1i64)?, "max_depth", spec)?;
         let rr = spec_param(spec, "rr_depth", 5i64)?;
@@ -58,6 +80,11 @@ impl VolPathSettings {
             rr_depth: rr.min(u32::MAX as i64) as u32,
             hide_emitters: spec_param(spec, "hide_emitters", false)?,
             variant,
+            media_loop: if spec_param(spec, "force_media_code", false)? {
+                MediaLoop::General
+            } else {
+                MediaLoop::Auto
+            },
         })
     }
 }

@@ -42,12 +42,13 @@
 //! both variants.
 //!
 //! **No media work without media**: [`trace_volpath`] dispatches to a tracer monomorphised on
-//! `const MEDIA: bool`; for a scene without media and without a camera medium the `false`
-//! instance is used, in which every free-flight sampling and transmittance call is compiled
+//! `const MEDIA: bool`, as `settings.media_loop` says; the scene analysis
+//! ([`crate::analysis::decisions`]) sets it to `SurfaceOnly` for a scene without media and
+//! without a camera medium, and that `false` instance is used, in which every free-flight sampling and transmittance call is compiled
 //! out (the surface code path, with null interfaces handled as above); when moreover no BSDF
 //! has a null lobe, shadow rays are any-hit occlusion queries, as in `path`.
 
-use super::settings::{VolPathSettings, VolPathVariant};
+use super::settings::{MediaLoop, VolPathSettings, VolPathVariant};
 use crate::bsdfs::{LobeFlags, TransportMode};
 use crate::emitters::LightSample;
 use crate::geometry::offset::spawn_origin;
@@ -74,10 +75,12 @@ pub fn trace_volpath(
     sampler: &mut impl Sampler,
     counters: &mut PathCounters,
 ) -> Rgb {
-    if scene.has_media() {
-        trace::<true>(scene, settings, ray, sampler, counters)
-    } else {
+    // The analysis decided; the media check only guards against a hand-made `SurfaceOnly` on
+    // a scene with media, which would silently drop them.
+    if settings.media_loop == MediaLoop::SurfaceOnly && !scene.has_media() {
         trace::<false>(scene, settings, ray, sampler, counters)
+    } else {
+        trace::<true>(scene, settings, ray, sampler, counters)
     }
 }
 
@@ -237,6 +240,9 @@ fn trace<const MEDIA: bool>(
         tmin: 0.0,
         tmax: (ray.tmax - ray.tmin) * len,
     };
+    if MEDIA {
+        counters.media_loop_paths += 1;
+    }
     let mis_pass = settings.variant == VolPathVariant::VolPathMis;
     let select_pdf = scene.emitter_select_pdf();
     let mut medium = if MEDIA { scene.camera_medium } else { None };

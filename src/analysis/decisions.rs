@@ -1,0 +1,204 @@
+//! What the renderer does with the scene analysis: which estimator `--integrator auto` picks,
+//! and which instance of the volumetric path loop runs. This is the single place where those
+//! choices are made; every one can be overridden (`--integrator NAME`, `--force-media-code` or
+//! the `volpath`/`volpathmis` parameter `force_media_code`).
+//!
+//! Estimator choice (in this order; the first rule that applies wins):
+//! 1. a delta light whose light meets only specular surfaces first (reachable only through
+//!    specular chains: unidirectional sampling never finds it) → `bdpt`;
+//! 2. caustics through glass (light meets a refractive surface first), or an area/environment
+//!    emitter reachable only through specular chains → `bdpt` without media; with media →
+//!    `volpath`, because `bdpt` has an open bias on glass in participating media
+//!    ([`BDPT_TRUSTED_WITH_MEDIA`]);
+//! 3. media → `volpath`;
+//! 4. otherwise → `path` (Mitsuba's `path` ignores media, so it is chosen only without them).
+//!
+//! Rules 1–2 would pick `mlt` once it exists; it does not yet, and the reason says so.
+//! Every choice is unbiased for the effects it is chosen for except rule 1 with media, where
+//! the alternatives are worse (`volpath` misses the light entirely).
+//!
+//! Loop choice: `volpath` runs its surface-only instance exactly when the scene has no medium
+//! and the camera sits in none ([`MediaEffects::present`]), unless forced to the general loop.
+
+use super::effects::MediaEffects;
+use super::Effects;
+use crate::integrators::volpath::settings::MediaLoop;
+use crate::integrators::Integrator;
+use serde::Serialize;
+
+/// False while `bdpt` disagrees with `volpath` on scenes with glass in fog (the `#[ignore]`d
+/// tests of `tests/bdpt.rs`, README "known defect"); flip when they pass.
+pub const BDPT_TRUSTED_WITH_MEDIA: bool = false;
+
+/// An estimator picked for the scene, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IntegratorChoice {
+    /// Integrator plugin name (`path`, `volpath`, `bdpt`).
+    pub name: &'static str,
+    pub reason: String,
+}
+
+/// The loop instance a `volpath`/`volpathmis` render runs, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LoopChoice {
+    /// `surface_only` or `general`.
+    pub media_loop: &'static str,
+    /// True when the general loop was forced by a flag or parameter.
+    pub forced: bool,
+    pub reason: String,
+}
+
+/// All decisions for one render.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Decisions {
+    /// What `--integrator auto` picks (whether or not auto was asked for).
+    pub auto_integrator: IntegratorChoice,
+    /// The integrator that runs.
+    pub integrator: String,
+    /// How `integrator` was chosen: `auto`, `flag` (`--integrator NAME`) or `scene`.
+    pub integrator_from: &'static str,
+    pub volpath_loop: LoopChoice,
+    /// What the other estimators do about media (they have no per-scene instances yet).
+    pub other_loops: &'static str,
+}
+
+/// Notes for the report on estimators without a specialised instance.
+const OTHER_LOOPS: &str = "path: surfaces only by definition (Mitsuba's path ignores media); \
+bdpt: branches at run time on the scene having media (src/path/walk.rs), not yet routed \
+through this analysis";
+
+/// Rule-based estimator choice (see the module header).
+pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
+    let media = e.media.present();
+    let later = "bdpt for now; mlt will take this over once it exists (it does not yet)";
+    if !e.delta_lights_only_through_specular.is_empty() {
+        let mut reason = format!(
+            "delta light(s) {:?} reachable only through specular chains: unidirectional \
+             sampling cannot find that light; {later}",
+            e.delta_lights_only_through_specular
+        );
+        if media && !BDPT_TRUSTED_WITH_MEDIA {
+            reason.push_str(
+                "; caution: bdpt has an open bias on glass in participating media (volpath \
+                 would miss the light entirely)",
+            );
+        }
+        return IntegratorChoice {
+            name: "bdpt",
+            reason,
+        };
+    }
+    let caustic = e.caustics.through_refraction || !e.lights_only_through_specular.is_empty();
+    if caustic {
+        let what = if e.caustics.through_refraction {
+            "caustics through glass (emitted light meets a refractive surface first)"
+        } else {
+            "emitters reachable only through specular chains"
+        };
+        if !media {
+            return IntegratorChoice {
+                name: "bdpt",
+                reason: format!("{what}, no media: {later}"),
+            };
+        }
+        if BDPT_TRUSTED_WITH_MEDIA {
+            return IntegratorChoice {
+                name: "bdpt",
+                reason: format!("{what}, with media: {later}"),
+            };
+        }
+        return IntegratorChoice {
+            name: "volpath",
+            reason: format!(
+                "{what}, with media: bdpt would be chosen (later mlt, which does not exist \
+                 yet), but bdpt has an open bias on glass in participating media; volpath is \
+                 unbiased but noisy on these caustics"
+            ),
+        };
+    }
+    if media {
+        return IntegratorChoice {
+            name: "volpath",
+            reason: "participating media, no caustics through glass".into(),
+        };
+    }
+    IntegratorChoice {
+        name: "path",
+        reason: if e.surfaces.has_specular() {
+            "no media; specular surfaces but no caustics through glass (path finds reflected \
+             emitters by BSDF sampling)"
+                .into()
+        } else {
+            "no media and no specular surfaces".into()
+        },
+    }
+}
+
+/// The volpath loop instance for a scene with these media.
+pub fn choose_media_loop(media: &MediaEffects, force_general: bool) -> (MediaLoop, LoopChoice) {
+    let (l, reason) = if force_general {
+        (
+            MediaLoop::General,
+            if media.present() {
+                "forced (the scene has media, so the general loop is the default anyway)"
+            } else {
+                "forced by --force-media-code / force_media_code, although the scene has no media"
+            },
+        )
+    } else if media.present() {
+        (
+            MediaLoop::General,
+            "the scene has participating media (or the camera sits in one)",
+        )
+    } else {
+        (
+            MediaLoop::SurfaceOnly,
+            "no medium and no camera medium: free-flight sampling and transmittance compiled out",
+        )
+    };
+    (
+        l,
+        LoopChoice {
+            media_loop: match l {
+                MediaLoop::SurfaceOnly => "surface_only",
+                MediaLoop::General | MediaLoop::Auto => "general",
+            },
+            forced: force_general,
+            reason: reason.into(),
+        },
+    )
+}
+
+/// Resolves an undecided (`Auto`) volpath loop of `integrator` for a scene with `media`;
+/// returns the choice made (or the one already fixed by `force_media_code`).
+pub fn apply_media_loop(
+    integrator: &mut Integrator,
+    media: &MediaEffects,
+    force: bool,
+) -> LoopChoice {
+    match integrator {
+        Integrator::VolPath(s) => {
+            let forced = force || s.media_loop == MediaLoop::General;
+            let (l, choice) = choose_media_loop(media, forced);
+            s.media_loop = l;
+            choice
+        }
+        _ => choose_media_loop(media, force).1,
+    }
+}
+
+/// The decisions record for a render of `integrator` (already specialised), for the report.
+pub fn record(
+    e: &Effects,
+    integrator: &Integrator,
+    integrator_from: &'static str,
+    volpath_loop: LoopChoice,
+) -> Decisions {
+    Decisions {
+        auto_integrator: choose_integrator(e),
+        integrator: integrator.name().to_string(),
+        integrator_from,
+        volpath_loop,
+        other_loops: OTHER_LOOPS,
+    }
+}
