@@ -4,7 +4,8 @@
 # and with the general loop forced on (`--force-media-code`), in interleaved rounds, and prints
 # a markdown table of samples/s (median over rounds) and the overhead ratio
 # specialised / general (> 1: the specialisation is faster). On scenes with media both runs
-# take the general loop, so their ratio shows the noise of the measurement.
+# take the general loop, so their ratio shows the noise of the measurement. The ratio of the
+# best (fastest) rounds is printed too: on a loaded machine it is the less disturbed figure.
 #
 # usage: benches/effects.sh [--rounds R] [--spp N] [--res N] [--threads T] [--seed S]
 #   --rounds R   interleaved rounds (default 3); the order of the two runs alternates
@@ -102,8 +103,9 @@ print(f"volpath, {spp} spp, {res}x{res}, {threads} threads, seed {seed}, {rounds
       f"rounds, commit {rev}; 1-min load average {lb} before, {la} after")
 print()
 print("| scene | media | loop (specialised) | auto picks | specialised samples/s | "
-      "general (forced) samples/s | overhead ratio spec/gen | per-round ratios | same EXR bytes |")
-print("|---|---|---|---|---:|---:|---:|---|---|")
+      "general (forced) samples/s | overhead ratio spec/gen (medians) | ratio of best rounds | "
+      "per-round ratios | same EXR bytes |")
+print("|---|---|---|---|---:|---:|---:|---:|---|---|")
 for label in labels:
     rate = {"spec": [], "gen": []}
     info = None
@@ -120,5 +122,5 @@ for label in labels:
     print(f"| {label} | {info['effects']['media']['kind']} | "
           f"{info['decisions']['volpath_loop']['media_loop']} | "
           f"{info['decisions']['auto_integrator']['name']} | {ms / 1e6:.4f} M | {mg / 1e6:.4f} M | "
-          f"{ms / mg:.3f} | {per} | {same} |")
+          f"{ms / mg:.3f} | {max(rate['spec']) / max(rate['gen']):.3f} | {per} | {same} |")
 EOF

@@ -227,7 +227,7 @@ fn point_light_inside_glass_is_reachable_only_through_specular_chains() {
     assert_eq!(e.emitter_reach[0].direct, 0);
     assert_eq!(
         e.emitter_reach[0].specular_refractive,
-        pathspace::analysis::reach::EMITTER_RAYS
+        pathspace::analysis::reach::emitter_rays(1)
     );
     let auto = decisions::choose_integrator(&e);
     assert_eq!(auto.name, "bdpt", "{}", auto.reason);

@@ -8,7 +8,8 @@
 //! fixed deterministic set of rays ([`reach`]: emitters visible to the camera, what emitted
 //! light meets first, hence caustics and lights reachable only through specular chains) and
 //! a conservative bound on specular chains ([`chains`]). Analysis costs
-//! `CAMERA_GRID`² + `EMITTER_RAYS`·(emitters) ray casts (≈ 5000 on a one-light scene).
+//! `CAMERA_GRID`² + `EMITTER_RAYS`·(emitters) ray casts (≈ 5000 on a one-light scene; at most
+//! ≈ 70 000 plus 64 per emitter beyond 1024 emitters), a few milliseconds on the shipped scenes.
 
 pub mod chains;
 pub mod decisions;

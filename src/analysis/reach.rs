@@ -5,7 +5,8 @@
 //!   the film's crop window (lens centre for a thin lens), followed through index-matched
 //!   (`null` lobe) crossings. It hits an emitting side of an area light, or escapes towards an
 //!   environment with non-zero radiance: that emitter kind is visible.
-//! * **Emitter probe**: `EMITTER_RAYS` emitted rays per emitter from [`Emitter::sample_le`] with
+//! * **Emitter probe**: `EMITTER_RAYS` (1024; fewer for more than 64 emitters) emitted rays
+//!   per emitter from [`Emitter::sample_le`] with
 //!   the first points of a Halton sequence (bases 2, 3, 5, 7, 11) as its random numbers,
 //!   followed through null crossings to the first surface with a real interaction. A surface
 //!   with a diffuse or glossy lobe can be connected to the emitter by next-event estimation
@@ -32,8 +33,16 @@ use serde::Serialize;
 
 /// Camera probe rays per film axis.
 pub const CAMERA_GRID: u32 = 64;
-/// Probe rays per emitter.
+/// Probe rays per emitter (fewer when there are many emitters, see [`emitter_rays`]).
 pub const EMITTER_RAYS: u32 = 1024;
+/// Probe rays for all emitters together, above which each emitter gets fewer.
+const EMITTER_RAY_BUDGET: u32 = 65536;
+
+/// Probe rays per emitter for a scene with `emitters` emitters: [`EMITTER_RAYS`], reduced to
+/// share `EMITTER_RAY_BUDGET` among many emitters, but never below 64.
+pub fn emitter_rays(emitters: usize) -> u32 {
+    (EMITTER_RAY_BUDGET / emitters.max(1) as u32).clamp(64, EMITTER_RAYS)
+}
 /// Null crossings after which a probe ray is given up (as the tracers' guard).
 const MAX_CROSSINGS: u32 = 64;
 
@@ -150,6 +159,7 @@ fn is_crossable(f: LobeFlags) -> bool {
 
 /// The emitter probe of every emitter of `scene`.
 pub fn emitter_reach(scene: &Scene) -> Vec<EmitterReach> {
+    let n_rays = emitter_rays(scene.emitters.len());
     scene
         .emitters
         .iter()
@@ -165,7 +175,7 @@ pub fn emitter_reach(scene: &Scene) -> Vec<EmitterReach> {
                 specular_reflective: 0,
                 lost: 0,
             };
-            for i in 0..EMITTER_RAYS {
+            for i in 0..n_rays {
                 let u1 = radical_inverse(i, 2);
                 let u_pos = Vec2::new(radical_inverse(i, 3), radical_inverse(i, 5));
                 let u_dir = Vec2::new(radical_inverse(i, 7), radical_inverse(i, 11));

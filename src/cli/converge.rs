@@ -28,7 +28,7 @@ pub struct ConvergeArgs {
     /// `pathspace render`). Without it the error is estimated between runs.
     #[arg(long)]
     pub reference: Option<PathBuf>,
-    /// Comma-separated integrators to compare (default: the scene's).
+    /// Comma-separated integrators to compare (default: the scene's; `auto`: the scene analysis' choice).
     #[arg(long, value_delimiter = ',')]
     pub integrators: Vec<String>,
     /// Time budget of each run, in seconds.
@@ -60,13 +60,25 @@ pub struct ConvergeArgs {
     pub quiet: bool,
 }
 
-/// The integrator `name` with the scene's depth parameters (as `render --integrator`).
+/// The integrator `name` with the scene's depth parameters (as `render --integrator`);
+/// `auto` is the scene analysis' choice.
 fn integrator_for(scene: &Scene, name: &str) -> Result<Integrator, String> {
+    let name = if name == "auto" {
+        let choice = pathspace::analysis::decisions::choose_integrator(
+            &pathspace::analysis::Effects::of(scene),
+        );
+        eprintln!("auto: '{}' ({})", choice.name, choice.reason);
+        choice.name
+    } else {
+        name
+    };
     let mut spec = scene.integrator.clone();
     if name != spec.name {
         spec.name = name.to_string();
-        spec.params
-            .retain(|k, _| matches!(k.as_str(), "max_depth" | "rr_depth" | "hide_emitters"));
+        let bdpt = name == "bdpt";
+        spec.params.retain(|k, _| {
+            matches!(k.as_str(), "max_depth" | "rr_depth") || (!bdpt && k == "hide_emitters")
+        });
     }
     Integrator::from_spec(&spec).map_err(|e| e.to_string())
 }
