@@ -102,8 +102,9 @@ impl Effects {
         let e = &self.emitters;
         format!(
             "media {media}; specular: {} reflective, {} refractive shapes; {} glossy; textures {}; \
-             emitters {} area, {} delta, {} environment, {} seen by the camera; caustics through \
-             glass {}; lights only through specular chains {:?} (delta {:?}); specular chain ≤ {}",
+             emitters {} area, {} delta, {} environment, {} seen by the camera; caustics \
+             through glass {}; lights only through specular chains {:?} (delta {:?}); \
+             specular chain ≤ {}",
             s.specular_reflective.len(),
             s.specular_refractive.len(),
             s.glossy.len(),

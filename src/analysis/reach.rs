@@ -13,13 +13,15 @@
 //!   (*direct*), and so can points of a scattering medium with `sample_emitters` crossed on
 //!   the way (*direct in medium*); a surface with only delta lobes cannot (*specular first*):
 //!   light from there reaches diffuse surfaces and media only through specular chains
-//!   (caustics, volumetric caustics). An emitter none of whose probe rays is direct is *reachable only
-//!   through specular chains*; for a delta light that is a contribution unidirectional path
+//!   (caustics, volumetric caustics). An emitter none of whose probe rays is direct is
+//!   *reachable only through specular chains*; for a delta light that is a contribution unidirectional path
 //!   tracing never finds (Veach's L S⁺ D E paths with a point light).
 //!
 //! Both probes are samples, not proofs: an opening or an emitter smaller than the probe
-//! spacing can be missed. They inform the choice of estimator, never correctness: every
-//! estimator chosen from them is unbiased on any scene (see [`super::decisions`]).
+//! spacing can be missed. They inform only `--integrator auto`'s choice, never which loop
+//! instance runs (that follows from the inventory alone). A miss can make `auto` pick a
+//! noisier estimator; the one miss that loses light is a delta light reported reachable
+//! directly when it is not, for which `auto` could pick `path`/`volpath` (they cannot find it).
 
 use super::effects::{scatters, shape_flags};
 use crate::bsdfs::LobeFlags;

@@ -28,7 +28,7 @@ pub struct ConvergeArgs {
     /// `pathspace render`). Without it the error is estimated between runs.
     #[arg(long)]
     pub reference: Option<PathBuf>,
-    /// Comma-separated integrators to compare (default: the scene's; `auto`: the scene analysis' choice).
+    /// Comma-separated integrators to compare (default: the scene's; `auto`: the analysis' choice).
     #[arg(long, value_delimiter = ',')]
     pub integrators: Vec<String>,
     /// Time budget of each run, in seconds.

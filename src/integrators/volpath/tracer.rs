@@ -44,9 +44,10 @@
 //! **No media work without media**: [`trace_volpath`] dispatches to a tracer monomorphised on
 //! `const MEDIA: bool`, as `settings.media_loop` says; the scene analysis
 //! ([`crate::analysis::decisions`]) sets it to `SurfaceOnly` for a scene without media and
-//! without a camera medium, and that `false` instance is used, in which every free-flight sampling and transmittance call is compiled
-//! out (the surface code path, with null interfaces handled as above); when moreover no BSDF
-//! has a null lobe, shadow rays are any-hit occlusion queries, as in `path`.
+//! without a camera medium, and that `false` instance is used, in which every free-flight
+//! sampling and transmittance call is compiled out (the surface code path, with null
+//! interfaces handled as above); when moreover no BSDF has a null lobe, shadow rays are any-hit
+//! occlusion queries, as in `path`.
 
 use super::settings::{MediaLoop, VolPathSettings, VolPathVariant};
 use crate::bsdfs::{LobeFlags, TransportMode};
