@@ -70,6 +70,13 @@ pub struct RenderStats {
     /// True if the render stopped before its budget (Ctrl-C).
     pub partial: bool,
     pub threads: usize,
+    /// The MLT driver's figures (b, acceptance, chains), for `pssmlt`/`mmlt`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mlt: Option<crate::integrators::pssmlt::MltStats>,
+    /// Why the render produced nothing (an MLT bootstrap that found no light); the film is
+    /// then black. Callers that need the typed error call the MLT driver directly.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 struct Tile {
@@ -186,6 +193,8 @@ fn sample_pixel(
     match integrator {
         Integrator::Path(s) => trace_path(scene, s, ray, sampler, pc),
         Integrator::VolPath(s) => trace_volpath(scene, s, ray, sampler, pc),
+        // Never reached: `render_observed` hands MLT to its own driver.
+        Integrator::Mlt(_) => Rgb::ZERO,
         Integrator::Bdpt(s) => {
             let mut light = IndependentSampler::for_pixel_stream(seed, pixel, sample, 1);
             let mut conn = IndependentSampler::for_pixel_stream(seed, pixel, sample, 2);
@@ -246,6 +255,9 @@ pub fn render_observed(
     progress: &ProgressFn,
     on_pass: &mut PassFn,
 ) -> (Film, RenderStats) {
+    if let Integrator::Mlt(s) = integrator {
+        return render_mlt_observed(scene, s, opts, cancel, progress, on_pass);
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build();
@@ -355,6 +367,59 @@ pub fn render_observed(
         invalid_samples: counters.invalid.load(Ordering::Relaxed),
         partial,
         threads,
+        mlt: None,
+        error: None,
     };
     (film, stats)
+}
+
+/// MLT through the pixel driver's interface: one "pass" (the whole render), its statistics
+/// mapped onto [`RenderStats`] (spp = mutations per pixel, samples = mutations, invalid =
+/// non-finite proposals), an error reported in `error` with a black film.
+fn render_mlt_observed(
+    scene: &Scene,
+    settings: &crate::integrators::pssmlt::settings::MltSettings,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &ProgressFn,
+    on_pass: &mut PassFn,
+) -> (Film, RenderStats) {
+    let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
+    let target = match opts.budget {
+        Budget::Spp(n) => n as u64,
+        Budget::Time(_) => 0,
+    };
+    let report = |p: &crate::integrators::pssmlt::MltProgress| {
+        progress(p.mutations / area.max(1), target, p.elapsed)
+    };
+    match crate::integrators::pssmlt::render_mlt(scene, settings, opts, cancel, &report) {
+        Ok((film, m)) => {
+            let mpp = m.mutations / area.max(1);
+            let stats = RenderStats {
+                seconds: m.seconds,
+                spp_min: mpp.min(u32::MAX as u64) as u32,
+                spp_max: mpp.min(u32::MAX as u64) as u32,
+                samples: m.mutations,
+                rays: m.rays,
+                shadow_rays: m.shadow_rays,
+                samples_per_second: m.mutations_per_second,
+                rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
+                invalid_samples: m.non_finite_proposals,
+                partial: m.partial,
+                threads: m.threads,
+                mlt: Some(m),
+                error: None,
+            };
+            on_pass(&film, stats.spp_min, stats.seconds);
+            (film, stats)
+        }
+        Err(e) => (
+            Film::new(scene.film.width, scene.film.height),
+            RenderStats {
+                partial: true,
+                error: Some(e.to_string()),
+                ..Default::default()
+            },
+        ),
+    }
 }

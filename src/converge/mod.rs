@@ -153,7 +153,7 @@ pub fn run_estimator(
     match integrator {
         // Pixel estimators (and BDPT, whose light-tracing splats the tile driver merges into
         // the film after each pass) share the tile driver.
-        Integrator::Path(_) | Integrator::VolPath(_) | Integrator::Bdpt(_) => {
+        Integrator::Path(_) | Integrator::VolPath(_) | Integrator::Bdpt(_) | Integrator::Mlt(_) => {
             render_observed(scene, integrator, opts, cancel, progress, on_pass)
         }
     }

@@ -4,6 +4,7 @@
 
 pub mod bdpt;
 pub mod path;
+pub mod pssmlt;
 pub mod volpath;
 
 use crate::loader::{LoadError, Location};
@@ -28,6 +29,9 @@ pub enum Integrator {
     VolPath(volpath::settings::VolPathSettings),
     /// Mitsuba 0.6's `bdpt`.
     Bdpt(bdpt::settings::BdptSettings),
+    /// Primary-sample-space MLT: `pssmlt` (Mitsuba 0.6) and `mmlt` (the kind is in the
+    /// settings); rendered by its own driver, [`pssmlt::render_mlt`].
+    Mlt(pssmlt::settings::MltSettings),
 }
 
 impl Integrator {
@@ -52,10 +56,16 @@ impl Integrator {
             "bdpt" => Ok(Integrator::Bdpt(bdpt::settings::BdptSettings::from_spec(
                 spec,
             )?)),
+            "pssmlt" => Ok(Integrator::Mlt(pssmlt::settings::MltSettings::from_spec(
+                spec, false,
+            )?)),
+            "mmlt" => Ok(Integrator::Mlt(pssmlt::settings::MltSettings::from_spec(
+                spec, true,
+            )?)),
             other => Err(LoadError::at(
                 &spec.location,
                 format!(
-                    "unknown integrator '{other}' (supported: path, volpath, volpathmis, bdpt)"
+                    "unknown integrator '{other}' (supported: path, volpath, volpathmis, bdpt, pssmlt, mmlt)"
                 ),
             )),
         }
@@ -65,6 +75,7 @@ impl Integrator {
         match self {
             Integrator::Path(_) => "path",
             Integrator::Bdpt(_) => "bdpt",
+            Integrator::Mlt(s) => s.name(),
             Integrator::VolPath(s) => match s.variant {
                 volpath::settings::VolPathVariant::VolPath => "volpath",
                 volpath::settings::VolPathVariant::VolPathMis => "volpathmis",

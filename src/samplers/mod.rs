@@ -3,6 +3,8 @@
 //! own sample vectors. Every stream derives from (user seed, pixel or chain, sample index), never
 //! from thread ids or the clock, so images are bit-identical for any thread count.
 
+pub mod primary_sample;
+
 use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg32;

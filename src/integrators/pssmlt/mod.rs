@@ -1,0 +1,432 @@
+//! Primary-sample-space Metropolis light transport: `pssmlt` (Kelemen et al. 2002, over BDPT
+//! with MIS, or over `volpath` when `bidirectional` = false) and `mmlt` (multiplexed MLT,
+//! Hachisuka et al. 2014). This module is the driver:
+//!
+//! 1. Bootstrap ([`bootstrap`]): n independent samples (per path length for `mmlt`) estimate
+//!    b = ∫ f* with its standard error; b = 0 is [`MltError::NoLight`].
+//! 2. Chains ([`chain`]): `chains` of them (default from the budget,
+//!    [`settings::MltSettings::chains_for`], never from the thread count), each started from a
+//!    bootstrap sample drawn in proportion to its contribution and continued with streams
+//!    seeded from (seed, chain index). Expected-value splatting.
+//! 3. Rounds: every chain runs its share of a round's mutations; chains run in groups of
+//!    [`GROUP`] on the rayon pool, each into its own splat film, and the films are added in
+//!    chain order, so a fixed seed and `--spp` give the same bytes for any thread count.
+//! 4. The image: pixel j = b / M · Σ (weighted splats at j), M = mutations done (`--spp` is
+//!    mutations per pixel of the crop window: M = spp · A).
+//!
+//! Under `--time` the mutation count is estimated from the bootstrap's speed (for the chain
+//! count) and rounds run until the budget is spent.
+
+pub mod bootstrap;
+pub mod chain;
+pub mod settings;
+pub mod targets;
+#[cfg(test)]
+mod toy_tests;
+
+use crate::film::filter::Filter;
+use crate::film::Film;
+use crate::integrators::path::tracer::PathCounters;
+use crate::loader::Location;
+use crate::math::Rgb;
+use crate::render::{Budget, RenderOptions};
+use crate::samplers::derive_seed;
+use crate::samplers::primary_sample::STREAMS;
+use crate::scene::Scene;
+use bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap, ClassEstimate};
+use chain::{ratio, Chain, ChainStats, MltTarget, SplatSink};
+use glam::Vec2;
+use rayon::prelude::*;
+use settings::{MltKind, MltSettings};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Chains run in parallel at a time (each with its own film); fixed so that the order of
+/// additions never depends on the thread count.
+pub const GROUP: usize = 8;
+
+/// Rounds of an `--spp` render (progress reports between them).
+const ROUNDS: u64 = 16;
+
+/// Seed tags of the chains' streams.
+const CHAIN_TAG: u64 = 0x6368_6169_6e73;
+const START_TAG: u64 = 0x7374_6172_74;
+
+/// Errors of an MLT render.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MltError {
+    #[error("{location}: integrator '{name}': the bootstrap found no light: all {samples} bootstrap samples had zero contribution (is there an emitter the camera can see, directly or via surfaces?)")]
+    NoLight {
+        location: Location,
+        name: &'static str,
+        samples: u64,
+    },
+    #[error("{location}: integrator '{name}': the bootstrap's estimate of the image's luminance is not finite ({b})")]
+    NonFiniteBootstrap {
+        location: Location,
+        name: &'static str,
+        b: f64,
+    },
+}
+
+/// Acceptance of the chains of one path length (`mmlt`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct LengthStats {
+    /// Path length in segments.
+    pub length: u32,
+    pub chains: u32,
+    pub mutations: u64,
+    pub acceptance: f64,
+}
+
+/// Figures of an MLT render (the `mlt` part of `--stats`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct MltStats {
+    pub integrator: String,
+    /// Bootstrap estimate of b = ∫ f* (the image's luminance summed over the crop window, in
+    /// radiance × pixels) and its standard error.
+    pub b: f64,
+    pub b_std_error: f64,
+    /// b per path length (`mmlt`).
+    pub b_per_length: Vec<ClassEstimate>,
+    pub bootstrap_samples: u64,
+    pub bootstrap_non_finite: u64,
+    pub bootstrap_seconds: f64,
+    pub chains: u32,
+    pub mutations: u64,
+    pub mutations_per_pixel: f64,
+    pub mutations_per_second: f64,
+    pub seconds: f64,
+    pub acceptance: f64,
+    pub acceptance_large: f64,
+    pub acceptance_small: f64,
+    pub per_length: Vec<LengthStats>,
+    /// Proposals rejected because their contribution was NaN, infinite or negative.
+    pub non_finite_proposals: u64,
+    pub rays: u64,
+    pub shadow_rays: u64,
+    pub partial: bool,
+    pub threads: usize,
+}
+
+/// A progress report.
+#[derive(Clone, Copy, Debug)]
+pub struct MltProgress {
+    pub mutations: u64,
+    /// Mutations asked for (0 under a time budget).
+    pub target: u64,
+    pub acceptance: f64,
+    pub elapsed: f64,
+}
+
+pub type MltProgressFn<'a> = dyn Fn(&MltProgress) + Sync + 'a;
+
+/// A splat film receiving a chain's weighted splats.
+struct FilmSink<'a> {
+    film: &'a mut Film,
+    filter: &'a Filter,
+    crop: (u32, u32, u32, u32),
+}
+
+impl SplatSink for FilmSink<'_> {
+    fn add(&mut self, raster: Vec2, value: Rgb) {
+        self.film.add_splat(self.filter, self.crop, raster, value);
+    }
+}
+
+/// Renders `scene` with an MLT integrator. The film holds the final pixel values (one
+/// "sample" of weight 1 per pixel of the crop window: MLT has no per-pixel variance).
+pub fn render_mlt(
+    scene: &Scene,
+    settings: &MltSettings,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<(Film, MltStats), MltError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .or_else(|_| rayon::ThreadPoolBuilder::new().build())
+        .expect("rayon pool with default settings");
+    let threads = pool.current_num_threads();
+    let mut r = pool.install(|| match settings.kind {
+        MltKind::Pssmlt {
+            bidirectional: true,
+        } => run(
+            scene,
+            settings,
+            &targets::BdptTarget::new(scene, settings),
+            opts,
+            cancel,
+            progress,
+        ),
+        MltKind::Pssmlt {
+            bidirectional: false,
+        } => run(
+            scene,
+            settings,
+            &targets::VolPathTarget::new(scene, settings),
+            opts,
+            cancel,
+            progress,
+        ),
+        MltKind::Mmlt => run(
+            scene,
+            settings,
+            &targets::MmltTarget::new(scene, settings),
+            opts,
+            cancel,
+            progress,
+        ),
+    });
+    if let Ok((_, s)) = &mut r {
+        s.threads = threads;
+    }
+    r
+}
+
+/// The seeds of chain `c`: its three primary-sample streams and its acceptance stream.
+fn chain_seeds(seed: u64, c: u64) -> ([u64; STREAMS], u64) {
+    (
+        std::array::from_fn(|s| derive_seed(seed ^ CHAIN_TAG, c, s as u64 + 1)),
+        derive_seed(seed ^ CHAIN_TAG, c, 0),
+    )
+}
+
+fn uniform_from(seed: u64) -> f64 {
+    (seed >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
+}
+
+fn run<T: MltTarget>(
+    scene: &Scene,
+    settings: &MltSettings,
+    target: &T,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<(Film, MltStats), MltError> {
+    let start = Instant::now();
+    let kernel = settings.kernel;
+    let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
+    let boot_seconds = start.elapsed().as_secs_f64();
+    let boot_total = boot.samples_per_class * target.classes() as u64;
+    check_bootstrap(&boot, settings, boot_total)?;
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let area = cw as u64 * ch as u64;
+    let planned = match opts.budget {
+        Budget::Spp(n) => n as u64 * area,
+        Budget::Time(t) => {
+            let rate = boot_total as f64 / boot_seconds.max(1e-6);
+            ((rate * t) as u64).max(area)
+        }
+    };
+    let n_chains = settings.chains_for(planned) as u64;
+    let mut counters = boot.counters;
+    let mut chains: Vec<Chain> = (0..n_chains)
+        .into_par_iter()
+        .map(|c| {
+            let u = uniform_from(derive_seed(opts.seed ^ START_TAG, c, 0));
+            // `check_bootstrap` made sure some sample has f* > 0.
+            let (class, index) = boot.pick(u).unwrap_or((0, 0));
+            let (streams, rng) = chain_seeds(opts.seed, c);
+            let mut scratch = T::Scratch::default();
+            let mut pc = PathCounters::default();
+            let chain = Chain::new(
+                target,
+                class,
+                bootstrap_seeds(opts.seed, index),
+                streams,
+                rng,
+                kernel,
+                settings.p_large,
+                &mut scratch,
+                &mut pc,
+            );
+            (chain, pc)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .map(|(chain, pc)| {
+            counters.rays += pc.rays;
+            counters.shadow_rays += pc.shadow_rays;
+            chain
+        })
+        .collect();
+    let (w, h) = (scene.film.width, scene.film.height);
+    let mut acc = vec![[0.0f64; 3]; w as usize * h as usize];
+    let mut films: Vec<Film> = (0..GROUP.min(chains.len()))
+        .map(|_| Film::new(w, h))
+        .collect();
+    let filter = &scene.film.filter;
+    let crop = scene.film.crop;
+    let per_chain = |c: u64| planned / n_chains + u64::from(c < planned % n_chains);
+    let mut round = 0u64;
+    let mut done = 0u64;
+    let mut partial = false;
+    let mut total_stats = ChainStats::default();
+    loop {
+        // Mutations of chain c in this round.
+        let steps: Box<dyn Fn(u64) -> u64 + Sync> = match opts.budget {
+            Budget::Spp(_) => {
+                if round >= ROUNDS {
+                    break;
+                }
+                let r = round;
+                Box::new(move |c| {
+                    let m = per_chain(c);
+                    m * (r + 1) / ROUNDS - m * r / ROUNDS
+                })
+            }
+            Budget::Time(t) => {
+                let elapsed = start.elapsed().as_secs_f64();
+                let chain_time = elapsed - boot_seconds;
+                if round > 0 && elapsed >= t {
+                    break;
+                }
+                let k = if round == 0 || done == 0 {
+                    (planned / n_chains / 64).max(1)
+                } else {
+                    // A quarter of the remaining time at the measured rate, per chain.
+                    let rate = done as f64 / chain_time.max(1e-6);
+                    (((t - elapsed) * rate * 0.25 / n_chains as f64) as u64).max(1)
+                };
+                Box::new(move |_| k)
+            }
+        };
+        for (g, group) in chains.chunks_mut(GROUP).enumerate() {
+            if cancel.load(Ordering::Relaxed) {
+                partial = true;
+                break;
+            }
+            let first = (g * GROUP) as u64;
+            let results: Vec<PathCounters> = group
+                .par_iter_mut()
+                .zip(films.par_iter_mut())
+                .enumerate()
+                .map(|(i, (chain, film))| {
+                    for s in film.splat.iter_mut() {
+                        *s = [0.0; 3];
+                    }
+                    let mut sink = FilmSink { film, filter, crop };
+                    let mut scratch = T::Scratch::default();
+                    let mut pc = PathCounters::default();
+                    for k in 0..steps(first + i as u64) {
+                        if k % 256 == 0 && cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        chain.step(target, &mut scratch, &mut pc, &mut sink);
+                    }
+                    pc
+                })
+                .collect();
+            for (film, pc) in films.iter().zip(&results) {
+                counters.rays += pc.rays;
+                counters.shadow_rays += pc.shadow_rays;
+                for (a, s) in acc.iter_mut().zip(&film.splat) {
+                    for c in 0..3 {
+                        a[c] += s[c];
+                    }
+                }
+            }
+        }
+        total_stats = ChainStats::default();
+        for c in &chains {
+            total_stats.merge(&c.stats);
+        }
+        done = total_stats.mutations();
+        progress(&MltProgress {
+            mutations: done,
+            target: match opts.budget {
+                Budget::Spp(_) => planned,
+                Budget::Time(_) => 0,
+            },
+            acceptance: total_stats.acceptance(),
+            elapsed: start.elapsed().as_secs_f64(),
+        });
+        if partial || cancel.load(Ordering::Relaxed) {
+            partial = true;
+            break;
+        }
+        round += 1;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    // Pixel values: b / M times the splat sums.
+    let mut film = Film::new(w, h);
+    let scale = if done > 0 { boot.b / done as f64 } else { 0.0 };
+    for y in cy..cy + ch {
+        for x in cx..cx + cw {
+            let i = (y * w + x) as usize;
+            for c in 0..3 {
+                let v = acc[i][c] * scale;
+                film.sum[i][c] = v;
+                film.sum_sq[i][c] = v * v;
+            }
+            film.count[i] = 1;
+        }
+    }
+    let per_length = match settings.kind {
+        MltKind::Mmlt => (0..target.classes())
+            .map(|k| {
+                let mut s = ChainStats::default();
+                let mut n = 0;
+                for c in chains.iter().filter(|c| c.class == k) {
+                    s.merge(&c.stats);
+                    n += 1;
+                }
+                LengthStats {
+                    length: target.class_label(k),
+                    chains: n,
+                    mutations: s.mutations(),
+                    acceptance: s.acceptance(),
+                }
+            })
+            .collect(),
+        MltKind::Pssmlt { .. } => Vec::new(),
+    };
+    let chain_seconds = (seconds - boot_seconds).max(1e-9);
+    let stats = MltStats {
+        integrator: settings.name().to_string(),
+        b: boot.b,
+        b_std_error: boot.std_error,
+        b_per_length: match settings.kind {
+            MltKind::Mmlt => boot.per_class.clone(),
+            MltKind::Pssmlt { .. } => Vec::new(),
+        },
+        bootstrap_samples: boot_total,
+        bootstrap_non_finite: boot.non_finite,
+        bootstrap_seconds: boot_seconds,
+        chains: n_chains as u32,
+        mutations: done,
+        mutations_per_pixel: done as f64 / area as f64,
+        mutations_per_second: done as f64 / chain_seconds,
+        seconds,
+        acceptance: total_stats.acceptance(),
+        acceptance_large: ratio(total_stats.large_accepted, total_stats.large_proposed),
+        acceptance_small: ratio(total_stats.small_accepted, total_stats.small_proposed),
+        per_length,
+        non_finite_proposals: total_stats.non_finite,
+        rays: counters.rays,
+        shadow_rays: counters.shadow_rays,
+        partial,
+        threads: 0,
+    };
+    Ok((film, stats))
+}
+
+fn check_bootstrap(boot: &Bootstrap, settings: &MltSettings, samples: u64) -> Result<(), MltError> {
+    if !boot.b.is_finite() {
+        return Err(MltError::NonFiniteBootstrap {
+            location: settings.location.clone(),
+            name: settings.name(),
+            b: boot.b,
+        });
+    }
+    if !(boot.b > 0.0) || boot.pick(0.5).is_none() {
+        return Err(MltError::NoLight {
+            location: settings.location.clone(),
+            name: settings.name(),
+            samples,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,186 @@
+//! Settings of the primary-sample-space MLT integrators, with Mitsuba 0.6's names and meanings
+//! where it has them (`pssmlt` plugin):
+//! - `bidirectional` (default true): mutate BDPT samples (all techniques, MIS); false mutates
+//!   unidirectional volumetric path tracing (`volpath`) samples. `pssmlt` only.
+//! - `max_depth` (default −1 = unbounded for `pssmlt`, 5 for `mmlt`, which needs a bound):
+//!   longest path in segments, medium vertices included, as for `bdpt`.
+//! - `rr_depth` (default 5): Russian roulette of the underlying sampler (`pssmlt` only; `mmlt`
+//!   builds subpaths of fixed length without it).
+//! - `p_large` (Mitsuba 0.6 `pLarge`, default 0.3): probability of a large step (a new
+//!   independent sample).
+//! - `luminance_samples` (default 100 000): bootstrap samples estimating the normalisation b
+//!   (per path length for `mmlt`).
+//! - `two_stage` (default false): Mitsuba 0.6's two-stage MLT is not implemented; true is an
+//!   error.
+//! - `chains` (default from the budget: one chain per 4096 mutations, 1 to 256 chains).
+//! - `sigma` (default: none): when given, small steps are Gaussian of this width instead of
+//!   Kelemen's exponential kernel (s1 = 1/1024, s2 = 1/64).
+
+use crate::integrators::bdpt::settings::BdptSettings;
+use crate::integrators::path::settings::depth_from_mitsuba;
+use crate::integrators::volpath::settings::{VolPathSettings, VolPathVariant};
+use crate::integrators::{spec_check_known, spec_param, IntegratorSpec};
+use crate::loader::{LoadError, Location};
+use crate::samplers::primary_sample::SmallStep;
+
+/// Which estimator the chain mutates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MltKind {
+    /// Kelemen et al. 2002 over full BDPT (or volpath when not bidirectional).
+    Pssmlt { bidirectional: bool },
+    /// Hachisuka et al. 2014: one technique (s, t) per sample, chains split by path length.
+    Mmlt,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MltSettings {
+    pub kind: MltKind,
+    /// Maximum number of path segments; `u32::MAX` when unbounded (`pssmlt` only).
+    pub max_depth: u32,
+    pub rr_depth: u32,
+    pub p_large: f64,
+    /// Bootstrap samples (per path length for `mmlt`).
+    pub luminance_samples: u64,
+    /// Number of chains; None = from the budget ([`MltSettings::chains_for`]).
+    pub chains: Option<u32>,
+    pub kernel: SmallStep,
+    /// Where the integrator was declared (for errors found while rendering).
+    pub location: Location,
+}
+
+/// Mutations per chain aimed at by the default chain count.
+pub const MUTATIONS_PER_CHAIN: u64 = 4096;
+/// Most chains chosen by default.
+pub const MAX_DEFAULT_CHAINS: u64 = 256;
+
+impl MltSettings {
+    /// `name` is `pssmlt` or `mmlt`.
+    pub fn from_spec(spec: &IntegratorSpec, mmlt: bool) -> Result<Self, LoadError> {
+        let name = &spec.name;
+        let err = |m: String| LoadError::at(&spec.location, format!("integrator '{name}': {m}"));
+        let mut known = vec![
+            "max_depth",
+            "rr_depth",
+            "p_large",
+            "pLarge",
+            "luminance_samples",
+            "two_stage",
+            "chains",
+            "sigma",
+        ];
+        if !mmlt {
+            known.push("bidirectional");
+        }
+        spec_check_known(spec, &known)?;
+        if spec.params.contains_key("p_large") && spec.params.contains_key("pLarge") {
+            return Err(err("give p_large or pLarge, not both".into()));
+        }
+        let p_large = match spec.params.contains_key("pLarge") {
+            true => spec_param(spec, "pLarge", 0.3f64)?,
+            false => spec_param(spec, "p_large", 0.3f64)?,
+        };
+        if !(0.0..=1.0).contains(&p_large) {
+            return Err(err(format!("p_large must be in [0, 1], got {p_large}")));
+        }
+        let default_depth = if mmlt { 5 } else { -1 };
+        let max_depth = depth_from_mitsuba(
+            spec_param(spec, "max_depth", default_depth)?,
+            "max_depth",
+            spec,
+        )?;
+        if mmlt && max_depth == u32::MAX {
+            return Err(err(
+                "max_depth must be finite (chains are split by path length)".into(),
+            ));
+        }
+        let rr = spec_param(spec, "rr_depth", 5i64)?;
+        if rr < 0 {
+            return Err(err("rr_depth must be ≥ 0".into()));
+        }
+        let luminance_samples = spec_param(spec, "luminance_samples", 100_000i64)?;
+        if !(1..=1_000_000_000).contains(&luminance_samples) {
+            return Err(err(format!(
+                "luminance_samples must be in 1..=1e9, got {luminance_samples}"
+            )));
+        }
+        if spec_param(spec, "two_stage", false)? {
+            return Err(err("two_stage MLT is not supported".into()));
+        }
+        let chains = match spec.params.get("chains") {
+            None => None,
+            Some(_) => {
+                let c = spec_param(spec, "chains", 0i64)?;
+                if !(1..=1 << 20).contains(&c) {
+                    return Err(err(format!("chains must be in 1..=1048576, got {c}")));
+                }
+                Some(c as u32)
+            }
+        };
+        let kernel = match spec.params.get("sigma") {
+            None => SmallStep::default(),
+            Some(_) => {
+                let sigma = spec_param(spec, "sigma", 0.0f64)?;
+                if !(sigma > 0.0 && sigma.is_finite()) {
+                    return Err(err(format!("sigma must be positive, got {sigma}")));
+                }
+                SmallStep::Gaussian { sigma }
+            }
+        };
+        Ok(MltSettings {
+            kind: if mmlt {
+                MltKind::Mmlt
+            } else {
+                MltKind::Pssmlt {
+                    bidirectional: spec_param(spec, "bidirectional", true)?,
+                }
+            },
+            max_depth,
+            rr_depth: rr.min(u32::MAX as i64) as u32,
+            p_large,
+            luminance_samples: luminance_samples as u64,
+            chains,
+            kernel,
+            location: spec.location.clone(),
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self.kind {
+            MltKind::Pssmlt { .. } => "pssmlt",
+            MltKind::Mmlt => "mmlt",
+        }
+    }
+
+    /// The chain count for `mutations` mutations in all.
+    pub fn chains_for(&self, mutations: u64) -> u32 {
+        match self.chains {
+            Some(c) => c,
+            None => mutations
+                .div_ceil(MUTATIONS_PER_CHAIN)
+                .clamp(1, MAX_DEFAULT_CHAINS) as u32,
+        }
+    }
+
+    /// The BDPT sampler mutated by `pssmlt` (bidirectional) and whose techniques `mmlt` uses.
+    pub fn bdpt(&self) -> BdptSettings {
+        BdptSettings {
+            max_depth: self.max_depth,
+            rr_depth: match self.kind {
+                MltKind::Mmlt => u32::MAX,
+                _ => self.rr_depth,
+            },
+            light_image: true,
+            sample_direct: true,
+        }
+    }
+
+    /// The unidirectional sampler of `pssmlt` with `bidirectional` = false.
+    pub fn volpath(&self) -> VolPathSettings {
+        VolPathSettings {
+            max_depth: self.max_depth,
+            rr_depth: self.rr_depth,
+            hide_emitters: false,
+            variant: VolPathVariant::VolPath,
+        }
+    }
+}

@@ -1,0 +1,305 @@
+//! The estimators that primary-sample-space MLT mutates, as [`MltTarget`]s. Each maps a primary
+//! sample to film splats whose expectation over uniform primary samples is the image:
+//! the camera stream's first two numbers pick a film position r uniformly in the crop window
+//! (area A pixels), so a camera-side estimate L contributes A·L at r (pixel j then receives
+//! A·h_j(r)·L, whose expectation ∫ h_j L is the pixel value); a light-tracing estimate S
+//! (importance normalised over the full W×H film) contributes W·H·S at its own position,
+//! exactly as [`crate::film::Film::splat_scale`] scales BDPT's splats.
+//!
+//! - [`BdptTarget`]: `pssmlt` over one full BDPT sample (all techniques, power heuristic;
+//!   Kelemen et al. 2002 with Veach's MIS).
+//! - [`VolPathTarget`]: `pssmlt` with `bidirectional` = false, over one `volpath` sample.
+//! - [`MmltTarget`]: multiplexed MLT (Hachisuka, Kaplanyan and Dachsbacher 2014; pbrt-v3
+//!   `mlt.cpp`): chain class k is the path length k + 1 in segments; the connection stream's
+//!   first number picks the technique s uniformly among the k + 2 − 1 = k + 1 techniques of that
+//!   length (t = k + 2 − s vertices on the camera side), subpaths of exactly s and t vertices
+//!   are traced (no Russian roulette) and the MIS-weighted contribution is multiplied by the
+//!   number of techniques (the inverse of the selection probability).
+
+use super::chain::MltTarget;
+use super::settings::MltSettings;
+use crate::geometry::Ray;
+use crate::integrators::bdpt::settings::BdptSettings;
+use crate::integrators::bdpt::tracer::{connect_bdpt, sample_bdpt, BdptOutput, BdptScratch, Splat};
+use crate::integrators::path::tracer::PathCounters;
+use crate::integrators::volpath::settings::VolPathSettings;
+use crate::integrators::volpath::tracer::trace_volpath;
+use crate::math::Rgb;
+use crate::path::walk::{camera_subpath, light_subpath, WalkLimits};
+use crate::samplers::primary_sample::PrimarySample;
+use crate::samplers::Sampler;
+use crate::scene::Scene;
+use glam::Vec2;
+
+/// Film-geometry factors shared by the targets.
+#[derive(Clone, Copy, Debug)]
+struct FilmFrame {
+    origin: Vec2,
+    size: Vec2,
+    /// Crop window area A (pixels): the factor of camera-side estimates.
+    area: f32,
+    /// Full film area W·H: the factor of light-tracing splats.
+    full_area: f32,
+}
+
+impl FilmFrame {
+    fn new(scene: &Scene) -> Self {
+        let (cx, cy, cw, ch) = scene.film.crop;
+        FilmFrame {
+            origin: Vec2::new(cx as f32, cy as f32),
+            size: Vec2::new(cw as f32, ch as f32),
+            area: cw as f32 * ch as f32,
+            full_area: scene.film.width as f32 * scene.film.height as f32,
+        }
+    }
+
+    /// A uniform film position in the crop window, kept strictly inside it.
+    fn position(&self, u: Vec2) -> Vec2 {
+        let p = self.origin + u * self.size;
+        p.min(self.origin + self.size - Vec2::splat(1e-4 * self.size.max_element().max(1.0)))
+    }
+}
+
+/// The camera ray through film position `pos` (a lens sample from `sampler` for thin lenses).
+fn ray_at(scene: &Scene, pos: Vec2, sampler: &mut impl Sampler) -> Ray {
+    if scene.camera.needs_lens_sample() {
+        scene.camera.generate_ray_lens(pos, sampler.next_2d())
+    } else {
+        scene.camera.generate_ray(pos)
+    }
+}
+
+/// Buffers of the BDPT-based targets.
+#[derive(Default)]
+pub struct BdptTargetScratch {
+    bdpt: BdptScratch,
+    splats: Vec<Splat>,
+}
+
+/// `pssmlt` over full BDPT samples.
+pub struct BdptTarget<'a> {
+    scene: &'a Scene,
+    settings: BdptSettings,
+    frame: FilmFrame,
+}
+
+impl<'a> BdptTarget<'a> {
+    pub fn new(scene: &'a Scene, settings: &MltSettings) -> Self {
+        BdptTarget {
+            scene,
+            settings: settings.bdpt(),
+            frame: FilmFrame::new(scene),
+        }
+    }
+}
+
+impl MltTarget for BdptTarget<'_> {
+    type Scratch = BdptTargetScratch;
+
+    fn classes(&self) -> u32 {
+        1
+    }
+
+    fn eval(
+        &self,
+        _class: u32,
+        ps: &mut PrimarySample,
+        scratch: &mut Self::Scratch,
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
+        let (cam, light, conn) = ps.split();
+        let pos = self.frame.position(cam.next_2d());
+        let ray = ray_at(self.scene, pos, cam);
+        scratch.splats.clear();
+        let l = sample_bdpt(
+            self.scene,
+            &self.settings,
+            ray,
+            cam,
+            light,
+            conn,
+            counters,
+            &mut scratch.bdpt,
+            &mut BdptOutput {
+                splats: &mut scratch.splats,
+                techniques: None,
+            },
+        );
+        if l != Rgb::ZERO {
+            out.push(Splat {
+                raster: pos,
+                value: l * self.frame.area,
+            });
+        }
+        for sp in &scratch.splats {
+            if sp.value != Rgb::ZERO {
+                out.push(Splat {
+                    raster: sp.raster,
+                    value: sp.value * self.frame.full_area,
+                });
+            }
+        }
+    }
+}
+
+/// `pssmlt` with `bidirectional` = false: one `volpath` sample per primary sample.
+pub struct VolPathTarget<'a> {
+    scene: &'a Scene,
+    settings: VolPathSettings,
+    frame: FilmFrame,
+}
+
+impl<'a> VolPathTarget<'a> {
+    pub fn new(scene: &'a Scene, settings: &MltSettings) -> Self {
+        VolPathTarget {
+            scene,
+            settings: settings.volpath(),
+            frame: FilmFrame::new(scene),
+        }
+    }
+}
+
+impl MltTarget for VolPathTarget<'_> {
+    type Scratch = ();
+
+    fn classes(&self) -> u32 {
+        1
+    }
+
+    fn eval(
+        &self,
+        _class: u32,
+        ps: &mut PrimarySample,
+        _scratch: &mut (),
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
+        let (cam, _, _) = ps.split();
+        let pos = self.frame.position(cam.next_2d());
+        let ray = ray_at(self.scene, pos, cam);
+        let l = trace_volpath(self.scene, &self.settings, ray, cam, counters);
+        if l != Rgb::ZERO {
+            out.push(Splat {
+                raster: pos,
+                value: l * self.frame.area,
+            });
+        }
+    }
+}
+
+/// Multiplexed MLT: one technique of one path length per sample.
+pub struct MmltTarget<'a> {
+    scene: &'a Scene,
+    settings: BdptSettings,
+    frame: FilmFrame,
+    max_depth: u32,
+}
+
+impl<'a> MmltTarget<'a> {
+    pub fn new(scene: &'a Scene, settings: &MltSettings) -> Self {
+        MmltTarget {
+            scene,
+            settings: settings.bdpt(),
+            frame: FilmFrame::new(scene),
+            max_depth: settings.max_depth,
+        }
+    }
+}
+
+impl MltTarget for MmltTarget<'_> {
+    type Scratch = BdptScratch;
+
+    /// Path lengths 1..=max_depth segments.
+    fn classes(&self) -> u32 {
+        self.max_depth
+    }
+
+    fn class_label(&self, class: u32) -> u32 {
+        class + 1
+    }
+
+    fn eval(
+        &self,
+        class: u32,
+        ps: &mut PrimarySample,
+        scratch: &mut BdptScratch,
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
+        let k = class as usize + 1;
+        let (cam, light, conn) = ps.split();
+        // Paths of k segments have k + 1 vertices: s light-side and t = k + 1 − s camera-side
+        // vertices, t ≥ 1.
+        let n_techniques = k + 1;
+        let s = ((conn.next_1d() * n_techniques as f32) as usize).min(k);
+        let t = k + 1 - s;
+        let pos = self.frame.position(cam.next_2d());
+        if s == 1 && t == 1 {
+            // No such technique (a light point seen by a pinhole is never sampled).
+            return;
+        }
+        let ray = ray_at(self.scene, pos, cam);
+        let no_rr = u32::MAX;
+        camera_subpath(
+            self.scene,
+            ray,
+            WalkLimits {
+                max_vertices: t,
+                rr_depth: no_rr,
+            },
+            &mut scratch.camera,
+            cam,
+            counters,
+            &mut scratch.walk,
+        );
+        if scratch.camera.len() != t {
+            return;
+        }
+        scratch.light.clear();
+        if s > 0 {
+            light_subpath(
+                self.scene,
+                WalkLimits {
+                    max_vertices: s,
+                    rr_depth: no_rr,
+                },
+                &mut scratch.light,
+                light,
+                counters,
+                &mut scratch.walk,
+            );
+            if scratch.light.len() != s {
+                return;
+            }
+        }
+        let Some(c) = connect_bdpt(
+            self.scene,
+            &self.settings,
+            &scratch.light,
+            &scratch.camera,
+            s,
+            t,
+            conn,
+            counters,
+            &mut scratch.segs,
+            &mut scratch.mis,
+        ) else {
+            return;
+        };
+        let v = c.l * (c.weight * n_techniques as f32);
+        if v == Rgb::ZERO {
+            return;
+        }
+        match c.raster {
+            Some(r) => out.push(Splat {
+                raster: r,
+                value: v * self.frame.full_area,
+            }),
+            None => out.push(Splat {
+                raster: pos,
+                value: v * self.frame.area,
+            }),
+        }
+    }
+}
