@@ -5,6 +5,7 @@
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathspace::film::output::{write_exr, write_png};
+use pathspace::integrators::pssmlt::{render_mlt, MltProgress};
 use pathspace::integrators::Integrator;
 use pathspace::render::{render, Budget, RenderOptions, RenderStats};
 use pathspace::scene::builder::limits::parse_memory_size;
@@ -30,7 +31,7 @@ pub struct RenderArgs {
     /// Render for this many seconds instead of a sample count.
     #[arg(long)]
     pub time: Option<f64>,
-    /// Integrator (overrides the scene's): path, volpath, volpathmis.
+    /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, pssmlt, mmlt.
     #[arg(long)]
     pub integrator: Option<String>,
     /// Define a scene parameter, as Mitsuba's -D name=value (repeatable).
@@ -237,7 +238,107 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             }
         }
     };
-    let (film, stats) = render(&scene, &integrator, &opts, &cancel, &progress);
+    let (film, stats) = match &integrator {
+        Integrator::Mlt(settings) => {
+            let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
+            if let Some(pb) = &bar {
+                if let Budget::Spp(n) = budget {
+                    // Mutations, not samples per pixel: the bar counts all of them.
+                    pb.set_length(n as u64 * area);
+                    pb.set_style(
+                        ProgressStyle::with_template(
+                            "{bar:40} {pos}/{len} mutations  {msg}  {elapsed_precise} eta {eta}",
+                        )
+                        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+                    );
+                }
+            }
+            let mlt_progress = |p: &MltProgress| {
+                if let Some(pb) = &bar {
+                    match budget {
+                        Budget::Spp(_) => {
+                            pb.set_position(p.mutations);
+                            pb.set_message(format!("acceptance {:.3}", p.acceptance));
+                        }
+                        Budget::Time(_) => {
+                            pb.set_position((p.elapsed * 1000.0) as u64);
+                            pb.set_message(format!(
+                                "{} mutations ({:.1}/px), acceptance {:.3}",
+                                p.mutations,
+                                p.mutations as f64 / area.max(1) as f64,
+                                p.acceptance
+                            ));
+                        }
+                    }
+                } else if !quiet {
+                    let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
+                    if last.elapsed().as_secs_f64() > 5.0 || p.mutations == p.target {
+                        *last = Instant::now();
+                        let eta = if p.target > 0 && p.mutations > 0 {
+                            format!(
+                                ", eta {:.0} s",
+                                p.elapsed * (p.target - p.mutations.min(p.target)) as f64
+                                    / p.mutations as f64
+                            )
+                        } else {
+                            String::new()
+                        };
+                        eprintln!(
+                            "progress: {}{} mutations, acceptance {:.3}, {:.1} s{eta}",
+                            p.mutations,
+                            if p.target > 0 {
+                                format!("/{}", p.target)
+                            } else {
+                                String::new()
+                            },
+                            p.acceptance,
+                            p.elapsed
+                        );
+                    }
+                }
+            };
+            let (film, m) =
+                render_mlt(&scene, settings, &opts, &cancel, &mlt_progress).map_err(|e| {
+                    if let Some(pb) = &bar {
+                        pb.finish_and_clear();
+                    }
+                    e.to_string()
+                })?;
+            if !args.quiet {
+                eprintln!(
+                    "{}: b = {:.6e} ± {:.2e} ({} bootstrap samples, {:.2} s), {} chains, acceptance {:.3} (large {:.3}, small {:.3}), {} non-finite proposals",
+                    integrator.name(),
+                    m.b,
+                    m.b_std_error,
+                    m.bootstrap_samples,
+                    m.bootstrap_seconds,
+                    m.chains,
+                    m.acceptance,
+                    m.acceptance_large,
+                    m.acceptance_small,
+                    m.non_finite_proposals
+                );
+            }
+            let mpp = (m.mutations / area.max(1)).min(u32::MAX as u64) as u32;
+            let stats = RenderStats {
+                seconds: m.seconds,
+                spp_min: mpp,
+                spp_max: mpp,
+                samples: m.mutations,
+                rays: m.rays,
+                shadow_rays: m.shadow_rays,
+                samples_per_second: m.mutations_per_second,
+                rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
+                invalid_samples: m.non_finite_proposals,
+                partial: m.partial,
+                threads: m.threads,
+                mlt: Some(m),
+                error: None,
+            };
+            (film, stats)
+        }
+        _ => render(&scene, &integrator, &opts, &cancel, &progress),
+    };
     if let Some(pb) = &bar {
         pb.finish_and_clear();
     }
