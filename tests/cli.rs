@@ -118,3 +118,58 @@ fn ctrl_c_writes_the_partial_image() {
         "the partial image is black"
     );
 }
+
+/// `--integrator pssmlt`/`mmlt` render and write the MLT statistics (b and its error,
+/// acceptance by step kind, chains, mutations/s, non-finite proposals); an unknown MLT
+/// parameter is an error naming the file and line.
+#[test]
+fn mlt_integrators_write_their_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["pssmlt", "mmlt"] {
+        let out = dir.path().join(format!("{name}.exr"));
+        let stats = dir.path().join(format!("{name}.json"));
+        let st = Command::new(BIN)
+            .args(["render", scene().to_str().unwrap(), "-o"])
+            .arg(&out)
+            .args([
+                "--spp",
+                "2",
+                "-D",
+                "res=16",
+                "--quiet",
+                "--integrator",
+                name,
+            ])
+            .arg("--stats")
+            .arg(&stats)
+            .status()
+            .unwrap();
+        assert!(st.success(), "{name}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let m = &v["stats"]["mlt"];
+        assert_eq!(m["integrator"], name);
+        assert!(m["b"].as_f64().unwrap() > 0.0);
+        assert!(m["b_std_error"].as_f64().unwrap() > 0.0);
+        assert_eq!(m["mutations"], 2 * 16 * 16);
+        assert!(m["chains"].as_u64().unwrap() >= 1);
+        assert!(m["mutations_per_second"].as_f64().unwrap() > 0.0);
+        assert!(m["acceptance_large"].as_f64().unwrap() > 0.0);
+        assert!(m["acceptance_small"].as_f64().unwrap() > 0.0);
+        assert_eq!(m["non_finite_proposals"], 0);
+    }
+    let bad = dir.path().join("bad.xml");
+    std::fs::write(
+        &bad,
+        "<scene version=\"3.0.0\">\n  <integrator type=\"pssmlt\">\n    <float name=\"p_big\" value=\"0.5\"/>\n  </integrator>\n  <sensor type=\"perspective\"><film type=\"hdrfilm\"><integer name=\"width\" value=\"4\"/><integer name=\"height\" value=\"4\"/></film></sensor>\n</scene>\n",
+    )
+    .unwrap();
+    let o = Command::new(BIN)
+        .args(["render", bad.to_str().unwrap(), "-o"])
+        .arg(dir.path().join("x.exr"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.xml:2:") && err.contains("p_big"), "{err}");
+}

@@ -246,7 +246,7 @@ fn scene_without_light_is_a_typed_error() {
 }
 
 /// The caustic and fog scenes at 64² (crop = film), R = 4 runs of 64 mutations per pixel
-/// against 1024-spp `bdpt` and `volpath` renders; 32 px blocks. ≈ 10–20 min on 2 busy cores.
+/// against 512-spp `bdpt` and 1024-spp `volpath` renders; 32 px blocks.
 /// Asserted (k = 6 as on cbox; with R − 1 = 3 degrees of freedom this is loose, P(|t₃| > 6) ≈
 /// 1 %): veach-bidir `pssmlt`/`mmlt` against `bdpt`, and on the fog scenes `pssmlt` with
 /// bidirectional = false against `volpath`. Printed only: the fog scenes' bidirectional MLT
@@ -258,8 +258,9 @@ fn mlt_agrees_on_caustic_and_fog_scenes() {
     let Some(dir) = shared_dir() else { return };
     let params = [("luminance_samples", "20000")];
     let uni = [("luminance_samples", "20000"), ("bidirectional", "false")];
-    let scene = load(&dir.join("scenes/veach-bidir/scene.xml"), &[("res", "64")]);
-    let bdpt = reference(&scene, "bdpt", &[], 1024);
+    let res = [("resx", "64"), ("resy", "64"), ("res", "64")];
+    let scene = load(&dir.join("scenes/veach-bidir/scene.xml"), &res);
+    let bdpt = reference(&scene, "bdpt", &[], 512);
     for name in ["pssmlt", "mmlt"] {
         let rs = runs(&scene, name, &params, 64, 4);
         let a = agreement(
@@ -276,9 +277,9 @@ fn mlt_agrees_on_caustic_and_fog_scenes() {
         "scenes/cornell-vol/cornell-vol.xml",
         "scenes/volumetric-caustic/scene.xml",
     ] {
-        let scene = load(&dir.join(file), &[("res", "64")]);
+        let scene = load(&dir.join(file), &res);
         let volpath = reference(&scene, "volpath", &[], 1024);
-        let bdpt = reference(&scene, "bdpt", &[], 1024);
+        let bdpt = reference(&scene, "bdpt", &[], 512);
         let rs = runs(&scene, "pssmlt", &uni, 64, 4);
         let a = agreement(
             &format!("{file} pssmlt(uni) vs volpath"),
