@@ -50,7 +50,7 @@ const ROUNDS: u64 = 16;
 
 /// Seed tags of the chains' streams.
 const CHAIN_TAG: u64 = 0x6368_6169_6e73;
-const START_TAG: u64 = 0x7374_6172_74;
+const START_TAG: u64 = 0x0073_7461_7274;
 
 /// Errors of an MLT render.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -356,11 +356,9 @@ fn run<T: MltTarget>(
     for y in cy..cy + ch {
         for x in cx..cx + cw {
             let i = (y * w + x) as usize;
-            for c in 0..3 {
-                let v = acc[i][c] * scale;
-                film.sum[i][c] = v;
-                film.sum_sq[i][c] = v * v;
-            }
+            let v = acc[i].map(|a| a * scale);
+            film.sum[i] = v;
+            film.sum_sq[i] = v.map(|a| a * a);
             film.count[i] = 1;
         }
     }
