@@ -246,7 +246,8 @@ fn scene_without_light_is_a_typed_error() {
 }
 
 /// The caustic and fog scenes at 64² (crop = film), R = 4 runs of 64 mutations per pixel
-/// against 512-spp `bdpt` and 1024-spp `volpath` renders; 32 px blocks.
+/// against 512-spp `bdpt` and 1024-spp `volpath` renders; 32 px blocks. Took 26 min on the
+/// 2 shared cores (with a build running beside it).
 /// Asserted (k = 6 as on cbox; with R − 1 = 3 degrees of freedom this is loose, P(|t₃| > 6) ≈
 /// 1 %): veach-bidir `pssmlt`/`mmlt` against `bdpt`, and on the fog scenes `pssmlt` with
 /// bidirectional = false against `volpath`. Printed only: the fog scenes' bidirectional MLT
