@@ -117,19 +117,125 @@ fn bdpt_matches_the_path_tracer_on_cbox() {
     compare_with(&scene, "path", 64, 16, 4.5);
 }
 
-/// KNOWN FAILING (open in issue 5): BDPT's light-tracing (t = 1) techniques are biased on this
-/// scene (at max_depth 2 the unweighted (2,1) image is 5 % above (1,2) for σ_t = 1, 18 % for
-/// σ_t = 3, 0.35 % in near vacuum; with `light_image = false` the image agrees with volpath to
-/// 0.25 %). Run with `cargo test --release --test bdpt -- --ignored` while fixing it.
-#[test]
-#[ignore]
-fn bdpt_matches_volpath_in_fog_with_glass() {
-    let Some(dir) = shared_dir() else { return };
-    let scene = load(
-        &dir.join("scenes/volumetric-caustic/scene.xml"),
-        &[("resx", "48"), ("resy", "48"), ("res", "48")],
+/// volumetric-caustic with its light grown 40× along both sides at the same emitted power
+/// (radiance / 1600), optionally without the glass sphere and with another σ_t, written to
+/// `dir`. The original light (5 × 4 mm, 5·10⁵ W/(m² sr)) makes every estimator that reaches it
+/// by chance heavy-tailed: `volpath`'s caustics, its glow around the light and the light's
+/// own sub-pixel image (found only by camera rays: at 256² it is two pixels worth ≈ 10⁴ each,
+/// hit by ≈ 1 camera ray in 64 spp) come in rare huge samples, so the spread of a few seeds
+/// says nothing about the error of their mean (measured at 48², default depth: `bdpt` 9 %
+/// above `volpath` overall and 56 % in the floor-caustic block, the gap shrinking as
+/// `volpath`'s spp grow; with the grown light both agree to ≤ 1.3 σ in every block).
+fn volumetric_caustic_variant(
+    shared: &std::path::Path,
+    dir: &std::path::Path,
+    sigma_t: &str,
+    sphere: bool,
+) -> std::path::PathBuf {
+    let src = std::fs::read_to_string(shared.join("scenes/volumetric-caustic/scene.xml"))
+        .expect("read volumetric-caustic");
+    let mut xml = src
+        .replace(
+            r#"<matrix value="-0.0025 -1.91069e-015 4.37114e-008 -0.005 -2.18557e-010 2.18557e-008 -0.5 1.98 0 -0.002 -8.74228e-011 -0.03 0 0 0 1"/>"#,
+            r#"<matrix value="-0.1 -7.64276e-014 4.37114e-008 -0.005 -8.74228e-009 8.74228e-007 -0.5 1.98 0 -0.08 -8.74228e-011 -0.03 0 0 0 1"/>"#,
+        )
+        .replace(
+            r#"<rgb name="radiance" value="541127, 381972, 127324"/>"#,
+            r#"<rgb name="radiance" value="338.204375, 238.7325, 79.5775"/>"#,
+        )
+        .replace(
+            r#"<float name="sigma_t" value="1"/>"#,
+            &format!(r#"<float name="sigma_t" value="{sigma_t}"/>"#),
+        );
+    if !sphere {
+        let a = xml
+            .find(r#"<shape type="sphere" id="GlassSphere">"#)
+            .expect("sphere");
+        let b = a + xml[a..].find("</shape>").expect("end of sphere") + "</shape>".len();
+        xml.replace_range(a..b, "");
+    }
+    assert!(
+        xml.contains("-0.1 -7.64276e-014") && xml.contains("338.204375"),
+        "volumetric-caustic changed: the light was not replaced"
     );
-    compare_with(&scene, "volpath", 256, 32, 4.5);
+    let p = dir.join("volumetric-caustic-big-light.xml");
+    std::fs::write(&p, xml).expect("write scene");
+    p
+}
+
+/// BDPT (all techniques, light tracing included) against `volpath` in fog with a glass sphere
+/// and a null fog boundary, on volumetric-caustic with the grown light (see
+/// [`volumetric_caustic_variant`]; the original light cannot be compared this way). 48², default
+/// depth; K = 4 seeds, k = 4.5 σ as in `compare_with`. Measured: worst block 1.29 σ with K = 6
+/// (bdpt 64 spp, volpath 512 spp); at 256 volpath spp one caustic block reached 4.0 σ, hence
+/// 512.
+#[test]
+fn bdpt_matches_volpath_in_fog_with_glass() {
+    let Some(shared) = shared_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = volumetric_caustic_variant(&shared, dir.path(), "1", true);
+    let scene = load(&p, &[("resx", "48"), ("resy", "48")]);
+    compare_with(&scene, "volpath", 512, 64, 4.5);
+}
+
+/// Light tracing alone at max_depth 2 in fog: the unweighted technique images of (0, 2) (the
+/// light seen directly) and (2, 1) (light point → one scattering in the fog or on a wall →
+/// lens) of `bdpt` sum to all light of depth ≤ 2 in this scene (no Dirac surfaces: the sphere is
+/// removed, the fog boundary is a null surface that makes no vertex), i.e. to `volpath` at
+/// max_depth 2. σ_t = 3, where issue 5 reported (2, 1) 18 % above next-event estimation; the
+/// light has `exterior` fog and the camera is outside it, behind the null boundary. 16 px blocks
+/// and image mean within k = 4.5 σ, σ² from the spread of K = 4 seeds of each.
+#[test]
+fn light_tracing_matches_volpath_at_depth_two_in_fog() {
+    use pathspace::integrators::bdpt::techniques::render_techniques;
+    let Some(shared) = shared_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = volumetric_caustic_variant(&shared, dir.path(), "3", false);
+    let scene = load(&p, &[("resx", "32"), ("resy", "32")]);
+    let (w, h) = (scene.film.width as usize, scene.film.height as usize);
+    let settings = BdptSettings {
+        max_depth: 2,
+        ..BdptSettings::default()
+    };
+    let vp = with_integrator(&scene, "volpath", &[("max_depth", "2")]);
+    let stats = |img: &[Rgb]| {
+        let mut v = block_means(img, w, h, 16);
+        v.push(block_means(img, w, h, w.max(h))[0]);
+        v
+    };
+    let mut ours = Vec::new();
+    let mut theirs = Vec::new();
+    for r in 0..4 {
+        let t = render_techniques(&scene, &settings, 64, 300 + r);
+        let direct = t
+            .films
+            .get(&(0, 2))
+            .expect("(0, 2) contributed")
+            .unweighted
+            .image();
+        let lt = t
+            .films
+            .get(&(2, 1))
+            .expect("(2, 1) contributed")
+            .unweighted
+            .image();
+        let sum: Vec<Rgb> = direct.iter().zip(&lt).map(|(a, b)| *a + *b).collect();
+        ours.push(stats(&sum));
+        theirs.push(stats(&image(&scene, &vp, 256, 400 + r, 2)));
+    }
+    let mut worst = 0.0f64;
+    for i in 0..ours[0].len() {
+        let (ma, va) = mean_and_var(&ours, i);
+        let (mb, vb) = mean_and_var(&theirs, i);
+        let z = (ma - mb).abs() / (va + vb).sqrt();
+        worst = worst.max(z);
+        println!("block {i}: (0,2)+(2,1) {ma} volpath {mb} ({z:.2} σ)");
+        assert!(
+            z <= 4.5,
+            "block {i}: (0,2)+(2,1) {ma} vs volpath {mb}, {z:.2} σ"
+        );
+    }
+    println!("worst {worst:.2} σ");
 }
 
 fn check_scenes(scenes: &[(&str, Vec<(&str, &str)>)]) {
@@ -162,13 +268,12 @@ fn stored_densities_equal_their_recomputation() {
     ]);
 }
 
-/// KNOWN FAILING (open in issue 5): on these scenes some stored contributions differ from
-/// f/p by up to 3 % (seen for t = 1 techniques). Part of it is the offset effect described in
-/// `bdpt::verify` (sharp glossy lobes in veach-bidir turn the small angle between the sampled
-/// direction and the direction between vertex positions into percent-level differences of
-/// f and p); whether all of it is, is not yet known.
+/// Glossy and glass scenes. The stored contributions of a few paths per thousand leaving a
+/// rough conductor at a grazing angle (cos ≈ 0.006–0.04) differ from f/p by 2–3 %: the
+/// ray-origin offset (≈ 10⁻⁴ m at these coordinates) changes such a cosine by that much; the
+/// check widens its tolerance by the first-order bound of this effect per path
+/// (`bdpt::verify::offset_bound`), which does not mask larger errors elsewhere.
 #[test]
-#[ignore]
 fn stored_densities_equal_their_recomputation_glass_scenes() {
     check_scenes(&[
         ("scenes/veach-bidir/scene.xml", vec![("res", "32")]),

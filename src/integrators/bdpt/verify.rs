@@ -5,7 +5,8 @@
 //!
 //! Checked: every vertex's density from either side (a_k, b_k; the lens vertex excepted, which
 //! no MIS ratio uses) and C*_{s,t}·p_{s,t} / (Russian-roulette factor) = f_j, each to a relative
-//! tolerance. Paths through heterogeneous media are not checked: their transmittance is a
+//! tolerance (widened per path by the bound on the ray-origin offset effect at grazing cosines,
+//! [`offset_bound`]). Paths through heterogeneous media are not checked: their transmittance is a
 //! random estimate and their distance densities a surrogate, so no deterministic reference
 //! exists.
 
@@ -26,6 +27,41 @@ pub const REL_TOL: f32 = 5e-3;
 fn close(a: f32, b: f32, tol: f32) -> bool {
     let m = a.abs().max(b.abs());
     m == 0.0 || (a - b).abs() <= tol * m || (a - b).abs() < 1e-30
+}
+
+/// First-order bound on the relative difference between a stored contribution and its
+/// recomputation that comes from ray-origin offsets alone. A subpath's throughput holds the
+/// cosine of the direction it sampled at a surface vertex x, from the offset origin o (within
+/// |o − x| of x, `geometry::offset`), towards the next vertex y; the recomputation takes the
+/// cosine of y − x. The two differ by at most |o − x|/|y − x| in absolute terms, which is
+/// percent-level relative to a grazing cosine (measured on veach-bidir: cos 0.006 at 0.73 m
+/// with |o − x| = 1.1·10⁻⁴ m made stored and recomputed f/p differ by 2.4 %, the cosine ratio
+/// 0.976). Summed over every surface vertex and both of its neighbours.
+fn offset_bound(path: &[Vertex]) -> f32 {
+    use crate::geometry::offset::spawn_origin;
+    let mut bound = 0.0f32;
+    for (k, v) in path.iter().enumerate() {
+        if !v.is_on_surface() {
+            continue;
+        }
+        for j in [k.wrapping_sub(1), k + 1] {
+            let Some(y) = path.get(j) else {
+                continue;
+            };
+            if y.infinite {
+                continue;
+            }
+            let d = y.p - v.p;
+            let dist = d.length();
+            let cos = v.ng.dot(d).abs() / dist;
+            if !(dist > 0.0) || !(cos > 0.0) {
+                continue;
+            }
+            let off = (spawn_origin(v.p, v.ng, d) - v.p).length();
+            bound += off / (dist * cos);
+        }
+    }
+    bound
 }
 
 /// Compares a technique's stored values with the recomputed ones. `path` runs from the light
@@ -90,8 +126,9 @@ pub fn check_technique(
     let f = contribution(scene, path, &mut rng);
     let p = d.technique(s);
     let expect = f / p * rr as f64;
+    let tol = REL_TOL + offset_bound(path);
     for c in 0..3 {
-        if !close(l[c], expect[c] as f32, REL_TOL) {
+        if !close(l[c], expect[c] as f32, tol) {
             return Err(format!(
                 "s={s} t={}: contribution channel {c}: stored {} recomputed f/p {} (f {}, p {p})",
                 n - s,
