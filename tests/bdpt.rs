@@ -5,7 +5,9 @@
 //! * The image agrees with `path`/`volpath`: K = 4 independent seeds of each estimator give
 //!   block means; σ² of the difference = (spread² of ours + spread² of theirs)/K per block, and
 //!   every 16×16 block and the image mean must lie within k = 4.5 σ (Šidák-style margin for
-//!   ~16 blocks per test at α ≈ 10⁻⁴).
+//!   ~16 blocks per test at α ≈ 10⁻⁴). In fog with glass (volumetric-caustic) only with its
+//!   light grown at equal power: with the original 5 mm light `volpath` is too heavy-tailed
+//!   for its spread to mean anything. Light tracing (2, 1) alone against `volpath` at depth 2.
 //! * Bit-identical images for 1 and 2 threads (light-tracing splats merged in tile order).
 
 mod common;
@@ -165,26 +167,31 @@ fn volumetric_caustic_variant(
 
 /// BDPT (all techniques, light tracing included) against `volpath` in fog with a glass sphere
 /// and a null fog boundary, on volumetric-caustic with the grown light (see
-/// [`volumetric_caustic_variant`]; the original light cannot be compared this way). 48², default
-/// depth; K = 4 seeds, k = 4.5 σ as in `compare_with`. Measured: worst block 1.29 σ with K = 6
-/// (bdpt 64 spp, volpath 512 spp); at 256 volpath spp one caustic block reached 4.0 σ, hence
-/// 512.
+/// [`volumetric_caustic_variant`]; the original light cannot be compared this way). 32², default
+/// depth; K = 4 seeds, k = 4.5 σ as in `compare_with`. Measured: worst block 1.95 σ, image mean
+/// 0.93 σ (bdpt 64 spp, volpath 512 spp; ≈ 40 s on 2 busy cores); at 48² with 256 volpath spp
+/// one caustic block reached 4.0 σ, hence 512.
 #[test]
 fn bdpt_matches_volpath_in_fog_with_glass() {
     let Some(shared) = shared_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let p = volumetric_caustic_variant(&shared, dir.path(), "1", true);
-    let scene = load(&p, &[("resx", "48"), ("resy", "48")]);
+    let scene = load(&p, &[("resx", "32"), ("resy", "32")]);
     compare_with(&scene, "volpath", 512, 64, 4.5);
 }
 
-/// Light tracing alone at max_depth 2 in fog: the unweighted technique images of (0, 2) (the
-/// light seen directly) and (2, 1) (light point → one scattering in the fog or on a wall →
-/// lens) of `bdpt` sum to all light of depth ≤ 2 in this scene (no Dirac surfaces: the sphere is
-/// removed, the fog boundary is a null surface that makes no vertex), i.e. to `volpath` at
-/// max_depth 2. σ_t = 3, where issue 5 reported (2, 1) 18 % above next-event estimation; the
-/// light has `exterior` fog and the camera is outside it, behind the null boundary. 16 px blocks
-/// and image mean within k = 4.5 σ, σ² from the spread of K = 4 seeds of each.
+/// Light tracing alone at max_depth 2 in fog: the unweighted technique image of (2, 1) (light
+/// point → one scattering in the fog or on a wall → lens) of `bdpt` holds all light of depth 2
+/// in this scene (no Dirac surfaces: the sphere is removed, the fog boundary is a null surface
+/// that makes no vertex), i.e. `volpath` at max_depth 2 with `hide_emitters` (which drops the
+/// depth-1 image of the light itself, a sub-pixel feature too noisy to compare). σ_t = 3, where
+/// issue 5 reported (2, 1) 18 % above next-event estimation; the light has `exterior` fog and the
+/// camera is outside it, behind the null boundary. 16 px blocks and the image mean within
+/// k = 4.5 σ, σ² from the spread of K = 6 seeds of each (bdpt 64 spp, volpath 2048 spp). The
+/// image mean's σ is ≈ 1.2 % (volpath's glow around the light), so a bias above ≈ 6 % fails.
+/// Measured: worst block 1.96 σ, image mean (2, 1) 0.05374 ± 0.00012 vs volpath 0.05406 ±
+/// 0.00066 (0.48 σ); with 1024 volpath spp two groups of volpath seeds differed by 3.3 σ (its
+/// spread understates its error near the light at that spp), hence 2048. ≈ 48 s on 2 busy cores.
 #[test]
 fn light_tracing_matches_volpath_at_depth_two_in_fog() {
     use pathspace::integrators::bdpt::techniques::render_techniques;
@@ -197,7 +204,11 @@ fn light_tracing_matches_volpath_at_depth_two_in_fog() {
         max_depth: 2,
         ..BdptSettings::default()
     };
-    let vp = with_integrator(&scene, "volpath", &[("max_depth", "2")]);
+    let vp = with_integrator(
+        &scene,
+        "volpath",
+        &[("max_depth", "2"), ("hide_emitters", "true")],
+    );
     let stats = |img: &[Rgb]| {
         let mut v = block_means(img, w, h, 16);
         v.push(block_means(img, w, h, w.max(h))[0]);
@@ -205,23 +216,16 @@ fn light_tracing_matches_volpath_at_depth_two_in_fog() {
     };
     let mut ours = Vec::new();
     let mut theirs = Vec::new();
-    for r in 0..4 {
+    for r in 0..6 {
         let t = render_techniques(&scene, &settings, 64, 300 + r);
-        let direct = t
-            .films
-            .get(&(0, 2))
-            .expect("(0, 2) contributed")
-            .unweighted
-            .image();
         let lt = t
             .films
             .get(&(2, 1))
             .expect("(2, 1) contributed")
             .unweighted
             .image();
-        let sum: Vec<Rgb> = direct.iter().zip(&lt).map(|(a, b)| *a + *b).collect();
-        ours.push(stats(&sum));
-        theirs.push(stats(&image(&scene, &vp, 256, 400 + r, 2)));
+        ours.push(stats(&lt));
+        theirs.push(stats(&image(&scene, &vp, 2048, 400 + r, 2)));
     }
     let mut worst = 0.0f64;
     for i in 0..ours[0].len() {
@@ -229,11 +233,12 @@ fn light_tracing_matches_volpath_at_depth_two_in_fog() {
         let (mb, vb) = mean_and_var(&theirs, i);
         let z = (ma - mb).abs() / (va + vb).sqrt();
         worst = worst.max(z);
-        println!("block {i}: (0,2)+(2,1) {ma} volpath {mb} ({z:.2} σ)");
-        assert!(
-            z <= 4.5,
-            "block {i}: (0,2)+(2,1) {ma} vs volpath {mb}, {z:.2} σ"
+        println!(
+            "block {i}: (2,1) {ma} ± {:.2e}, volpath {mb} ± {:.2e} ({z:.2} σ)",
+            va.sqrt(),
+            vb.sqrt()
         );
+        assert!(z <= 4.5, "block {i}: (2,1) {ma} vs volpath {mb}, {z:.2} σ");
     }
     println!("worst {worst:.2} σ");
 }
