@@ -21,13 +21,13 @@
 //! the (offset) light point itself, so offsets cannot accumulate.
 //!
 //! Tests:
-//! * [`null_box_keeps_grazing_next_event_estimation`]: `tests/data/null-box-grazing-nee.xml`,
+//! * `null_box_keeps_grazing_next_event_estimation`: `tests/data/null-box-grazing-nee.xml`,
 //!   one pixel of the back wall lit through the null cube's grazing top face, against the
 //!   closed form (ρ/π)·∫ Le cos θ cos θ' / r² dA (midpoint quadrature over the light, averaged
 //!   over the pixel's footprint). Mitsuba 3.9.1 renders R = 4.21·10⁻⁴ ± 0.07·10⁻⁴ there
 //!   (8 × 65536 spp), the closed form is 0.074887; pathspace at 10⁶ spp gave
 //!   0.074883 ± 0.000026.
-//! * [`cornell_fog_with_null_light_matches_mitsuba3`]: the same room with fog, glass sphere
+//! * `cornell_fog_with_null_light_matches_mitsuba3`: the same room with fog, glass sphere
 //!   and mirror block, but the light's BSDF `null` (`tests/data/cornell-fog-null-light.xml`),
 //!   where Mitsuba's error is harmless (the overshooting segment passes the light and ends
 //!   before the ceiling 5 mm above), against a committed Mitsuba 3.9.1 reference at 32².
@@ -192,7 +192,7 @@ fn cornell_fog_with_null_light_matches_mitsuba3() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// Samples per pixel of our render in [`cornell_fog_with_null_light_matches_mitsuba3`].
+/// Samples per pixel of our render in `cornell_fog_with_null_light_matches_mitsuba3`.
 const SPP: u32 = 2048;
 /// Image mean, 3 channels: Šidák at 1 % family-wise needs 2.93.
 const K_MEAN: f32 = 4.0;
