@@ -9,16 +9,21 @@
 //! surface it continues with `si.spawn_ray(d)` and `maxt = maxt₀ − Σ t`. `spawn_ray` moves the
 //! origin off the surface by δ = (1 + max|p|)·RayEpsilon ≈ 1.8·10⁻⁴ along the *normal*, which
 //! advances the ray by δ/|cos θ| along its direction; Σ t does not know that. When a null
-//! surface is crossed at |cos θ| < δ / (ShadowEpsilon·dist) (≈ 0.2 for dist ≈ 1), the last
-//! segment reaches the light's own surface, whose BSDF (here black `diffuse`) has null
-//! transmission 0, and the light is taken as occluded. In cornell-fog every shadow ray to the
-//! light leaves the fog cube through its top face (y = 0.99, 5 mm below the light), most of
-//! them at grazing angles from the walls and from the fog far from the light. Measured with
-//! Mitsuba 3.9.1 `llvm_ad_rgb` at 32², image means (σ from 16 seeds): with no fog, a null cube
-//! in the room darkens the image from 0.12121 ± 0.00012 (no cube) to 0.11973 ± 0.00012 at
-//! `max_depth` 2; the back wall just below the cube's top edge loses 41 % of its direct light.
-//! Pathspace renders 0.12146 and 0.12143 (± 0.00026, 2 × 1024 spp). Pathspace's shadow rays aim every segment at
-//! the (offset) light point itself, so offsets cannot accumulate.
+//! surface is crossed at |cos θ| < δ / (ShadowEpsilon·dist), the last segment reaches the
+//! light's own surface, whose BSDF (here black `diffuse`) has null transmission 0, and the
+//! light is taken as occluded. In cornell-fog every shadow ray to the light leaves the fog
+//! cube through its horizontal top face (y = 0.99, 5 mm below the light), where
+//! dist·|cos θ| is the ray's rise 0.995 − y₀: every shadow ray that starts less than
+//! δ/ShadowEpsilon ≈ 0.19 below the light (fog and walls at y₀ ≳ 0.8, the brightest fog) is
+//! lost. Measured with Mitsuba 3.9.1 `llvm_ad_rgb` at 32², image means (σ from 8 seeds of
+//! 1024 spp): with no fog, a null cube in the room darkens the image from 0.12121 ± 0.00012
+//! (no cube) to 0.11973 ± 0.00012 at `max_depth` 2, the top of the back wall by ≈ 10 % and the
+//! upper corners by up to 96 %; with the cube scaled 0.9 and a light of 1/100 the area (100×
+//! the radiance), back-wall points at y = 0.82 … 0.88 keep 3 % of their direct light (at
+//! y = 0.80 the rise 0.195 is enough; from y = 0.89 up the shadow ray passes above the cube
+//! and nothing is lost).
+//! Pathspace renders 0.12146 and 0.12143 (± 0.00026, 2 × 1024 spp): its shadow rays aim every
+//! segment at the (offset) light point itself, so offsets cannot accumulate.
 //!
 //! Tests:
 //! * `null_box_keeps_grazing_next_event_estimation`: `tests/data/null-box-grazing-nee.xml`,
