@@ -235,3 +235,7 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "importance_tests.rs"]
+mod ported_tests;

@@ -89,6 +89,10 @@ impl Emitter {
                 let ng = s.ng.normalize_or_zero();
                 let n = if ng.dot(s.ns) >= 0.0 { ng } else { -ng };
                 let local = sample_cosine_hemisphere(u_dir);
+                // On the rim of the disk the cosine (and the density) is zero: no ray.
+                if !(local.z > 0.0) {
+                    return None;
+                }
                 let d = Frame::from_normal(n).to_world(local).normalize_or_zero();
                 Some(EmissionSample {
                     p: s.p,
@@ -120,7 +124,10 @@ impl Emitter {
                     ng: Vec3::ZERO,
                     uv: Vec2::ZERO,
                     d,
-                    le: s.intensity * s.falloff(local),
+                    // Evaluated at the returned world direction, exactly as `intensity(d)`
+                    // (what connections use): the falloff's slope near the cone's edge turns
+                    // the local ↔ world round-off into a relative error of ~1e-5 otherwise.
+                    le: self.intensity(d),
                     pdf_pos: 1.0,
                     pdf_dir: pdf_uniform_cone(local, s.cos_cutoff),
                 })
@@ -154,8 +161,9 @@ impl Emitter {
     }
 
     /// Densities (position, direction) with which [`sample_le`](Self::sample_le) produces the
-    /// ray leaving `p` (normal `ng` on the emitting side for area lights) in unit direction `d`.
-    /// Delta parts report 1, as `sample_le` does.
+    /// ray leaving `p` (normal `ng` on the emitting side for area lights: the geometric normal
+    /// turned to the shading normal's side, as `EmissionSample::ng`) in unit direction `d`;
+    /// the direction density is zero behind `ng`. Delta parts report 1, as `sample_le` does.
     pub fn pdf_le(
         &self,
         shapes: &[Shape],
@@ -166,8 +174,10 @@ impl Emitter {
     ) -> (f32, f32) {
         match self {
             Emitter::Area(a) => {
+                // One-sided: `sample_le` never emits behind the emitting-side normal, so the
+                // density there is zero (two-sided, it integrated to 2 over the sphere).
                 let area = shapes[a.shape as usize].area();
-                (1.0 / area, ng.dot(d).abs() * FRAC_1_PI)
+                (1.0 / area, ng.dot(d).max(0.0) * FRAC_1_PI)
             }
             Emitter::Point(_) => (1.0, pdf_uniform_sphere(d)),
             Emitter::Spot(s) => {

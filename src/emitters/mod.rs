@@ -180,4 +180,6 @@ impl Emitter {
 }
 
 #[cfg(test)]
+mod emission_tests;
+#[cfg(test)]
 mod tests;
