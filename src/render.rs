@@ -88,6 +88,30 @@ pub struct RenderStats {
     pub error: Option<String>,
 }
 
+impl RenderStats {
+    /// The statistics of a finished MLT render over `area` pixels (its "samples" are
+    /// mutations; spp = mutations per pixel).
+    pub fn of_mlt(m: crate::integrators::pssmlt::MltStats, area: u64) -> RenderStats {
+        let mpp = (m.mutations / area.max(1)).min(u32::MAX as u64) as u32;
+        RenderStats {
+            seconds: m.seconds,
+            spp_min: mpp,
+            spp_max: mpp,
+            samples: m.mutations,
+            rays: m.rays,
+            shadow_rays: m.shadow_rays,
+            samples_per_second: m.mutations_per_second,
+            rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
+            invalid_samples: m.non_finite_proposals,
+            partial: m.partial,
+            threads: m.threads,
+            mlt: Some(m),
+            error: None,
+            ..RenderStats::default()
+        }
+    }
+}
+
 struct Tile {
     x0: u32,
     y0: u32,
@@ -496,23 +520,7 @@ fn render_mlt_observed(
     };
     match crate::integrators::pssmlt::render_mlt(scene, settings, opts, cancel, &report) {
         Ok((film, m)) => {
-            let mpp = m.mutations / area.max(1);
-            let stats = RenderStats {
-                seconds: m.seconds,
-                spp_min: mpp.min(u32::MAX as u64) as u32,
-                spp_max: mpp.min(u32::MAX as u64) as u32,
-                samples: m.mutations,
-                rays: m.rays,
-                shadow_rays: m.shadow_rays,
-                samples_per_second: m.mutations_per_second,
-                rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
-                invalid_samples: m.non_finite_proposals,
-                partial: m.partial,
-                threads: m.threads,
-                mlt: Some(m),
-                error: None,
-                ..RenderStats::default()
-            };
+            let stats = RenderStats::of_mlt(m, area);
             on_pass(&film, stats.spp_min, stats.seconds);
             (film, stats)
         }

@@ -120,7 +120,6 @@ pub(crate) fn resolve_integrator(
     scene: &pathspace::scene::Scene,
     name: Option<&str>,
 ) -> Result<Integrator, String> {
-    let mut spec = scene.integrator.clone();
     let auto;
     let name = match name {
         Some("auto") => {
@@ -129,6 +128,16 @@ pub(crate) fn resolve_integrator(
         }
         n => n,
     };
+    Integrator::from_spec(&override_spec(scene, name)).map_err(|e| e.to_string())
+}
+
+/// The scene's integrator spec, renamed to `name` if given: a different integrator does not
+/// inherit the scene's parameters that it does not know (bdpt has no hide_emitters).
+fn override_spec(
+    scene: &pathspace::scene::Scene,
+    name: Option<&str>,
+) -> pathspace::integrators::IntegratorSpec {
+    let mut spec = scene.integrator.clone();
     if let Some(name) = name {
         if name != spec.name {
             spec.name = name.to_string();
@@ -140,7 +149,7 @@ pub(crate) fn resolve_integrator(
             spec.params.retain(|k, _| keep.contains(&k.as_str()));
         }
     }
-    Integrator::from_spec(&spec).map_err(|e| e.to_string())
+    spec
 }
 
 pub(crate) fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, String> {
@@ -171,34 +180,23 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     let effects = Effects::of(&scene);
     let analysis_seconds = t_analysis.elapsed().as_secs_f64();
     let auto = decisions::choose_integrator(&effects);
-    let mut spec = scene.integrator.clone();
     let (requested, integrator_from) = match args.integrator.as_deref() {
         Some("auto") => (Some(auto.name), "auto"),
         Some(name) => (Some(name), "flag"),
         None => (None, "scene"),
     };
-    if let Some(name) = requested {
-        if name != spec.name {
-            // A different integrator does not inherit the scene's parameters that it does not
-            // know (bdpt has no hide_emitters).
-            spec.name = name.to_string();
-            let keep: &[&str] = if name == "bdpt" {
-                &["max_depth", "rr_depth"]
-            } else {
-                &["max_depth", "rr_depth", "hide_emitters"]
-            };
-            if integrator_from == "auto"
-                && name == "bdpt"
-                && spec
-                    .params
-                    .get("hide_emitters")
-                    .is_some_and(|v| v == "true")
-            {
-                eprintln!("warning: --integrator auto chose bdpt, which has no hide_emitters");
-            }
-            spec.params.retain(|k, _| keep.contains(&k.as_str()));
-        }
+    if integrator_from == "auto"
+        && requested == Some("bdpt")
+        && scene.integrator.name != "bdpt"
+        && scene
+            .integrator
+            .params
+            .get("hide_emitters")
+            .is_some_and(|v| v == "true")
+    {
+        eprintln!("warning: --integrator auto chose bdpt, which has no hide_emitters");
     }
+    let spec = override_spec(&scene, requested);
     let mut integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
     let loop_choice =
         decisions::apply_media_loop(&mut integrator, &effects.media, args.force_media_code);
@@ -399,24 +397,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
                     m.non_finite_proposals
                 );
             }
-            let mpp = (m.mutations / area.max(1)).min(u32::MAX as u64) as u32;
-            let stats = RenderStats {
-                seconds: m.seconds,
-                spp_min: mpp,
-                spp_max: mpp,
-                samples: m.mutations,
-                rays: m.rays,
-                shadow_rays: m.shadow_rays,
-                samples_per_second: m.mutations_per_second,
-                rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
-                invalid_samples: m.non_finite_proposals,
-                partial: m.partial,
-                threads: m.threads,
-                mlt: Some(m),
-                error: None,
-                ..RenderStats::default()
-            };
-            (film, stats)
+            (film, RenderStats::of_mlt(m, area))
         }
         _ => render(&scene, &integrator, &opts, &cancel, &progress),
     };
