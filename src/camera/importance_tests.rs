@@ -17,17 +17,11 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use std::f32::consts::PI;
 
-/// Mitsuba's `look_at` (camera +z towards the target, +x = up × dir).
+/// Mitsuba's look-at matrix, from the loader (the one definition of the convention).
 fn look_at(origin: Vec3, target: Vec3, up: Vec3) -> Mat4 {
-    let dir = (target - origin).normalize();
-    let left = up.normalize().cross(dir).normalize();
-    let new_up = dir.cross(left);
-    Mat4::from_cols(
-        left.extend(0.0),
-        new_up.extend(0.0),
-        dir.extend(0.0),
-        origin.extend(1.0),
-    )
+    crate::loader::xml::transform::look_at(origin.as_dvec3(), target.as_dvec3(), up.as_dvec3())
+        .expect("a non-degenerate look-at")
+        .as_mat4()
 }
 
 fn camera(fov: f32, axis: FovAxis, w: u32, h: u32, aperture: f32) -> PerspectiveCamera {
