@@ -1,0 +1,102 @@
+//! The state of a path-space Markov chain: a complete path x̄ = x_0 … x_{n−1} (light end first,
+//! camera last, as in [`crate::path`]) with its measurement contribution f_j(x̄) and the film
+//! position it lands on (Veach 1997 §11.2: the chain runs over all pixels at once, and each
+//! state is splatted at its own film position).
+//!
+//! `f` is [`crate::path::measure::contribution`]: full-film importance W_e, geometric cosines in
+//! G, shading-normal corrections in the scattering factors, Dirac vertices by their
+//! coefficients. It is deterministic except through heterogeneous media, where the
+//! transmittance is a ratio-tracking estimate drawn from the sampler (a pseudo-marginal chain:
+//! the estimate is kept with the state, not recomputed).
+
+use crate::math::Rgb;
+use crate::path::measure::contribution;
+use crate::path::vertex::{Vertex, VertexKind};
+use crate::samplers::Sampler;
+use crate::scene::Scene;
+use glam::Vec2;
+
+/// A complete path with its contribution.
+#[derive(Clone, Debug)]
+pub struct MltPath {
+    /// x_0 = the light end (a `Light` vertex, or the emitting surface / infinity vertex an
+    /// `s = 0` path hit) … x_{n−1} = the `Camera` vertex.
+    pub vertices: Vec<Vertex>,
+    /// f_j(x̄) with full-film importance (RGB).
+    pub f: Rgb,
+    /// Film position (pixels of the full film) of the camera ray x_{n−1} → x_{n−2}.
+    pub raster: Vec2,
+}
+
+impl MltPath {
+    /// The path of technique (s, t) on the given subpaths (`light` from the emitter,
+    /// `camera` from the lens, as [`crate::path::walk`] samples them): `light[..s]` followed
+    /// by `camera[..t]` reversed, evaluated with [`MltPath::evaluate`]. None when t = 0, the
+    /// ends are not a light and the camera, a connection vertex is Dirac, or f is zero (the
+    /// connection is occluded, or the path carries no light).
+    pub fn from_subpaths(
+        scene: &Scene,
+        light: &[Vertex],
+        camera: &[Vertex],
+        s: usize,
+        t: usize,
+        sampler: &mut impl Sampler,
+    ) -> Option<MltPath> {
+        if t == 0 || t > camera.len() || s > light.len() || s + t < 2 {
+            return None;
+        }
+        if (s > 0 && light[s - 1].delta && light[s - 1].kind != VertexKind::Light)
+            || (s > 0 && camera[t - 1].delta)
+        {
+            return None;
+        }
+        let mut vertices: Vec<Vertex> = light[..s].to_vec();
+        vertices.extend(camera[..t].iter().rev().copied());
+        let mut p = MltPath {
+            vertices,
+            f: Rgb::ZERO,
+            raster: Vec2::ZERO,
+        };
+        p.evaluate(scene, sampler).then_some(p)
+    }
+
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.vertices.len()
+    }
+
+    /// True for the empty path.
+    pub fn is_empty(&self) -> bool {
+        self.vertices.is_empty()
+    }
+
+    /// Number of segments (Mitsuba's path "depth" counts these).
+    pub fn segments(&self) -> usize {
+        self.vertices.len().saturating_sub(1)
+    }
+
+    /// Recomputes `f` and `raster` from the vertices. Returns false (and sets f = 0) when the
+    /// path is not a light-to-camera path, lands off the film, or f is zero or not finite.
+    pub fn evaluate(&mut self, scene: &Scene, sampler: &mut impl Sampler) -> bool {
+        self.f = Rgb::ZERO;
+        let n = self.vertices.len();
+        if n < 2 || self.vertices[n - 1].kind != VertexKind::Camera {
+            return false;
+        }
+        let cam = &self.vertices[n - 1];
+        let Some(d) = cam.direction_to(&self.vertices[n - 2]) else {
+            return false;
+        };
+        let Some(raster) = scene.camera.raster_of(cam.p, d) else {
+            return false;
+        };
+        self.raster = raster;
+        let f = contribution(scene, &self.vertices, sampler);
+        let f = Rgb::new(f.x as f32, f.y as f32, f.z as f32);
+        if !f.is_finite() || f.min_element() < 0.0 || f == Rgb::ZERO {
+            return false;
+        }
+        self.f = f;
+        true
+    }
+}
