@@ -222,3 +222,37 @@ fn obj_with_an_index_out_of_range_is_refused() {
         .to_string();
     assert!(e.contains("tri.obj") && e.contains("bad.xml:4:"), "{e}");
 }
+
+/// Mitsuba 3 refuses scale (and shear) in a perspective camera's to_world, accepting a mirror
+/// flip; so do we (a singular or scaled camera frame would silently render a wrong image).
+#[test]
+fn a_scaled_camera_transform_is_refused_a_mirrored_one_is_not() {
+    let with = |t: &str| {
+        format!(
+            r#"<scene version="3.0.0">
+    <sensor type="perspective">
+        <transform name="to_world">{t}</transform>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+    <shape type="sphere"><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>
+</scene>"#
+        )
+    };
+    for bad in [
+        r#"<scale value="0"/>"#,
+        r#"<scale x="1.0005"/>"#,
+        r#"<scale value="2"/><translate x="1"/>"#,
+        r#"<matrix value="1 0.1 0 0  0 1 0 0  0 0 1 0  0 0 0 1"/>"#,
+    ] {
+        assert_names(&load_err(&with(bad)), 3, "scale factors");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("ok.xml");
+    for good in [
+        r#"<scale x="-1"/>"#,
+        r#"<scale x="1.0004"/>"#,
+        r#"<lookat origin="1,2,3" target="0,0,0" up="0,1,0"/>"#,
+    ] {
+        std::fs::write(&p, with(good)).unwrap();
+        load_scene(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{good}: {e}"));
+    }
+}

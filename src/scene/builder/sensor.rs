@@ -16,6 +16,28 @@ impl<'a> Builder<'a> {
             )));
         }
         let to_world = node.transform("to_world")?;
+        // Mitsuba's projective cameras refuse scale (and shear) in to_world: the camera frame
+        // must be orthonormal (a mirror flip is allowed), else the film mapping and W_e, which
+        // assume unit axes, would silently be wrong. Same tolerance as Mitsuba's `has_scale`.
+        let axes = [
+            to_world.x_axis.truncate(),
+            to_world.y_axis.truncate(),
+            to_world.z_axis.truncate(),
+        ];
+        for i in 0..3 {
+            for j in i..3 {
+                let dot = axes[i].dot(axes[j]);
+                let want = if i == j { 1.0 } else { 0.0 };
+                if !((dot - want).abs() <= 1e-3) {
+                    return Err(LoadError::at(
+                        node.prop_loc("to_world"),
+                        "scale factors in the camera-to-world transformation are not allowed \
+                         (as in Mitsuba 3): the sensor's to_world must be a rotation and \
+                         translation, optionally with a mirror flip",
+                    ));
+                }
+            }
+        }
         // Mitsuba's `parse_fov`: either `fov` (with `fov_axis`, default x) or `focal_length`
         // (35 mm-equivalent, "<x>mm", default "50mm"), which means a diagonal field of view of
         // 2·atan(√(36² + 24²) / (2·f)).
