@@ -256,3 +256,50 @@ fn a_scaled_camera_transform_is_refused_a_mirrored_one_is_not() {
         load_scene(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{good}: {e}"));
     }
 }
+
+/// Objects declared at scene level and never referenced are still instantiated by Mitsuba 3,
+/// so their errors (a missing file, a bad value) are errors here too.
+#[test]
+fn unreferenced_scene_level_objects_are_still_checked() {
+    assert_names(
+        &load_err(&scene_with(
+            r#"<medium type="heterogeneous" id="fog"><volume name="sigma_t" type="gridvolume"><string name="filename" value="missing.vol"/></volume></medium>"#,
+            "",
+        )),
+        4,
+        "not found",
+    );
+    assert_names(
+        &load_err(&scene_with(
+            r#"<bsdf type="dielectric" id="glass"><float name="int_ior" value="-2"/></bsdf>"#,
+            "",
+        )),
+        4,
+        "int_ior",
+    );
+    assert_names(
+        &load_err(&scene_with(
+            r#"<texture type="bitmap" id="tex"><string name="filename" value="missing.png"/></texture>"#,
+            "",
+        )),
+        4,
+        "not found",
+    );
+}
+
+/// An unused medium is checked but does not make the scene a scene with media.
+#[test]
+fn an_unreferenced_medium_does_not_count_as_media() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("ok.xml");
+    std::fs::write(
+        &p,
+        scene_with(
+            r#"<medium type="homogeneous" id="fog"><rgb name="sigma_t" value="1"/></medium>"#,
+            "",
+        ),
+    )
+    .unwrap();
+    let scene = load_scene(&p, &LoadOptions::default()).unwrap();
+    assert!(!scene.has_media());
+}

@@ -175,10 +175,25 @@ impl<'a> Builder<'a> {
         // Validate now, so an unknown integrator or parameter is reported at load time with
         // its line (the CLI may still override the integrator later).
         crate::integrators::Integrator::from_spec(&integrator)?;
-        // Scene-level BSDFs and textures that nothing referenced are legal in Mitsuba.
+        // Scene-level BSDFs, textures and media that nothing referenced are legal, but Mitsuba
+        // still instantiates them, so a bad parameter or a missing file in one is an error
+        // there: build each once to report it, and keep none (an unused medium must not make
+        // the scene count as having media).
         for child in root.children() {
-            if matches!(child.tag, Tag::Bsdf | Tag::Texture) {
-                let _ = child;
+            match child.tag {
+                Tag::Bsdf if !self.bsdf_ids.contains_key(&(child as *const Node as usize)) => {
+                    self.bsdf(child)?;
+                }
+                Tag::Texture if !self.textures.contains_key(&(child as *const Node as usize)) => {
+                    self.texture_node(child)?;
+                }
+                Tag::Medium => {
+                    let key = child.id.as_ref().map(|id| format!("id:{id}"));
+                    if key.is_none_or(|k| !self.medium_ids.contains_key(&k)) {
+                        self.medium(child)?;
+                    }
+                }
+                _ => {}
             }
         }
         root.finish()?;
