@@ -7,8 +7,7 @@
 //! 1. a delta light whose light meets only specular surfaces first (reachable only through
 //!    specular chains: unidirectional sampling never finds it) → `bdpt`;
 //! 2. caustics through glass (light meets a refractive surface first), or an area/environment
-//!    emitter reachable only through specular chains → `bdpt` without media; with media →
-//!    `volpath`, because `bdpt` has an open bias on glass in participating media
+//!    emitter reachable only through specular chains → `bdpt`, with or without media
 //!    ([`BDPT_TRUSTED_WITH_MEDIA`]);
 //! 3. media → `volpath`;
 //! 4. otherwise → `path` (Mitsuba's `path` ignores media, so it is chosen only without them).
@@ -26,9 +25,12 @@ use crate::integrators::volpath::settings::MediaLoop;
 use crate::integrators::Integrator;
 use serde::Serialize;
 
-/// False while `bdpt` disagrees with `volpath` on scenes with glass in fog (the `#[ignore]`d
-/// tests of `tests/bdpt.rs`, README "known defect"); flip when they pass.
-pub const BDPT_TRUSTED_WITH_MEDIA: bool = false;
+/// Whether `bdpt` may be chosen for scenes with media. True since `bdpt` agrees with `volpath` on
+/// glass in fog: `tests/bdpt.rs` `bdpt_matches_volpath_in_fog_with_glass` (volumetric-caustic
+/// with a grown light, whole image and blocks within k·σ) and
+/// `light_tracing_matches_volpath_at_depth_two_in_fog` run in CI; the bias once suspected there
+/// was not found (session 3). Set to false to route such scenes to `volpath` again.
+pub const BDPT_TRUSTED_WITH_MEDIA: bool = true;
 
 /// An estimator picked for the scene, and why.
 #[derive(Clone, Debug, PartialEq, Serialize)]
