@@ -173,3 +173,134 @@ fn mlt_integrators_write_their_statistics() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.xml:2:") && err.contains("p_big"), "{err}");
 }
+
+/// `--techniques DIR` (bdpt): one unweighted and one MIS-weighted image per (s, t) with
+/// s + t − 1 ≤ max_depth (t ≥ 1, not (1, 1)), and the weighted images sum to the rendered image
+/// (same seed and spp). cornell-glass at 24², max_depth 5, 4 spp: a glass sphere, a mirror block
+/// and a small area light, so s = 0, s = 1, inner connections and light tracing all contribute.
+/// The sum differs from the image only by float rounding: every contribution is non-negative,
+/// each pixel sums ≤ 20 techniques, each rounded to f32 once in the tracer's running sum and once
+/// in its EXR, so |Σ − image| ≤ 2·20·2⁻²⁴·image ≈ 2.4·10⁻⁶·image; the test allows 10⁻⁵·image
+/// (plus 10⁻⁶·max pixel for pixels near zero). A technique forgotten in the sum, a weight not
+/// applied or a splat misplaced moves pixels by far more.
+#[test]
+fn techniques_writes_per_technique_images_that_sum_to_the_bdpt_image() {
+    use pathspace::film::output::read_exr;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.exr");
+    let tdir = dir.path().join("tech");
+    let st = Command::new(BIN)
+        .args([
+            "render",
+            scene().to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--integrator",
+            "bdpt",
+            "--spp",
+            "4",
+            "-D",
+            "res=24",
+            "-D",
+            "max_depth=5",
+            "--seed",
+            "3",
+            "--quiet",
+            "--techniques",
+        ])
+        .arg(&tdir)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let (w, h, img) = read_exr(&out).unwrap();
+    assert_eq!((w, h), (24, 24));
+    let mut expected = Vec::new();
+    for len in 1..=5u32 {
+        for s in 0..=len {
+            let t = len + 1 - s;
+            if (s, t) != (1, 1) {
+                expected.push(format!("s{s}_t{t}"));
+            }
+        }
+    }
+    let mut names: Vec<String> = std::fs::read_dir(&tdir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let mut want: Vec<String> = expected
+        .iter()
+        .flat_map(|n| [format!("{n}_unweighted.exr"), format!("{n}_weighted.exr")])
+        .collect();
+    want.sort();
+    assert_eq!(names, want, "technique files");
+    let mut sum = vec![[0.0f64; 3]; img.len()];
+    let mut contributing = 0;
+    for n in &expected {
+        let (tw, th, wimg) = read_exr(&tdir.join(format!("{n}_weighted.exr"))).unwrap();
+        assert_eq!((tw, th), (w, h));
+        let (_, _, uimg) = read_exr(&tdir.join(format!("{n}_unweighted.exr"))).unwrap();
+        if wimg.iter().any(|p| p.max_element() > 0.0) {
+            contributing += 1;
+            assert!(
+                uimg.iter().any(|p| p.max_element() > 0.0),
+                "{n}: weighted but no unweighted contribution"
+            );
+        }
+        for (acc, p) in sum.iter_mut().zip(&wimg) {
+            for c in 0..3 {
+                acc[c] += p[c] as f64;
+            }
+        }
+    }
+    // s = 0, 1, inner and t = 1 techniques of every length: most of the 19 contribute.
+    assert!(
+        contributing >= 15,
+        "only {contributing} techniques contributed"
+    );
+    let peak = img.iter().map(|p| p.max_element()).fold(0.0f32, f32::max) as f64;
+    assert!(peak > 0.0);
+    let mut worst = 0.0f64;
+    for (i, (acc, p)) in sum.iter().zip(&img).enumerate() {
+        for c in 0..3 {
+            let d = (acc[c] - p[c] as f64).abs();
+            let tol = 1e-5 * (p[c] as f64) + 1e-6 * peak;
+            worst = worst.max(d / tol);
+            assert!(
+                d <= tol,
+                "pixel {i} channel {c}: weighted sum {} vs image {}",
+                acc[c],
+                p[c]
+            );
+        }
+    }
+    println!("{contributing} techniques contributed; worst |Σ − image| / tolerance {worst:.3}");
+}
+
+#[test]
+fn techniques_is_refused_for_other_integrators() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .args([
+            "render",
+            scene().to_str().unwrap(),
+            "-o",
+            dir.path().join("o.exr").to_str().unwrap(),
+            "--spp",
+            "1",
+            "-D",
+            "res=8",
+            "--quiet",
+            "--techniques",
+        ])
+        .arg(dir.path().join("tech"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--techniques") && err.contains("'path'"),
+        "{err}"
+    );
+    assert!(!dir.path().join("o.exr").exists() && !dir.path().join("tech").exists());
+}

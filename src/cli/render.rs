@@ -6,8 +6,11 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathspace::analysis::{decisions, Effects};
 use pathspace::film::output::{write_exr, write_png};
+use pathspace::integrators::bdpt::settings::BdptSettings;
+use pathspace::integrators::bdpt::techniques::{render_techniques, technique_list};
 use pathspace::integrators::pssmlt::{render_mlt, MltProgress};
 use pathspace::integrators::Integrator;
+use pathspace::math::Rgb;
 use pathspace::render::{render, Budget, RenderOptions, RenderStats};
 use pathspace::scene::builder::limits::parse_memory_size;
 use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
@@ -58,6 +61,13 @@ pub struct RenderArgs {
     /// Also write the variance of each pixel's mean as <output>.var.exr.
     #[arg(long)]
     pub variance: bool,
+    /// bdpt only: also write one image per (s, t) technique to DIR, unweighted
+    /// (DIR/s<s>_t<t>_unweighted.exr) and MIS-weighted (DIR/s<s>_t<t>_weighted.exr), rendered
+    /// with the same seed and spp as the image (the weighted ones sum to it). With a finite
+    /// max_depth every technique of length s + t − 1 ≤ max_depth is written (zero if it never
+    /// contributed); unbounded, every length up to the longest that contributed.
+    #[arg(long, value_name = "DIR")]
+    pub techniques: Option<PathBuf>,
     /// No progress output.
     #[arg(short, long)]
     pub quiet: bool,
@@ -212,6 +222,17 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         (Some(n), _) => Budget::Spp(n),
         (None, None) => Budget::Spp(scene.spp),
     };
+    if args.techniques.is_some() {
+        if !matches!(integrator, Integrator::Bdpt(_)) {
+            return Err(format!(
+                "--techniques writes bdpt's per-technique images; the integrator is '{}' (use --integrator bdpt)",
+                integrator.name()
+            ));
+        }
+        if matches!(budget, Budget::Time(_)) {
+            return Err("--techniques needs a sample count (--spp), not --time".into());
+        }
+    }
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = args
             .scene
@@ -430,6 +451,13 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     if !args.quiet {
         print_summary(&stats, &output);
     }
+    if let (Some(dir), Integrator::Bdpt(settings), Budget::Spp(spp)) =
+        (&args.techniques, &integrator, budget)
+    {
+        if !stats.partial {
+            write_techniques(&scene, settings, spp, &opts, dir, args.quiet)?;
+        }
+    }
     if !stats.invalid_records.is_empty() {
         // The quarantined samples with what it takes to re-run them (`pathspace replay`).
         let replay = output.with_extension("replay.json");
@@ -478,6 +506,66 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Renders bdpt's per-technique images (`--techniques`) on a pool of `opts.threads` threads and
+/// writes them, cropped, to `dir`.
+fn write_techniques(
+    scene: &pathspace::scene::Scene,
+    settings: &BdptSettings,
+    spp: u32,
+    opts: &RenderOptions,
+    dir: &std::path::Path,
+    quiet: bool,
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .map_err(|e| format!("thread pool: {e}"))?;
+    let t0 = Instant::now();
+    let images = pool.install(|| render_techniques(scene, settings, spp, opts.seed));
+    let max_len = if settings.max_depth == u32::MAX {
+        images
+            .films
+            .keys()
+            .map(|&(s, t)| s + t - 1)
+            .max()
+            .unwrap_or(0)
+    } else {
+        settings.max_depth
+    };
+    let mut list = technique_list(settings, max_len);
+    for k in images.films.keys() {
+        if !list.contains(k) {
+            list.push(*k);
+        }
+    }
+    let crop = scene.film.crop;
+    let (w, h) = (crop.2, crop.3);
+    let zero = vec![Rgb::ZERO; w as usize * h as usize];
+    for &(s, t) in &list {
+        let (unweighted, weighted) = match images.films.get(&(s, t)) {
+            Some(f) => (
+                f.unweighted.crop(&f.unweighted.image(), crop),
+                f.weighted.crop(&f.weighted.image(), crop),
+            ),
+            None => (zero.clone(), zero.clone()),
+        };
+        for (kind, img) in [("unweighted", &unweighted), ("weighted", &weighted)] {
+            let p = dir.join(format!("s{s}_t{t}_{kind}.exr"));
+            write_exr(&p, w, h, img).map_err(|e| e.to_string())?;
+        }
+    }
+    if !quiet {
+        eprintln!(
+            "techniques: {} (s, t) images (unweighted and weighted) in {} ({:.2} s)",
+            list.len(),
+            dir.display(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
 }
 
 fn print_summary(s: &RenderStats, output: &std::path::Path) {
