@@ -1,5 +1,7 @@
 //! Area emitter (Mitsuba 3 `area`): uniform `radiance` (W/(m²·sr)) over a shape, emitted on the
-//! side the shading normal faces. Next-event sampling picks a point uniformly by area and converts
+//! side the shading normal faces (Mitsuba's `eval` tests cos θ in the shading frame
+//! `si.sh_frame`; on a mesh with vertex normals that is the interpolated normal, which may lean
+//! off the face, so some emitted directions lie geometrically behind the face). Next-event sampling picks a point uniformly by area and converts
 //! the density to solid angle at the reference point: p_ω = p_A · d² / |cos θ_light|.
 
 // Negated comparisons (`!(x > 0.0)`) are deliberate: NaN must fail them.
@@ -44,6 +46,7 @@ impl AreaEmitter {
         Some(LightSample {
             p: s.p,
             ng: s.ng,
+            ns: s.ns.normalize_or_zero(),
             wi,
             dist,
             li,

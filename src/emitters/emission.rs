@@ -2,9 +2,12 @@
 //! `Emitter::sample_ray`): an emitted ray (origin and direction) with its densities in the
 //! product of the position and direction measures.
 //!
-//! * `area`: the origin uniform by area on the shape, the direction cosine-weighted on the
-//!   side the emitter faces (the geometric normal turned to the shading normal's side, which
-//!   is the side `AreaEmitter::eval` emits on): p_pos = 1/A, p_dir = |cos θ|/π.
+//! * `area`: the origin uniform by area on the shape, the direction cosine-weighted about the
+//!   shading normal n_s (Mitsuba 3 `area::sample_ray`: cosine hemisphere in `si.sh_frame`, the
+//!   interpolated vertex normal on meshes), i.e. over exactly the directions
+//!   `AreaEmitter::eval` emits into: p_pos = 1/A, p_dir = (n_s·ω)/π. The flux weight
+//!   L·|n_g·ω|/(p_pos·p_dir) keeps the geometric cosine (flux through dA), so the emitted power
+//!   is L·A·∫_{n_s·ω>0} |n_g·ω| dω = πLA whatever the angle between n_s and n_g, as Mitsuba's.
 //! * `point`: uniform direction (1/(4π)); `spot`: uniform in the cutoff cone; both delta in
 //!   position (p_pos = 1).
 //! * `directional`: delta in direction; the origin uniform on the disk of radius R (the scene's
@@ -30,9 +33,11 @@ use std::f32::consts::{FRAC_1_PI, PI};
 pub struct EmissionSample {
     /// Ray origin: on the emitter, or on the disk outside the scene for emitters at infinity.
     pub p: Vec3,
-    /// Geometric normal on the emitting side (area lights); the direction for emitters at
-    /// infinity; zero for point and spot lights.
+    /// Geometric normal on the emitting side (area lights: turned to the shading normal's
+    /// side); the direction for emitters at infinity; zero for point and spot lights.
     pub ng: Vec3,
+    /// Unit shading normal (area lights; zero otherwise): directions are sampled about it.
+    pub ns: Vec3,
     pub uv: Vec2,
     /// Unit direction of travel.
     pub d: Vec3,
@@ -87,21 +92,31 @@ impl Emitter {
             Emitter::Area(a) => {
                 let s = shapes[a.shape as usize].sample_area(u1, u_pos);
                 let ng = s.ng.normalize_or_zero();
-                let n = if ng.dot(s.ns) >= 0.0 { ng } else { -ng };
+                let ns = s.ns.normalize_or_zero();
+                let n = if ng.dot(ns) >= 0.0 { ng } else { -ng };
                 let local = sample_cosine_hemisphere(u_dir);
                 // On the rim of the disk the cosine (and the density) is zero: no ray.
                 if !(local.z > 0.0) {
                     return None;
                 }
-                let d = Frame::from_normal(n).to_world(local).normalize_or_zero();
+                let d = Frame::from_normal(ns).to_world(local).normalize_or_zero();
+                // The density as `pdf_le` recomputes it from the world direction (the same
+                // value up to the frame round trip), so both ends of a path agree bit for bit.
+                let pdf_dir = ns.dot(d) * FRAC_1_PI;
+                // A direction in the plane of the face carries no flux; round-off can also put
+                // a near-rim sample just behind n_s.
+                if !(pdf_dir > 0.0) || ng.dot(d) == 0.0 {
+                    return None;
+                }
                 Some(EmissionSample {
                     p: s.p,
                     ng: n,
+                    ns,
                     uv: s.uv,
                     d,
-                    le: a.eval(s.ns, s.uv, d),
+                    le: a.eval(ns, s.uv, d),
                     pdf_pos: s.pdf_area,
-                    pdf_dir: local.z * FRAC_1_PI,
+                    pdf_dir,
                 })
             }
             Emitter::Point(p) => {
@@ -109,6 +124,7 @@ impl Emitter {
                 Some(EmissionSample {
                     p: p.position,
                     ng: Vec3::ZERO,
+                    ns: Vec3::ZERO,
                     uv: Vec2::ZERO,
                     d,
                     le: p.intensity,
@@ -122,6 +138,7 @@ impl Emitter {
                 Some(EmissionSample {
                     p: s.position,
                     ng: Vec3::ZERO,
+                    ns: Vec3::ZERO,
                     uv: Vec2::ZERO,
                     d,
                     // Evaluated at the returned world direction, exactly as `intensity(d)`
@@ -137,6 +154,7 @@ impl Emitter {
                 Some(EmissionSample {
                     p: disk_origin(sphere, d, u_pos),
                     ng: d,
+                    ns: Vec3::ZERO,
                     uv: Vec2::ZERO,
                     d,
                     le: dl.irradiance,
@@ -150,6 +168,7 @@ impl Emitter {
                 Some(EmissionSample {
                     p: disk_origin(sphere, d, u_pos),
                     ng: d,
+                    ns: Vec3::ZERO,
                     uv: Vec2::ZERO,
                     d,
                     le: ls.li,
@@ -161,23 +180,23 @@ impl Emitter {
     }
 
     /// Densities (position, direction) with which [`sample_le`](Self::sample_le) produces the
-    /// ray leaving `p` (normal `ng` on the emitting side for area lights: the geometric normal
-    /// turned to the shading normal's side, as `EmissionSample::ng`) in unit direction `d`;
-    /// the direction density is zero behind `ng`. Delta parts report 1, as `sample_le` does.
+    /// ray leaving `p` in unit direction `d`; `ns` is the unit shading normal at `p` for area
+    /// lights (`EmissionSample::ns`; unused otherwise), and the direction density is zero behind
+    /// it. Delta parts report 1, as `sample_le` does.
     pub fn pdf_le(
         &self,
         shapes: &[Shape],
         sphere: SceneSphere,
         _p: Vec3,
-        ng: Vec3,
+        ns: Vec3,
         d: Vec3,
     ) -> (f32, f32) {
         match self {
             Emitter::Area(a) => {
-                // One-sided: `sample_le` never emits behind the emitting-side normal, so the
-                // density there is zero (two-sided, it integrated to 2 over the sphere).
+                // One-sided: `sample_le` never emits behind the shading normal, so the density
+                // there is zero (two-sided, it integrated to 2 over the sphere).
                 let area = shapes[a.shape as usize].area();
-                (1.0 / area, ng.dot(d).max(0.0) * FRAC_1_PI)
+                (1.0 / area, ns.dot(d).max(0.0) * FRAC_1_PI)
             }
             Emitter::Point(_) => (1.0, pdf_uniform_sphere(d)),
             Emitter::Spot(s) => {

@@ -259,7 +259,7 @@ fn sample_le_is_consistent_with_pdf_le_and_emitter_evaluation() {
             if e.is_delta_direction() {
                 assert_eq!(s.pdf_dir, 1.0, "{name}");
             }
-            let (pp, pd) = e.pdf_le(&shapes, SPHERE, s.p, s.ng, s.d);
+            let (pp, pd) = e.pdf_le(&shapes, SPHERE, s.p, s.ns, s.d);
             // The envmap's sample is evaluated at the sampled (u, v), pdf_le/eval_infinite go
             // through the world direction and back: f32 round-off in that round trip, with the
             // map's steep bilinear patches, gives the tolerances of the envmap's own
@@ -289,7 +289,11 @@ fn sample_le_is_consistent_with_pdf_le_and_emitter_evaluation() {
                         "{name}: {s:?}"
                     );
                     assert!(s.ng.dot(q.ns) >= 0.0, "{name}: {s:?}");
-                    assert!(s.ng.dot(s.d) > 0.0, "{name}: emits backwards {s:?}");
+                    // Directions are sampled about the unit shading normal (Mitsuba 3's
+                    // `sample_ray` in `si.sh_frame`): the ray leaves on the shading side, which
+                    // may be geometrically behind the face on a mesh with vertex normals.
+                    assert!((s.ns - q.ns.normalize()).length() < 1e-5, "{name}: {s:?}");
+                    assert!(s.ns.dot(s.d) > 0.0, "{name}: emits backwards {s:?}");
                     if q.ns.dot(s.d) > 0.0 {
                         lit += 1;
                     }
@@ -322,11 +326,12 @@ fn sample_le_is_consistent_with_pdf_le_and_emitter_evaluation() {
             }
         }
         assert!(n > 19_000, "{name}: {n} samples");
-        // Flat area lights (shading normal = geometric normal) emit along every sampled ray;
-        // the bent mesh along most (its normals lean at most ≈ 35° off the faces).
+        // Every sampled ray of an area light is emitted into (sampled on the shading side),
+        // also on the bent mesh whose normals lean up to ≈ 35° off its faces.
         match name {
-            "area-disk" | "area-sphere" | "area-rectangle" => assert_eq!(lit, n, "{name}"),
-            "area-mesh" => assert!(lit > n / 2, "{name}: {lit} of {n}"),
+            "area-disk" | "area-sphere" | "area-rectangle" | "area-mesh" => {
+                assert_eq!(lit, n, "{name}")
+            }
             _ => {}
         }
     }
@@ -354,12 +359,12 @@ fn emitted_direction_chi2() {
         .filter(|(n, _)| names.contains(n))
         .enumerate()
     {
-        // The emitting-side normal at the fixed point, for `pdf_le` (area lights only).
+        // The shading normal at the fixed point, for `pdf_le` (area lights only).
         let n_pdf = match &e {
             Emitter::Area(_) => {
                 e.sample_le(&shapes, SPHERE, u1_fixed, u_pos_fixed, Vec2::splat(0.5))
                     .expect("area sample")
-                    .ng
+                    .ns
             }
             _ => Vec3::ZERO,
         };
@@ -443,14 +448,12 @@ fn emitted_power_matches_closed_forms() {
 }
 
 /// The area light on a mesh whose shading normals lean off its faces must emit Mitsuba's
-/// power πLA too. OPEN DEFECT, this test FAILS on main: `sample_le` samples cosine about the
-/// geometric normal (turned to the shading side) and never reaches the directions with
-/// ns·ω > 0 > ng·ω, where `eval_area` (and Mitsuba 3, whose `sample_ray` samples cosine about
-/// the interpolated shading normal) emits; measured 11.4948 ± 0.0025 against 11.7146 (−1.9 %,
-/// 87σ). The fix needs the shading normal in `pdf_le` and on light vertices (`src/path`), which
-/// this change does not touch.
+/// power πLA too. It failed while `sample_le` sampled cosine about the geometric normal (turned
+/// to the shading side): the directions with ns·ω > 0 > ng·ω, where `eval_area` (and Mitsuba 3,
+/// whose `sample_ray` samples cosine about the interpolated shading normal) emits, were never
+/// reached; measured then 11.4948 ± 0.0025 against 11.7146 (−1.9 %, 87σ). Directions are now
+/// sampled about the shading normal (`pdf_le` and light vertices use it too).
 #[test]
-#[ignore = "open defect: area emission sampling misses the shading-side sliver (fails)"]
 fn emitted_power_of_an_area_light_with_shading_normals() {
     check_emitted_power(|name| name == "area-mesh");
 }

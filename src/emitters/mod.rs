@@ -69,6 +69,9 @@ pub struct LightSample {
     pub p: Vec3,
     /// Geometric normal at `p` (zero for point, spot and infinite lights).
     pub ng: Vec3,
+    /// Shading normal at `p` (area lights: the side it faces is the side that emits; zero
+    /// for point, spot and infinite lights).
+    pub ns: Vec3,
     /// Unit direction from the reference point towards `p`.
     pub wi: Vec3,
     /// Distance to `p` (m); `f32::INFINITY` for infinite emitters.
@@ -91,6 +94,7 @@ impl LightSample {
         LightSample {
             p: p_ref + wi,
             ng: Vec3::ZERO,
+            ns: Vec3::ZERO,
             wi,
             dist: f32::INFINITY,
             li,

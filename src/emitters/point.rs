@@ -26,6 +26,7 @@ impl PointEmitter {
         Some(LightSample {
             p: self.position,
             ng: Vec3::ZERO,
+            ns: Vec3::ZERO,
             wi: d / dist,
             dist,
             li: self.intensity / dist2,

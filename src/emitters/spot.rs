@@ -113,6 +113,7 @@ impl SpotEmitter {
         Some(LightSample {
             p: self.position,
             ng: Vec3::ZERO,
+            ns: Vec3::ZERO,
             wi,
             dist,
             li: self.intensity * (falloff / dist2),

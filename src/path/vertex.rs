@@ -18,8 +18,9 @@
 //! * Geometry factors in connections use shading-normal cosines at surface vertices
 //!   ([`Vertex::cos_towards`]), geometric cosines in densities.
 //! * The camera vertex is not on a surface (D = 1); its direction density is
-//!   `PerspectiveCamera::pdf_we`, uniform over the full film. Light vertices on area emitters
-//!   use the emitter's geometric normal.
+//!   `PerspectiveCamera::pdf_we`, uniform over the full film. Area-light vertices carry the
+//!   emitter's geometric normal in `ng` (for cosines and area densities) and its shading
+//!   normal in `frame.n` (for emission and the emitted-direction density, as Mitsuba 3).
 
 use crate::bsdfs::TransportMode;
 use crate::math::frame::Frame;
@@ -325,12 +326,16 @@ impl Vertex {
         let Some(w) = self.direction_to(towards) else {
             return Rgb::ZERO;
         };
-        let ns = if self.kind == VertexKind::Surface {
-            self.frame.n
-        } else {
-            self.ng
-        };
-        scene.emitters[e as usize].eval_area(ns, self.uv, w)
+        scene.emitters[e as usize].eval_area(self.emitter_normal(), self.uv, w)
+    }
+
+    /// The normal that decides where an area emitter at this vertex emits and about which its
+    /// directions are sampled: the shading normal (`frame.n`) of a surface vertex or of an
+    /// area-light vertex (whose frame is set from the sampled shading normal), as Mitsuba 3's
+    /// `area` emitter uses `si.sh_frame` in `eval` and `sample_ray`.
+    #[inline]
+    pub fn emitter_normal(&self) -> Vec3 {
+        self.frame.n
     }
 
     /// Density (in the light subpath's measure of this vertex: area, or solid angle at
@@ -360,8 +365,13 @@ impl Vertex {
         let Some(w) = self.direction_to(next) else {
             return 0.0;
         };
-        let (pdf_pos, _) =
-            scene.emitters[e as usize].pdf_le(&scene.shapes, scene.sphere, self.p, self.ng, w);
+        let (pdf_pos, _) = scene.emitters[e as usize].pdf_le(
+            &scene.shapes,
+            scene.sphere,
+            self.p,
+            self.emitter_normal(),
+            w,
+        );
         select * pdf_pos
     }
 
@@ -383,8 +393,13 @@ impl Vertex {
         let Some(w) = self.direction_to(next) else {
             return 0.0;
         };
-        let (_, pdf_dir) =
-            scene.emitters[e as usize].pdf_le(&scene.shapes, scene.sphere, self.p, self.ng, w);
+        let (_, pdf_dir) = scene.emitters[e as usize].pdf_le(
+            &scene.shapes,
+            scene.sphere,
+            self.p,
+            self.emitter_normal(),
+            w,
+        );
         self.convert_density(pdf_dir, next, seg)
     }
 }

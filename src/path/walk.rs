@@ -373,6 +373,9 @@ pub fn light_subpath(
     v.emitter = Some(idx as u32);
     v.infinite = infinite;
     v.ng = if infinite { es.d } else { es.ng };
+    if es.ns != Vec3::ZERO {
+        v.frame = crate::math::frame::Frame::from_normal(es.ns);
+    }
     v.uv = es.uv;
     // The emitted quantity is evaluated per connection (`emission`); beta keeps the origin's
     // inverse density. Point and spot lights are not `delta` vertices: connections to them

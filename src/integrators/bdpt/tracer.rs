@@ -277,6 +277,9 @@ pub fn connect_bdpt(
         q.emitter = Some(idx as u32);
         q.infinite = ls.infinite;
         q.ng = if ls.infinite { -ls.wi } else { ls.ng };
+        if ls.ns != glam::Vec3::ZERO {
+            q.frame = crate::math::frame::Frame::from_normal(ls.ns);
+        }
         if let crate::emitters::Emitter::Area(a) = emitter {
             q.shape = a.shape;
         }
