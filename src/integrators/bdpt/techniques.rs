@@ -147,7 +147,7 @@ pub fn technique_list(settings: &BdptSettings, max_len: u32) -> Vec<(u32, u32)> 
     for len in 1..=max_len.min(settings.max_depth) {
         for s in 0..=len {
             let t = len + 1 - s;
-            if (s == 1 && t == 1) || (t == 1 && !settings.light_image) {
+            if t == 1 && (s == 1 || !settings.light_image) {
                 continue;
             }
             out.push((s, t));
