@@ -331,7 +331,8 @@ fn techniques_match_the_path_tracer_per_length_on_surface_scenes() {
     ]);
 }
 
-/// Every media test (≈ 4 min on 2 busy cores, hence ignored). Inner techniques (s ≥ 2 and
+/// Every media test (hence ignored: 1677 s at a load average of 12 on the 2 cores, ≈ 20 s per
+/// scene when the machine was quieter). All 12 pass. Inner techniques (s ≥ 2 and
 /// t ≥ 2) are heavy-tailed on these scenes (environment map, null-bounded media): two-sided at
 /// 16 seeds × 16 spp they came out far low — hetero_spectral_sigmat_no_scattering (3, 2) at
 /// length 4 1.96·10⁻³ vs volpath 3.44·10⁻³ (−6.3 σ), (2, 4) at length 5 2.35·10⁻⁴ vs 5.87·10⁻⁴
