@@ -10,6 +10,7 @@
 pub mod analysis;
 pub mod bsdfs;
 pub mod camera;
+pub mod checkpoint;
 pub mod converge;
 pub mod emitters;
 pub mod film;

@@ -10,6 +10,7 @@
 //! statistics), the sample is recorded as zero radiance, and the first few are kept with their
 //! sampler state for `pathspace replay` (see [`crate::replay`]).
 
+use crate::checkpoint::PixelState;
 use crate::film::Film;
 use crate::integrators::bdpt::techniques::camera_ray;
 use crate::integrators::bdpt::tracer::{sample_bdpt, BdptOutput, BdptScratch, Splat};
@@ -46,6 +47,39 @@ pub struct RenderOptions {
     pub seed: u64,
     /// Worker threads (0 = all cores).
     pub threads: usize,
+}
+
+/// Where a pixel render starts and stops (resume and shards), and who sees its state.
+#[derive(Default)]
+pub struct Continuation<'a> {
+    /// Continue from this film and state (a checkpoint): samples `first_sample..next_sample`
+    /// are already in the film.
+    pub resume: Option<(Film, PixelState)>,
+    /// Render only the sample indices `range` of every pixel (a shard; `--spp` budgets only).
+    /// Passes keep the boundaries of the whole render.
+    pub range: Option<std::ops::Range<u32>>,
+    /// Called at the end of every complete pass, and once more (with `true`) when the render
+    /// is cancelled, with the film holding exactly the samples the state names (a cancelled
+    /// pass's samples are not in it).
+    pub on_checkpoint: Option<&'a mut CheckpointFn<'a>>,
+}
+
+/// Checkpoint observer: (film, state, final).
+pub type CheckpointFn<'a> = dyn FnMut(&Film, &PixelState, bool) + 'a;
+
+/// The pass plan of an `--spp n` render: pass size (about 1/16 of the budget) and pass count.
+/// Shards and resumed renders keep these boundaries.
+pub fn spp_passes(n: u32) -> (u32, u32) {
+    let size = (n / 16).max(1);
+    (size, n.div_ceil(size))
+}
+
+/// The sample indices of shard `index` of `count` of an `--spp n` render: a run of whole
+/// passes (shard i gets passes ⌊i·P/N⌋..⌊(i+1)·P/N⌋ of the P passes; with N > P some are empty).
+pub fn shard_samples(n: u32, index: u32, count: u32) -> std::ops::Range<u32> {
+    let (size, passes) = spp_passes(n);
+    let p = |i: u32| (i as u64 * passes as u64 / count.max(1) as u64) as u32;
+    (p(index) * size).min(n)..(p(index + 1) * size).min(n)
 }
 
 /// Progress reports: called with (samples per pixel completed, target spp if known, elapsed s).
@@ -365,6 +399,29 @@ pub fn render_observed(
     if let Integrator::Mlt(s) = integrator {
         return render_mlt_observed(scene, s, opts, cancel, progress, on_pass);
     }
+    render_pixels(
+        scene,
+        integrator,
+        opts,
+        Continuation::default(),
+        cancel,
+        progress,
+        on_pass,
+    )
+}
+
+/// The pixel driver (every integrator but MLT), resumable and restricted to a range of sample
+/// indices by `cont`. A resumed render takes the same passes as one that ran through, so with
+/// an `--spp` budget it gives the same bytes.
+pub fn render_pixels(
+    scene: &Scene,
+    integrator: &Integrator,
+    opts: &RenderOptions,
+    mut cont: Continuation,
+    cancel: &AtomicBool,
+    progress: &ProgressFn,
+    on_pass: &mut PassFn,
+) -> (Film, RenderStats) {
     // Per-scene loop instances not decided by the caller are decided here, once.
     let integrator = &crate::analysis::specialise(scene, integrator);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -379,12 +436,38 @@ pub fn render_observed(
     let threads = pool.current_num_threads();
     let (cx, cy, cw, ch) = scene.film.crop;
     let tile_list = tiles(cx, cy, cw, ch);
-    let mut film = Film::new(scene.film.width, scene.film.height);
     let counters = Counters::default();
+    let (first, end) = match (&cont.range, opts.budget) {
+        (Some(r), _) => (r.start, r.end),
+        (None, Budget::Spp(n)) => (0, n),
+        (None, Budget::Time(_)) => (0, u32::MAX),
+    };
+    let (mut film, mut done, offset) = match cont.resume.take() {
+        Some((film, st)) => {
+            counters.rays.store(st.rays, Ordering::Relaxed);
+            counters
+                .shadow_rays
+                .store(st.shadow_rays, Ordering::Relaxed);
+            counters
+                .media_loop_paths
+                .store(st.media_loop_paths, Ordering::Relaxed);
+            counters.invalid.store(st.invalid, Ordering::Relaxed);
+            (film, st.next_sample, st.seconds)
+        }
+        None => (Film::new(scene.film.width, scene.film.height), first, 0.0),
+    };
     let fault = crate::replay::fault_from_env();
     let mut records: Vec<InvalidSample> = Vec::new();
     let start = Instant::now();
-    let mut done: u32 = 0;
+    let state_at = |done: u32, elapsed: f64| PixelState {
+        first_sample: first,
+        next_sample: done,
+        seconds: elapsed,
+        rays: counters.rays.load(Ordering::Relaxed),
+        shadow_rays: counters.shadow_rays.load(Ordering::Relaxed),
+        media_loop_paths: counters.media_loop_paths.load(Ordering::Relaxed),
+        invalid: counters.invalid.load(Ordering::Relaxed),
+    };
     let mut partial = false;
     let mut deadline: Option<f64> = None;
     let target = match opts.budget {
@@ -392,24 +475,24 @@ pub fn render_observed(
         Budget::Time(_) => 0,
     };
     loop {
-        let elapsed = start.elapsed().as_secs_f64();
+        let elapsed = offset + start.elapsed().as_secs_f64();
         // Plan the next pass: about 1/16 of the sample budget, or, under a time budget, as many
         // samples as fit in a quarter of the remaining time at the measured rate.
         let pass = match opts.budget {
             Budget::Spp(n) => {
-                if done >= n {
+                if done >= end {
                     break;
                 }
-                (n / 16).max(1).min(n - done)
+                spp_passes(n).0.min(end - done)
             }
             Budget::Time(t) => {
-                if done > 0 && elapsed >= t {
+                if done > first && elapsed >= t {
                     break;
                 }
-                if done == 0 {
+                if done == first {
                     1
                 } else {
-                    let per_spp = elapsed / done as f64;
+                    let per_spp = elapsed / (done - first) as f64;
                     let remaining = t - elapsed;
                     let fit = (remaining / per_spp).floor();
                     if fit < 1.0 {
@@ -445,6 +528,17 @@ pub fn render_observed(
                 })
                 .collect()
         });
+        // The state before a cancelled pass is the last one a resume can continue from.
+        let cancelled = cancel.load(Ordering::Relaxed);
+        if cancelled {
+            if let Some(f) = cont.on_checkpoint.as_mut() {
+                f(
+                    &film,
+                    &state_at(done, offset + start.elapsed().as_secs_f64()),
+                    true,
+                );
+            }
+        }
         // Tiles in index order, splats in sample order within a tile: deterministic sums.
         for (t, (f, splats, recs)) in tile_list.iter().zip(&results) {
             let room = MAX_RECORDS - records.len().min(MAX_RECORDS);
@@ -454,16 +548,19 @@ pub fn render_observed(
                 film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
             }
         }
-        if cancel.load(Ordering::Relaxed) {
+        if cancelled {
             partial = true;
             break;
         }
         done = s1;
-        let elapsed = start.elapsed().as_secs_f64();
+        let elapsed = offset + start.elapsed().as_secs_f64();
+        if let Some(f) = cont.on_checkpoint.as_mut() {
+            f(&film, &state_at(done, elapsed), false);
+        }
         progress(done as u64, target, elapsed);
         deadline = on_pass(&film, done, elapsed);
     }
-    let seconds = start.elapsed().as_secs_f64();
+    let seconds = offset + start.elapsed().as_secs_f64();
     let (lo, hi) = {
         let mut lo = u32::MAX;
         let mut hi = 0;

@@ -2,3 +2,4 @@
 pub mod converge;
 pub mod render;
 pub mod replay;
+pub mod state;

@@ -2,23 +2,30 @@
 //! write EXR + PNG + optional stats JSON. Ctrl-C stops the render and still writes what exists
 //! (marked `partial` in the statistics).
 
+use super::state;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathspace::analysis::{decisions, Effects};
+use pathspace::checkpoint::{
+    beside, check_hash, read as read_state, write_atomic, EstimatorState, FileKind, PixelState,
+    StateFile,
+};
 use pathspace::film::output::{write_exr, write_png};
+use pathspace::film::Film;
 use pathspace::integrators::pssmlt::{render_mlt, MltProgress};
 use pathspace::integrators::Integrator;
-use pathspace::render::{render, Budget, RenderOptions, RenderStats};
+use pathspace::render::{
+    render_pixels, shard_samples, Budget, Continuation, RenderOptions, RenderStats,
+};
 use pathspace::scene::builder::limits::parse_memory_size;
 use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 use std::time::Instant;
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone, Default)]
 pub struct RenderArgs {
     /// Scene file (Mitsuba 3 XML).
     pub scene: PathBuf,
@@ -71,6 +78,38 @@ pub struct RenderArgs {
     /// Largest finite max_depth/rr_depth [env: PATHSPACE_MAX_PATH_DEPTH; default 10000; at most 100000].
     #[arg(long, value_name = "N")]
     pub max_path_depth: Option<u64>,
+    /// Write the film and the estimator's state to <output>.ckpt every SECONDS (at the end of
+    /// a pass or round; atomically). Ctrl-C and SIGTERM always write a final one.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
+    /// Continue the render saved in CHECKPOINT (same scene file, defines and settings; with
+    /// --spp the result has the same bytes as a render that ran through).
+    #[arg(long, value_name = "CHECKPOINT")]
+    pub resume: Option<PathBuf>,
+    /// Render shard I of N (0-based): whole passes of sample indices (path, volpath, bdpt) or
+    /// a range of chains (pssmlt, mmlt); writes <output>.part for `pathspace merge` beside the
+    /// shard's own image. Needs --spp (or the scene's sample count), not --time.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+}
+
+/// What one render did (for `batch`).
+#[derive(Debug)]
+pub struct Outcome {
+    pub stats: RenderStats,
+    pub output: PathBuf,
+    pub resumed_from: Option<PathBuf>,
+    pub checkpoints_written: u32,
+}
+
+impl Outcome {
+    pub fn exit_code(&self) -> ExitCode {
+        if self.stats.partial {
+            ExitCode::from(130)
+        } else {
+            ExitCode::SUCCESS
+        }
+    }
 }
 
 /// The loading limits: defaults, then the environment, then the flags.
@@ -162,6 +201,14 @@ pub(crate) fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, St
 }
 
 pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
+    render_job(args, None).map(|o| o.exit_code())
+}
+
+/// Renders as `pathspace render` does; under `batch`, the job's progress bar joins `multi`.
+pub fn render_job(
+    args: RenderArgs,
+    multi: Option<&indicatif::MultiProgress>,
+) -> Result<Outcome, String> {
     let defines = parse_defines(&args.define)?;
     let t_load = Instant::now();
     let scene = load_scene(
@@ -212,6 +259,65 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         (Some(n), _) => Budget::Spp(n),
         (None, None) => Budget::Spp(scene.spp),
     };
+    let shard = match args.shard.as_deref() {
+        Some(s) => Some(state::parse_shard(s)?),
+        None => None,
+    };
+    let spp_budget = match (budget, shard) {
+        (Budget::Time(_), Some(_)) => {
+            return Err("--shard needs a sample budget (--spp), not --time: every shard must take a fixed part of the same samples".into())
+        }
+        (Budget::Spp(n), _) => Some(n),
+        _ => None,
+    };
+    if let Some(s) = args.checkpoint_every {
+        if !(s >= 0.0 && s.is_finite()) {
+            return Err(format!(
+                "--checkpoint-every must be a number of seconds >= 0, got {s}"
+            ));
+        }
+    }
+    let identity = state::Identity::new(
+        &args.scene,
+        &defines,
+        format!(
+            "integrator={integrator:?}; budget={budget:?}; seed={}; shards={}",
+            args.seed,
+            shard.map_or(1, |s| s.1)
+        ),
+        args.seed,
+        integrator.name(),
+        scene.film.crop,
+    )?;
+    let shard_pair = shard.unwrap_or((0, 1));
+    let resumed = match &args.resume {
+        Some(path) => {
+            let file = read_state(path).map_err(|e| e.to_string())?;
+            check_hash(path, &file, identity.hash, &identity.settings)
+                .map_err(|e| e.to_string())?;
+            if file.header.kind != FileKind::Checkpoint {
+                return Err(format!(
+                    "{}: a partial film of a finished shard, not a checkpoint (combine it with `pathspace merge`)",
+                    path.display()
+                ));
+            }
+            if file.header.shard != shard_pair {
+                return Err(format!(
+                    "{}: checkpoint of shard {}/{}, this render is shard {}/{}",
+                    path.display(),
+                    file.header.shard.0,
+                    file.header.shard.1,
+                    shard_pair.0,
+                    shard_pair.1
+                ));
+            }
+            if file.film.width != scene.film.width || file.film.height != scene.film.height {
+                return Err(format!("{}: film size differs", path.display()));
+            }
+            Some(file)
+        }
+        None => None,
+    };
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = args
             .scene
@@ -221,17 +327,14 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         PathBuf::from(stem).with_extension("exr")
     });
 
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        // Best effort: if a handler is already installed (e.g. in tests) we simply go on.
-        let _ = ctrlc::set_handler(move || {
-            if c.swap(true, Ordering::SeqCst) {
-                // A second Ctrl-C: give up at once.
-                std::process::exit(130);
-            }
-        });
-    }
+    let cancel = state::cancel_flag();
+    let writer = Mutex::new(state::CheckpointWriter::new(
+        &output,
+        identity.clone(),
+        shard_pair,
+        args.checkpoint_every,
+        cancel.clone(),
+    ));
 
     let opts = RenderOptions {
         budget,
@@ -277,6 +380,10 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     let bar = if args.quiet || !tty {
         None
     } else {
+        let add = |pb: ProgressBar| match multi {
+            Some(m) => m.add(pb),
+            None => pb,
+        };
         let pb = match budget {
             Budget::Spp(n) => ProgressBar::new(n as u64),
             Budget::Time(t) => ProgressBar::new((t * 1000.0) as u64),
@@ -288,7 +395,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         pb.set_style(
             ProgressStyle::with_template(style).unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        Some(pb)
+        Some(add(pb))
     };
     let last_line = Mutex::new(Instant::now());
     let quiet = args.quiet;
@@ -316,6 +423,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             }
         }
     };
+    let mut shard_state: Option<EstimatorState> = None;
     let (film, stats) = match &integrator {
         Integrator::Mlt(settings) => {
             let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
@@ -399,7 +507,56 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             }
             (film, RenderStats::of_mlt(m, area))
         }
-        _ => render(&scene, &integrator, &opts, &cancel, &progress),
+        _ => {
+            let resume = match resumed.map(|f| (f.film, f.header.estimator)) {
+                Some((film, EstimatorState::Pixel(st))) => Some((film, st)),
+                Some(_) => {
+                    return Err(format!(
+                        "{}: a checkpoint of an MLT render, not of '{}'",
+                        args.resume.as_deref().unwrap_or(Path::new("")).display(),
+                        integrator.name()
+                    ))
+                }
+                None => None,
+            };
+            let mut on_checkpoint = |f: &Film, st: &PixelState, last: bool| {
+                writer
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .offer_pixels(f, st, last)
+            };
+            let cont = Continuation {
+                resume,
+                range: match (shard, spp_budget) {
+                    (Some((i, n)), Some(spp)) => Some(shard_samples(spp, i, n)),
+                    _ => None,
+                },
+                on_checkpoint: Some(&mut on_checkpoint),
+            };
+            let (film, stats) = render_pixels(
+                &scene,
+                &integrator,
+                &opts,
+                cont,
+                &cancel,
+                &progress,
+                &mut |_, _, _| None,
+            );
+            if let (Some(_), Some(spp), false) = (shard, spp_budget, stats.partial) {
+                let (i, n) = shard_pair;
+                let range = shard_samples(spp, i, n);
+                shard_state = Some(EstimatorState::Pixel(PixelState {
+                    first_sample: range.start,
+                    next_sample: range.end,
+                    seconds: stats.seconds,
+                    rays: stats.rays,
+                    shadow_rays: stats.shadow_rays,
+                    media_loop_paths: stats.media_loop_paths,
+                    invalid: stats.invalid_samples,
+                }));
+            }
+            (film, stats)
+        }
     };
     if let Some(pb) = &bar {
         pb.finish_and_clear();
@@ -429,6 +586,40 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     }
     if !args.quiet {
         print_summary(&stats, &output);
+    }
+    let writer = writer.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = &writer.error {
+        eprintln!("warning: checkpoint: {e}");
+    }
+    if stats.partial {
+        if writer.written > 0 && writer.error.is_none() {
+            eprintln!(
+                "checkpoint: {} (continue with --resume {})",
+                writer.path.display(),
+                writer.path.display()
+            );
+        }
+    } else {
+        if let Some(est) = shard_state {
+            let part = beside(&output, ".part");
+            let file = StateFile {
+                header: identity.header(FileKind::Partial, shard_pair, est),
+                film: film.clone(),
+            };
+            write_atomic(&part, &file).map_err(|e| e.to_string())?;
+            if !args.quiet {
+                eprintln!(
+                    "shard {}/{}: partial film {}",
+                    shard_pair.0,
+                    shard_pair.1,
+                    part.display()
+                );
+            }
+        }
+        // The render is complete: its checkpoint would only resume a finished job.
+        if writer.path.exists() {
+            let _ = std::fs::remove_file(&writer.path);
+        }
     }
     if !stats.invalid_records.is_empty() {
         // The quarantined samples with what it takes to re-run them (`pathspace replay`).
@@ -473,10 +664,11 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    Ok(if stats.partial {
-        ExitCode::from(130)
-    } else {
-        ExitCode::SUCCESS
+    Ok(Outcome {
+        stats,
+        output,
+        resumed_from: args.resume.clone(),
+        checkpoints_written: writer.written,
     })
 }
 
