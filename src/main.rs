@@ -26,6 +26,11 @@ enum Command {
     /// Re-run the non-finite samples a render quarantined (<output>.replay.json), with
     /// diagnostics.
     Replay(cli::replay::ReplayArgs),
+    /// Combine the partial films of the shards of one render (render --shard I/N).
+    Merge(cli::merge::MergeArgs),
+    /// Run the render jobs of a TOML file one after another (a failed job does not stop the
+    /// others; exit code 1 if any failed).
+    Batch(cli::batch::BatchArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +39,8 @@ fn main() -> ExitCode {
         Command::Render(args) => cli::render::run(args),
         Command::Converge(args) => cli::converge::run(args),
         Command::Replay(args) => cli::replay::run(args),
+        Command::Merge(args) => cli::merge::run(args),
+        Command::Batch(args) => cli::batch::run(args),
     };
     match result {
         Ok(code) => code,

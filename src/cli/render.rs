@@ -12,7 +12,9 @@ use pathspace::checkpoint::{
 };
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
-use pathspace::integrators::pssmlt::{render_mlt, MltProgress};
+use pathspace::integrators::pssmlt::{
+    render_mlt_resumable, MltContinuation, MltProgress, MltSnapshot,
+};
 use pathspace::integrators::Integrator;
 use pathspace::render::{
     render_pixels, shard_samples, Budget, Continuation, RenderOptions, RenderStats,
@@ -424,6 +426,8 @@ pub fn render_job(
         }
     };
     let mut shard_state: Option<EstimatorState> = None;
+    // The partial film of an MLT shard (raw splat sums); a pixel shard's is its film.
+    let mut shard_film: Option<Film> = None;
     let (film, stats) = match &integrator {
         Integrator::Mlt(settings) => {
             let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
@@ -483,13 +487,62 @@ pub fn render_job(
                     }
                 }
             };
-            let (film, m) =
-                render_mlt(&scene, settings, &opts, &cancel, &mlt_progress).map_err(|e| {
-                    if let Some(pb) = &bar {
-                        pb.finish_and_clear();
-                    }
-                    e.to_string()
-                })?;
+            let resume = match resumed.map(|f| (f.film, f.header.estimator)) {
+                Some((film, EstimatorState::Pssmlt(v))) => {
+                    let snap: MltSnapshot = serde_json::from_value(v).map_err(|e| {
+                        format!(
+                            "{}: MLT state: {e}",
+                            args.resume.as_deref().unwrap_or(Path::new("")).display()
+                        )
+                    })?;
+                    let acc = if film.splat.is_empty() {
+                        vec![[0.0; 3]; film.sum.len()]
+                    } else {
+                        film.splat
+                    };
+                    Some((snap, acc))
+                }
+                Some(_) => {
+                    return Err(format!(
+                        "{}: a checkpoint of a pixel integrator, not of '{}'",
+                        args.resume.as_deref().unwrap_or(Path::new("")).display(),
+                        integrator.name()
+                    ))
+                }
+                None => None,
+            };
+            let (fw, fh) = (scene.film.width, scene.film.height);
+            let mut on_checkpoint = |acc: &[[f64; 3]], snap: &MltSnapshot, last: bool| {
+                let mut film = Film::new(fw, fh);
+                film.splat = acc.to_vec();
+                writer.lock().unwrap_or_else(|e| e.into_inner()).offer(
+                    &film,
+                    || EstimatorState::Pssmlt(serde_json::to_value(snap).unwrap_or_default()),
+                    last,
+                )
+            };
+            let cont = MltContinuation {
+                resume,
+                shard,
+                on_checkpoint: Some(&mut on_checkpoint),
+            };
+            let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
+                .map_err(|e| {
+                if let Some(pb) = &bar {
+                    pb.finish_and_clear();
+                }
+                e.to_string()
+            })?;
+            let m = run.stats;
+            let film = run.film;
+            if shard.is_some() && !m.partial {
+                let mut part = Film::new(fw, fh);
+                part.splat = run.splats;
+                shard_film = Some(part);
+                shard_state = Some(EstimatorState::Pssmlt(
+                    serde_json::to_value(&run.snapshot).map_err(|e| e.to_string())?,
+                ));
+            }
             if !args.quiet {
                 eprintln!(
                     "{}: b = {:.6e} ± {:.2e} ({} bootstrap samples, {:.2} s), {} chains, acceptance {:.3} (large {:.3}, small {:.3}), {} non-finite proposals",
@@ -604,7 +657,7 @@ pub fn render_job(
             let part = beside(&output, ".part");
             let file = StateFile {
                 header: identity.header(FileKind::Partial, shard_pair, est),
-                film: film.clone(),
+                film: shard_film.take().unwrap_or_else(|| film.clone()),
             };
             write_atomic(&part, &file).map_err(|e| e.to_string())?;
             if !args.quiet {

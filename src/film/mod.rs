@@ -188,6 +188,20 @@ impl Film {
         out
     }
 
+    /// Smallest and largest per-pixel sample counts over the rectangle (x0, y0, w, h).
+    pub fn spp_range_in(&self, (x0, y0, w, h): (u32, u32, u32, u32)) -> (u32, u32) {
+        let mut lo = u32::MAX;
+        let mut hi = 0;
+        for y in y0..y0 + h {
+            for x in x0..x0 + w {
+                let c = self.count[(y * self.width + x) as usize];
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+        }
+        (if lo == u32::MAX { 0 } else { lo }, hi)
+    }
+
     /// Smallest and largest per-pixel sample counts.
     pub fn spp_range(&self) -> (u32, u32) {
         let lo = self.count.iter().copied().min().unwrap_or(0);

@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg32;
 
 /// The small-step kernel of a primary-sample-space chain.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum SmallStep {
     /// Kelemen's exponential perturbation: |Δu| = s2·(s1/s2)^ξ, random sign.
     Kelemen { s1: f64, s2: f64 },
@@ -41,7 +41,7 @@ impl Default for SmallStep {
 }
 
 /// One coordinate: its value and the iteration that last set it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Coord {
     value: f32,
     modified: u64,
@@ -58,7 +58,8 @@ pub struct StreamState {
 
 /// One lazily mutated stream of primary sample coordinates, read in order by
 /// [`Sampler::next_1d`] (the read position restarts at every iteration).
-#[derive(Clone, Debug)]
+/// Serialisable for checkpoints (the generator's state included).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct PrimarySampleStream {
     rng: Pcg32,
     coords: Vec<Coord>,
@@ -239,7 +240,7 @@ impl Sampler for PrimarySampleStream {
 pub const STREAMS: usize = 3;
 
 /// A primary sample of three streams mutated together (see the module header).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct PrimarySample {
     pub streams: [PrimarySampleStream; STREAMS],
 }

@@ -25,7 +25,7 @@ use glam::Vec2;
 
 /// A light-tracing contribution: `value` lands at film position `raster` (pixels, full film)
 /// and is spread over the pixels whose filter covers it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Splat {
     pub raster: Vec2,
     pub value: Rgb,

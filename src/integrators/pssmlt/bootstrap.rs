@@ -27,7 +27,7 @@ pub fn bootstrap_seeds(seed: u64, index: u64) -> [u64; STREAMS] {
 }
 
 /// b and its standard error for one class.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ClassEstimate {
     /// The class label (path length in segments for `mmlt`).
     pub label: u32,

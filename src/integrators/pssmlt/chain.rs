@@ -74,7 +74,7 @@ pub fn evaluate<T: MltTarget>(
 }
 
 /// Counts of one chain (summed over chains for the statistics).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChainStats {
     pub small_proposed: u64,
     pub small_accepted: u64,
@@ -114,7 +114,9 @@ pub fn ratio(a: u64, b: u64) -> f64 {
     }
 }
 
-/// One chain.
+/// One chain. Serialisable (primary sample with its generators, acceptance generator, current
+/// state's splats and f*, statistics) for checkpoints: a restored chain continues bit for bit.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Chain {
     /// The class (path length for `mmlt`) the chain explores.
     pub class: u32,
