@@ -1,6 +1,6 @@
 //! `pathspace merge PART... -o final.exr`: combines the partial films of the N shards of one
 //! render (`render --shard I/N` writes `<output>.part` beside the shard's image; an argument
-//! naming the image finds the `.part` beside it).
+//! ending in `.exr` names the image and finds the `.part` beside it).
 //!
 //! Every shard must be a finished partial film with the same settings hash and shard count,
 //! each index 0..N once; missing, repeated and mismatched shards are reported by index, all at
@@ -35,11 +35,13 @@ pub struct MergeArgs {
     pub quiet: bool,
 }
 
+/// A shard's image (`*.exr`) stands for the partial film beside it; any other path is read
+/// as it is.
 fn part_path(p: &Path) -> PathBuf {
-    if p.extension().is_some_and(|e| e == "part") {
-        p.to_path_buf()
-    } else {
+    if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
         beside(p, ".part")
+    } else {
+        p.to_path_buf()
     }
 }
 
