@@ -16,7 +16,9 @@
 //! Rule of dependency: this folder sees paths, samplers and the scene's query interface; it never
 //! sees the XML loader or the film.
 
+pub mod bidirectional;
 pub mod path;
+pub mod subpaths;
 
 pub use path::MltPath;
 

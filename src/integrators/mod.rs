@@ -3,6 +3,8 @@
 //! settings, in a folder named after it.
 
 pub mod bdpt;
+pub mod markov;
+pub mod mlt;
 pub mod path;
 pub mod pssmlt;
 pub mod volpath;
@@ -29,8 +31,9 @@ pub enum Integrator {
     VolPath(volpath::settings::VolPathSettings),
     /// Mitsuba 0.6's `bdpt`.
     Bdpt(bdpt::settings::BdptSettings),
-    /// Primary-sample-space MLT: `pssmlt` (Mitsuba 0.6) and `mmlt` (the kind is in the
-    /// settings); rendered by its own driver, [`pssmlt::render_mlt`].
+    /// Metropolis light transport: primary-sample `pssmlt` (Mitsuba 0.6) and `mmlt`, and
+    /// path-space `mlt` (Mitsuba 0.6; the kind is in the settings); rendered by the shared
+    /// Markov-chain driver, [`markov::render_mlt`].
     Mlt(pssmlt::settings::MltSettings),
 }
 
@@ -62,10 +65,13 @@ impl Integrator {
             "mmlt" => Ok(Integrator::Mlt(pssmlt::settings::MltSettings::from_spec(
                 spec, true,
             )?)),
+            "mlt" => Ok(Integrator::Mlt(
+                pssmlt::settings::MltSettings::from_spec_path_space(spec)?,
+            )),
             other => Err(LoadError::at(
                 &spec.location,
                 format!(
-                    "unknown integrator '{other}' (supported: path, volpath, volpathmis, bdpt, pssmlt, mmlt)"
+                    "unknown integrator '{other}' (supported: path, volpath, volpathmis, bdpt, pssmlt, mmlt, mlt)"
                 ),
             )),
         }

@@ -431,3 +431,87 @@ pub fn light_subpath(
         &mut scratch.segs,
     );
 }
+
+/// Continues a subpath from its last vertex: `path` holds at least two vertices, the last a
+/// surface or medium vertex and the one before it the vertex it was reached from (its
+/// neighbour on the side the subpath grows away from). Samples a direction at the last vertex
+/// (BSDF or phase function, in `mode`; its `delta` flag records whether a Dirac lobe was
+/// chosen), then walks on as [`camera_subpath`] / [`light_subpath`] do until `path` holds
+/// `limits.max_vertices` vertices or the walk ends. Used by path-space MLT's bidirectional
+/// mutation to regenerate a deleted subpath from a kept vertex; pass `rr_depth = u32::MAX` for
+/// a walk without Russian roulette.
+#[allow(clippy::too_many_arguments)]
+pub fn extend_subpath(
+    scene: &Scene,
+    mode: TransportMode,
+    limits: WalkLimits,
+    path: &mut Vec<Vertex>,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut WalkScratch,
+) {
+    let n = path.len();
+    if n < 2 || n >= limits.max_vertices {
+        return;
+    }
+    let (prev, v) = (path[n - 2], path[n - 1]);
+    let Some(wo) = v.direction_to(&prev) else {
+        return;
+    };
+    let (wi, pdf_dir, beta, delta) = match v.kind {
+        VertexKind::Medium => {
+            let phase = scene.media[v.medium.unwrap_or(0) as usize].phase();
+            let ps = phase.sample(wo, sampler.next_2d());
+            if !(ps.pdf_solid_angle > 0.0) {
+                return;
+            }
+            (ps.wi, ps.pdf_solid_angle, Rgb::splat(ps.weight), false)
+        }
+        VertexKind::Surface => {
+            let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
+            let wo_l = v.frame.to_local(wo);
+            let u_lobe = sampler.next_1d();
+            let u = sampler.next_2d();
+            let Some(bs) = bsdf.sample(wo_l, v.uv, u_lobe, u, mode) else {
+                return;
+            };
+            // A straight-through (null) lobe makes no scattering vertex here: the walk that
+            // produced this vertex would not have stopped at it.
+            if !(bs.pdf > 0.0) || bs.lobe == LobeFlags::NULL {
+                return;
+            }
+            let wi = v.frame.to_world(bs.wi);
+            let mut w = bs.f * (bs.wi.z.abs() / bs.pdf);
+            if mode == TransportMode::Importance {
+                w *= v.shading_correction(wo, wi);
+            }
+            (wi, bs.pdf, w, bs.lobe.is_delta())
+        }
+        _ => return,
+    };
+    if beta == Rgb::ZERO {
+        return;
+    }
+    path[n - 1].delta = delta;
+    let (ray, medium) = if v.kind == VertexKind::Surface {
+        (
+            Ray::new(crate::geometry::offset::spawn_origin(v.p, v.ng, wi), wi),
+            v.medium_towards(scene, wi),
+        )
+    } else {
+        (Ray::new(v.p, wi), v.medium)
+    };
+    random_walk(
+        scene,
+        ray,
+        beta,
+        pdf_dir,
+        medium,
+        mode,
+        limits,
+        path,
+        sampler,
+        counters,
+        &mut scratch.segs,
+    );
+}

@@ -2,6 +2,8 @@
 //! and block statistics for comparisons against references.
 #![allow(dead_code)]
 
+pub mod agreement;
+
 use glam::Vec3;
 use pathspace::film::Film;
 use pathspace::integrators::Integrator;

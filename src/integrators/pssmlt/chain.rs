@@ -11,108 +11,13 @@
 //! with a closed-form target.
 
 use crate::integrators::bdpt::tracer::Splat;
+pub use crate::integrators::markov::chain::{
+    evaluate, ratio, scalar_contribution, splat_expected, ChainStats, MltTarget, SplatSink,
+};
 use crate::integrators::path::tracer::PathCounters;
-use crate::math::{luminance, Rgb};
 use crate::samplers::primary_sample::{PrimarySample, SmallStep, STREAMS};
-use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg32;
-
-/// An estimator whose random numbers come from a primary sample.
-pub trait MltTarget: Sync {
-    /// Buffers reused between evaluations.
-    type Scratch: Default + Send;
-    /// Number of chain classes (path lengths for `mmlt`, 1 otherwise).
-    fn classes(&self) -> u32;
-    /// The class's label in statistics (the path length in segments for `mmlt`).
-    fn class_label(&self, class: u32) -> u32 {
-        class
-    }
-    /// Evaluates the sample read from `ps` for chain class `class`, appending its splats to
-    /// `out`: positions in film pixels and values such that pixel j's value is the expectation
-    /// over uniform primary samples of Σ h_j(raster)·value.
-    fn eval(
-        &self,
-        class: u32,
-        ps: &mut PrimarySample,
-        scratch: &mut Self::Scratch,
-        counters: &mut PathCounters,
-        out: &mut Vec<Splat>,
-    );
-}
-
-/// Receives weighted splats.
-pub trait SplatSink {
-    fn add(&mut self, raster: Vec2, value: Rgb);
-}
-
-/// The scalar target f* of a sample: the luminance of all its splats, or None when a value is
-/// NaN, infinite or negative.
-pub fn scalar_contribution(splats: &[Splat]) -> Option<f64> {
-    let mut f = 0.0f64;
-    for s in splats {
-        if !s.value.is_finite() || s.value.min_element() < 0.0 || !s.raster.is_finite() {
-            return None;
-        }
-        f += luminance(s.value) as f64;
-    }
-    Some(f)
-}
-
-/// Evaluates `ps` and returns f* (None if invalid), leaving the splats in `out`.
-pub fn evaluate<T: MltTarget>(
-    target: &T,
-    class: u32,
-    ps: &mut PrimarySample,
-    scratch: &mut T::Scratch,
-    counters: &mut PathCounters,
-    out: &mut Vec<Splat>,
-) -> Option<f64> {
-    out.clear();
-    target.eval(class, ps, scratch, counters, out);
-    scalar_contribution(out)
-}
-
-/// Counts of one chain (summed over chains for the statistics).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct ChainStats {
-    pub small_proposed: u64,
-    pub small_accepted: u64,
-    pub large_proposed: u64,
-    pub large_accepted: u64,
-    /// Proposals rejected because their contribution was NaN, infinite or negative.
-    pub non_finite: u64,
-}
-
-impl ChainStats {
-    pub fn merge(&mut self, o: &ChainStats) {
-        self.small_proposed += o.small_proposed;
-        self.small_accepted += o.small_accepted;
-        self.large_proposed += o.large_proposed;
-        self.large_accepted += o.large_accepted;
-        self.non_finite += o.non_finite;
-    }
-
-    pub fn mutations(&self) -> u64 {
-        self.small_proposed + self.large_proposed
-    }
-
-    pub fn acceptance(&self) -> f64 {
-        ratio(
-            self.small_accepted + self.large_accepted,
-            self.small_proposed + self.large_proposed,
-        )
-    }
-}
-
-/// a / b, 0 when b = 0.
-pub fn ratio(a: u64, b: u64) -> f64 {
-    if b == 0 {
-        0.0
-    } else {
-        a as f64 / b as f64
-    }
-}
 
 /// One chain.
 pub struct Chain {
@@ -216,18 +121,14 @@ impl Chain {
         } else {
             0.0
         };
-        if a > 0.0 {
-            let w = (a / f_proposal) as f32;
-            for s in &self.proposal {
-                sink.add(s.raster, s.value * w);
-            }
-        }
-        if a < 1.0 && self.f_current > 0.0 {
-            let w = ((1.0 - a) / self.f_current) as f32;
-            for s in &self.current {
-                sink.add(s.raster, s.value * w);
-            }
-        }
+        splat_expected(
+            sink,
+            a,
+            &self.proposal,
+            f_proposal,
+            &self.current,
+            self.f_current,
+        );
         if a > 0.0 && self.uniform() < a {
             if large {
                 self.stats.large_accepted += 1;

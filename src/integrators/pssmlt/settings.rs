@@ -24,13 +24,41 @@ use crate::loader::{LoadError, Location};
 use crate::samplers::primary_sample::SmallStep;
 
 /// Which estimator the chain mutates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MltKind {
     /// Kelemen et al. 2002 over full BDPT (or volpath when not bidirectional).
     Pssmlt { bidirectional: bool },
     /// Hachisuka et al. 2014: one technique (s, t) per sample, chains split by path length.
     Mmlt,
+    /// Path-space MLT (`mlt`, Veach 1997 ch. 11): the chain's state is a path; the mutations
+    /// to run and their selection weights.
+    PathSpace(PathMutations),
 }
+
+/// The mutations of path-space `mlt` (Mitsuba 0.6 `mlt` names): on/off and selection weight
+/// (the chain picks a mutation with probability ∝ weight × suitability).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathMutations {
+    /// (enabled, weight) in the order of [`PATH_MUTATION_NAMES`].
+    pub switches: [(bool, f32); 6],
+}
+
+/// Parameter names of the path-space mutations, in [`PathMutations::switches`] order.
+pub const PATH_MUTATION_NAMES: [&str; 6] = [
+    "bidirectional_mutation",
+    "lens_perturbation",
+    "caustic_perturbation",
+    "multi_chain_perturbation",
+    "medium_perturbation",
+    "lens_subpath_mutation",
+];
+
+/// Default `p_large` of path-space `mlt`: small, because the bidirectional mutation already
+/// regenerates whole subpaths (down to the entire path) and the large step (a fresh BDPT path,
+/// accepted with a density ratio that is rarely close to 1 on hard scenes) is there for
+/// ergodicity and to leave isolated modes; 10 % of the budget keeps both roles without
+/// starving the local mutations.
+pub const MLT_P_LARGE: f64 = 0.1;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct MltSettings {
@@ -148,7 +176,65 @@ impl MltSettings {
         match self.kind {
             MltKind::Pssmlt { .. } => "pssmlt",
             MltKind::Mmlt => "mmlt",
+            MltKind::PathSpace(_) => "mlt",
         }
+    }
+
+    /// Settings of path-space `mlt` (Mitsuba 0.6 `mlt`): `max_depth` (default −1 =
+    /// unbounded), `luminance_samples` (100 000), `p_large` ([`MLT_P_LARGE`]), `chains`, and
+    /// per mutation of [`PATH_MUTATION_NAMES`] a boolean (default true, as Mitsuba 0.6) and a
+    /// selection weight `<name>_weight` (default 1). There is no `rr_depth`: mutations and the
+    /// large step sample subpaths of chosen lengths without Russian roulette.
+    pub fn from_spec_path_space(spec: &IntegratorSpec) -> Result<Self, LoadError> {
+        let name = &spec.name;
+        let err = |m: String| LoadError::at(&spec.location, format!("integrator '{name}': {m}"));
+        let weight_names: Vec<String> = PATH_MUTATION_NAMES
+            .iter()
+            .map(|n| format!("{n}_weight"))
+            .collect();
+        let mut known = vec!["max_depth", "p_large", "luminance_samples", "chains"];
+        known.extend(PATH_MUTATION_NAMES);
+        known.extend(weight_names.iter().map(|s| s.as_str()));
+        spec_check_known(spec, &known)?;
+        let p_large = spec_param(spec, "p_large", MLT_P_LARGE)?;
+        if !(0.0..=1.0).contains(&p_large) {
+            return Err(err(format!("p_large must be in [0, 1], got {p_large}")));
+        }
+        let max_depth = depth_from_mitsuba(spec_param(spec, "max_depth", -1)?, "max_depth", spec)?;
+        let luminance_samples = spec_param(spec, "luminance_samples", 100_000i64)?;
+        if !(1..=1_000_000_000).contains(&luminance_samples) {
+            return Err(err(format!(
+                "luminance_samples must be in 1..=1e9, got {luminance_samples}"
+            )));
+        }
+        let chains = match spec.params.get("chains") {
+            None => None,
+            Some(_) => {
+                let c = spec_param(spec, "chains", 0i64)?;
+                if !(1..=1 << 20).contains(&c) {
+                    return Err(err(format!("chains must be in 1..=1048576, got {c}")));
+                }
+                Some(c as u32)
+            }
+        };
+        let mut switches = [(true, 1.0f32); 6];
+        for (k, n) in PATH_MUTATION_NAMES.iter().enumerate() {
+            let w = spec_param(spec, &weight_names[k], 1.0f32)?;
+            if !(w >= 0.0 && w.is_finite()) {
+                return Err(err(format!("{n}_weight must be finite and ≥ 0, got {w}")));
+            }
+            switches[k] = (spec_param(spec, n, true)?, w);
+        }
+        Ok(MltSettings {
+            kind: MltKind::PathSpace(PathMutations { switches }),
+            max_depth,
+            rr_depth: u32::MAX,
+            p_large,
+            luminance_samples: luminance_samples as u64,
+            chains,
+            kernel: SmallStep::default(),
+            location: spec.location.clone(),
+        })
     }
 
     /// The chain count for `mutations` mutations in all.

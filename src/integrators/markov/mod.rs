@@ -1,0 +1,590 @@
+//! The Markov-chain driver shared by every MLT integrator: primary-sample space (`pssmlt`,
+//! `mmlt`, [`crate::integrators::pssmlt`]) and path space (`mlt`, [`crate::integrators::mlt`]).
+//! One code path does, for any [`ChainFamily`]:
+//!
+//! 1. Bootstrap ([`bootstrap`]): n independent samples (per chain class) of the family's
+//!    [`MltTarget`] estimate b = ∫ f* with its standard error; b = 0 is [`MltError::NoLight`].
+//! 2. Chains: `chains` of them (default from the budget,
+//!    [`MltSettings::chains_for`], never from the thread count), each started from a
+//!    bootstrap sample drawn in proportion to its contribution ([`ChainFamily::start`] replays
+//!    it) and continued with streams seeded from (seed, chain index). Expected-value
+//!    splatting ([`chain::splat_expected`]).
+//! 3. Rounds: every chain runs its share of a round's mutations; chains run in groups of
+//!    [`GROUP`] on the rayon pool, each into its own splat film, and the films are added in
+//!    chain order, so a fixed seed and `--spp` give the same bytes for any thread count.
+//! 4. The image: pixel j = b / M · Σ (weighted splats at j), M = mutations done (`--spp` is
+//!    mutations per pixel of the crop window: M = spp · A).
+//!
+//! Under `--time` the mutation count is estimated from the bootstrap's speed (for the chain
+//! count) and rounds run until the budget is spent. Ctrl-C (the `cancel` flag) stops between
+//! groups and every 256 mutations, keeping what the chains have splatted (`partial`).
+
+pub mod bootstrap;
+pub mod chain;
+
+use crate::film::filter::Filter;
+use crate::film::Film;
+use crate::integrators::path::tracer::PathCounters;
+use crate::integrators::pssmlt::settings::{MltKind, MltSettings};
+use crate::integrators::pssmlt::targets;
+use crate::loader::Location;
+use crate::math::Rgb;
+use crate::render::{Budget, RenderOptions};
+use crate::samplers::derive_seed;
+use crate::samplers::primary_sample::{SmallStep, STREAMS};
+use crate::scene::Scene;
+use bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap, ClassEstimate};
+use chain::{ratio, ChainStats, MltTarget, SplatSink};
+use glam::Vec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Chains run in parallel at a time (each with its own film); fixed so that the order of
+/// additions never depends on the thread count.
+pub const GROUP: usize = 8;
+
+/// Rounds of an `--spp` render (progress reports between them).
+const ROUNDS: u64 = 16;
+
+/// Seed tags of the chains' streams.
+const CHAIN_TAG: u64 = 0x6368_6169_6e73;
+const START_TAG: u64 = 0x0073_7461_7274;
+
+/// Errors of an MLT render.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MltError {
+    #[error("{location}: integrator '{name}': the bootstrap found no light: all {samples} bootstrap samples had zero contribution (is there an emitter the camera can see, directly or via surfaces?)")]
+    NoLight {
+        location: Location,
+        name: &'static str,
+        samples: u64,
+    },
+    #[error("{location}: integrator '{name}': the bootstrap's estimate of the image's luminance is not finite ({b})")]
+    NonFiniteBootstrap {
+        location: Location,
+        name: &'static str,
+        b: f64,
+    },
+}
+
+/// Acceptance of the chains of one path length (`mmlt`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct LengthStats {
+    /// Path length in segments.
+    pub length: u32,
+    pub chains: u32,
+    pub mutations: u64,
+    pub acceptance: f64,
+}
+
+/// Figures of an MLT render (the `mlt` part of `--stats`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct MltStats {
+    pub integrator: String,
+    /// Bootstrap estimate of b = ∫ f* (the image's luminance summed over the crop window, in
+    /// radiance × pixels) and its standard error.
+    pub b: f64,
+    pub b_std_error: f64,
+    /// b per path length (`mmlt`).
+    pub b_per_length: Vec<ClassEstimate>,
+    pub bootstrap_samples: u64,
+    pub bootstrap_non_finite: u64,
+    pub bootstrap_seconds: f64,
+    pub chains: u32,
+    pub mutations: u64,
+    pub mutations_per_pixel: f64,
+    pub mutations_per_second: f64,
+    pub seconds: f64,
+    pub acceptance: f64,
+    pub acceptance_large: f64,
+    pub acceptance_small: f64,
+    pub per_length: Vec<LengthStats>,
+    /// Proposals rejected because their contribution was NaN, infinite or negative.
+    pub non_finite_proposals: u64,
+    /// Per-mutation figures (path-space `mlt`; empty for the primary-sample integrators).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mutations_detail: Vec<MutationStats>,
+    /// Which mutations the path-space chain ran or switched off, and why (`mlt`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mutation_switches: Vec<MutationSwitch>,
+    pub rays: u64,
+    pub shadow_rays: u64,
+    pub partial: bool,
+    pub threads: usize,
+}
+
+/// A progress report.
+#[derive(Clone, Copy, Debug)]
+pub struct MltProgress {
+    pub mutations: u64,
+    /// Mutations asked for (0 under a time budget).
+    pub target: u64,
+    pub acceptance: f64,
+    pub elapsed: f64,
+}
+
+pub type MltProgressFn<'a> = dyn Fn(&MltProgress) + Sync + 'a;
+
+/// A splat film receiving a chain's weighted splats.
+struct FilmSink<'a> {
+    film: &'a mut Film,
+    filter: &'a Filter,
+    crop: (u32, u32, u32, u32),
+}
+
+impl SplatSink for FilmSink<'_> {
+    fn add(&mut self, raster: Vec2, value: Rgb) {
+        self.film.add_splat(self.filter, self.crop, raster, value);
+    }
+}
+
+/// Renders `scene` with an MLT integrator. The film holds the final pixel values (one
+
+/// Figures of one mutation strategy of the path-space chain (the large step included).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct MutationStats {
+    pub name: String,
+    pub proposals: u64,
+    pub acceptances: u64,
+    /// acceptances / proposals.
+    pub acceptance: f64,
+    /// Proposals the mutation could not build (no path: a walk ended early, a Dirac
+    /// connection, an occluded or black connection): rejections with T = 0.
+    pub failed: u64,
+    /// Proposals rejected because T(x→y) or T(y→x) was zero although the path was built.
+    pub zero_t: u64,
+    /// Proposals rejected because T was negative.
+    pub negative_t: u64,
+    /// Proposals rejected because T, f or the acceptance ratio was NaN or infinite.
+    pub non_finite: u64,
+    /// Proposals rejected because f* of the proposal was zero (off the crop window).
+    pub zero_f: u64,
+}
+
+impl MutationStats {
+    pub fn merge(&mut self, o: &MutationStats) {
+        self.proposals += o.proposals;
+        self.acceptances += o.acceptances;
+        self.failed += o.failed;
+        self.zero_t += o.zero_t;
+        self.negative_t += o.negative_t;
+        self.non_finite += o.non_finite;
+        self.zero_f += o.zero_f;
+        self.acceptance = ratio(self.acceptances, self.proposals);
+    }
+}
+
+/// Whether a mutation of the path-space chain runs, with its selection weight and the reason.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MutationSwitch {
+    pub name: String,
+    pub enabled: bool,
+    pub weight: f32,
+    pub reason: String,
+}
+
+/// A kind of Markov chain the driver runs: how to bootstrap it, start a chain from a bootstrap
+/// sample and take one step. `pssmlt`/`mmlt` chains mutate primary samples
+/// ([`crate::integrators::pssmlt::chain::Chain`]); `mlt` chains mutate paths.
+pub trait ChainFamily: Sync {
+    /// The independent sampler the bootstrap runs (and that chains replay to start).
+    type Target: MltTarget;
+    type Chain: Send;
+    type Scratch: Default + Send;
+    fn target(&self) -> &Self::Target;
+    /// Chain `c` (of the render with user seed `seed`), started from the bootstrap sample of
+    /// class `class` whose streams were seeded with `start_seeds`.
+    fn start(
+        &self,
+        seed: u64,
+        c: u64,
+        class: u32,
+        start_seeds: [u64; STREAMS],
+        counters: &mut PathCounters,
+    ) -> Self::Chain;
+    /// One Metropolis step with expected-value splats into `sink`.
+    fn step<S: SplatSink>(
+        &self,
+        chain: &mut Self::Chain,
+        scratch: &mut Self::Scratch,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    );
+    fn stats(chain: &Self::Chain) -> &ChainStats;
+    fn class(chain: &Self::Chain) -> u32;
+    /// Adds family-specific figures (per-mutation statistics) to the render's statistics.
+    fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
+        let _ = (chains, stats);
+    }
+}
+
+/// The primary-sample chains of `pssmlt` and `mmlt` over the target `T`.
+pub struct PrimarySampleFamily<'a, T: MltTarget> {
+    pub target: &'a T,
+    pub kernel: SmallStep,
+    pub p_large: f64,
+}
+
+impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
+    type Target = T;
+    type Chain = crate::integrators::pssmlt::chain::Chain;
+    type Scratch = T::Scratch;
+    fn target(&self) -> &T {
+        self.target
+    }
+    fn start(
+        &self,
+        seed: u64,
+        c: u64,
+        class: u32,
+        start_seeds: [u64; STREAMS],
+        counters: &mut PathCounters,
+    ) -> Self::Chain {
+        let (streams, rng) = chain_seeds(seed, c);
+        let mut scratch = T::Scratch::default();
+        crate::integrators::pssmlt::chain::Chain::new(
+            self.target,
+            class,
+            start_seeds,
+            streams,
+            rng,
+            self.kernel,
+            self.p_large,
+            &mut scratch,
+            counters,
+        )
+    }
+    fn step<S: SplatSink>(
+        &self,
+        chain: &mut Self::Chain,
+        scratch: &mut T::Scratch,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    ) {
+        chain.step(self.target, scratch, counters, sink);
+    }
+    fn stats(chain: &Self::Chain) -> &ChainStats {
+        &chain.stats
+    }
+    fn class(chain: &Self::Chain) -> u32 {
+        chain.class
+    }
+}
+
+/// "sample" of weight 1 per pixel of the crop window: MLT has no per-pixel variance).
+pub fn render_mlt(
+    scene: &Scene,
+    settings: &MltSettings,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<(Film, MltStats), MltError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .or_else(|_| rayon::ThreadPoolBuilder::new().build())
+        .expect("rayon pool with default settings");
+    let threads = pool.current_num_threads();
+    let mut r = pool.install(|| match settings.kind {
+        MltKind::Pssmlt {
+            bidirectional: true,
+        } => run(
+            scene,
+            settings,
+            &PrimarySampleFamily {
+                target: &targets::BdptTarget::new(scene, settings),
+                kernel: settings.kernel,
+                p_large: settings.p_large,
+            },
+            opts,
+            cancel,
+            progress,
+        ),
+        MltKind::Pssmlt {
+            bidirectional: false,
+        } => run(
+            scene,
+            settings,
+            &PrimarySampleFamily {
+                target: &targets::VolPathTarget::new(scene, settings),
+                kernel: settings.kernel,
+                p_large: settings.p_large,
+            },
+            opts,
+            cancel,
+            progress,
+        ),
+        MltKind::PathSpace(_) => run(
+            scene,
+            settings,
+            &crate::integrators::mlt::PathFamily::new(scene, settings),
+            opts,
+            cancel,
+            progress,
+        ),
+        MltKind::Mmlt => run(
+            scene,
+            settings,
+            &PrimarySampleFamily {
+                target: &targets::MmltTarget::new(scene, settings),
+                kernel: settings.kernel,
+                p_large: settings.p_large,
+            },
+            opts,
+            cancel,
+            progress,
+        ),
+    });
+    if let Ok((_, s)) = &mut r {
+        s.threads = threads;
+    }
+    r
+}
+
+/// The seeds of chain `c`: its three primary-sample streams and its acceptance stream.
+pub fn chain_seeds(seed: u64, c: u64) -> ([u64; STREAMS], u64) {
+    (
+        std::array::from_fn(|s| derive_seed(seed ^ CHAIN_TAG, c, s as u64 + 1)),
+        derive_seed(seed ^ CHAIN_TAG, c, 0),
+    )
+}
+
+pub fn uniform_from(seed: u64) -> f64 {
+    (seed >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
+}
+/// The driver for any chain family (see the module header).
+pub fn run<F: ChainFamily>(
+    scene: &Scene,
+    settings: &MltSettings,
+    family: &F,
+    opts: &RenderOptions,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<(Film, MltStats), MltError> {
+    let start = Instant::now();
+    let kernel = settings.kernel;
+    let target = family.target();
+    let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
+    let boot_seconds = start.elapsed().as_secs_f64();
+    let boot_total = boot.samples_per_class * target.classes() as u64;
+    check_bootstrap(&boot, settings, boot_total)?;
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let area = cw as u64 * ch as u64;
+    let planned = match opts.budget {
+        Budget::Spp(n) => n as u64 * area,
+        Budget::Time(t) => {
+            let rate = boot_total as f64 / boot_seconds.max(1e-6);
+            ((rate * t) as u64).max(area)
+        }
+    };
+    let n_chains = settings.chains_for(planned) as u64;
+    let mut counters = boot.counters;
+    let mut chains: Vec<F::Chain> = (0..n_chains)
+        .into_par_iter()
+        .map(|c| {
+            let u = uniform_from(derive_seed(opts.seed ^ START_TAG, c, 0));
+            // `check_bootstrap` made sure some sample has f* > 0.
+            let (class, index) = boot.pick(u).unwrap_or((0, 0));
+            let mut pc = PathCounters::default();
+            let chain = family.start(
+                opts.seed,
+                c,
+                class,
+                bootstrap_seeds(opts.seed, index),
+                &mut pc,
+            );
+            (chain, pc)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .map(|(chain, pc)| {
+            counters.rays += pc.rays;
+            counters.shadow_rays += pc.shadow_rays;
+            chain
+        })
+        .collect();
+    let (w, h) = (scene.film.width, scene.film.height);
+    let mut acc = vec![[0.0f64; 3]; w as usize * h as usize];
+    let mut films: Vec<Film> = (0..GROUP.min(chains.len()))
+        .map(|_| Film::new(w, h))
+        .collect();
+    let filter = &scene.film.filter;
+    let crop = scene.film.crop;
+    let per_chain = |c: u64| planned / n_chains + u64::from(c < planned % n_chains);
+    let mut round = 0u64;
+    let mut done = 0u64;
+    let mut partial = false;
+    let mut total_stats = ChainStats::default();
+    loop {
+        // Mutations of chain c in this round.
+        let steps: Box<dyn Fn(u64) -> u64 + Sync> = match opts.budget {
+            Budget::Spp(_) => {
+                if round >= ROUNDS {
+                    break;
+                }
+                let r = round;
+                Box::new(move |c| {
+                    let m = per_chain(c);
+                    m * (r + 1) / ROUNDS - m * r / ROUNDS
+                })
+            }
+            Budget::Time(t) => {
+                let elapsed = start.elapsed().as_secs_f64();
+                let chain_time = elapsed - boot_seconds;
+                if round > 0 && elapsed >= t {
+                    break;
+                }
+                let k = if round == 0 || done == 0 {
+                    (planned / n_chains / 64).max(1)
+                } else {
+                    // A quarter of the remaining time at the measured rate, per chain.
+                    let rate = done as f64 / chain_time.max(1e-6);
+                    (((t - elapsed) * rate * 0.25 / n_chains as f64) as u64).max(1)
+                };
+                Box::new(move |_| k)
+            }
+        };
+        for (g, group) in chains.chunks_mut(GROUP).enumerate() {
+            if cancel.load(Ordering::Relaxed) {
+                partial = true;
+                break;
+            }
+            let first = (g * GROUP) as u64;
+            let results: Vec<PathCounters> = group
+                .par_iter_mut()
+                .zip(films.par_iter_mut())
+                .enumerate()
+                .map(|(i, (chain, film))| {
+                    for s in film.splat.iter_mut() {
+                        *s = [0.0; 3];
+                    }
+                    let mut sink = FilmSink { film, filter, crop };
+                    let mut scratch = F::Scratch::default();
+                    let mut pc = PathCounters::default();
+                    for k in 0..steps(first + i as u64) {
+                        if k % 256 == 0 && cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        family.step(chain, &mut scratch, &mut pc, &mut sink);
+                    }
+                    pc
+                })
+                .collect();
+            for (film, pc) in films.iter().zip(&results) {
+                counters.rays += pc.rays;
+                counters.shadow_rays += pc.shadow_rays;
+                for (a, s) in acc.iter_mut().zip(&film.splat) {
+                    for c in 0..3 {
+                        a[c] += s[c];
+                    }
+                }
+            }
+        }
+        total_stats = ChainStats::default();
+        for c in &chains {
+            total_stats.merge(F::stats(c));
+        }
+        done = total_stats.mutations();
+        progress(&MltProgress {
+            mutations: done,
+            target: match opts.budget {
+                Budget::Spp(_) => planned,
+                Budget::Time(_) => 0,
+            },
+            acceptance: total_stats.acceptance(),
+            elapsed: start.elapsed().as_secs_f64(),
+        });
+        if partial || cancel.load(Ordering::Relaxed) {
+            partial = true;
+            break;
+        }
+        round += 1;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    // Pixel values: b / M times the splat sums.
+    let mut film = Film::new(w, h);
+    let scale = if done > 0 { boot.b / done as f64 } else { 0.0 };
+    for y in cy..cy + ch {
+        for x in cx..cx + cw {
+            let i = (y * w + x) as usize;
+            let v = acc[i].map(|a| a * scale);
+            film.sum[i] = v;
+            film.sum_sq[i] = v.map(|a| a * a);
+            film.count[i] = 1;
+        }
+    }
+    let per_length = match settings.kind {
+        MltKind::Mmlt => (0..target.classes())
+            .map(|k| {
+                let mut s = ChainStats::default();
+                let mut n = 0;
+                for c in chains.iter().filter(|c| F::class(c) == k) {
+                    s.merge(F::stats(c));
+                    n += 1;
+                }
+                LengthStats {
+                    length: target.class_label(k),
+                    chains: n,
+                    mutations: s.mutations(),
+                    acceptance: s.acceptance(),
+                }
+            })
+            .collect(),
+        MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
+    };
+    let chain_seconds = (seconds - boot_seconds).max(1e-9);
+    let stats = MltStats {
+        integrator: settings.name().to_string(),
+        b: boot.b,
+        b_std_error: boot.std_error,
+        b_per_length: match settings.kind {
+            MltKind::Mmlt => boot.per_class.clone(),
+            MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
+        },
+        bootstrap_samples: boot_total,
+        bootstrap_non_finite: boot.non_finite,
+        bootstrap_seconds: boot_seconds,
+        chains: n_chains as u32,
+        mutations: done,
+        mutations_per_pixel: done as f64 / area as f64,
+        mutations_per_second: done as f64 / chain_seconds,
+        seconds,
+        acceptance: total_stats.acceptance(),
+        acceptance_large: ratio(total_stats.large_accepted, total_stats.large_proposed),
+        acceptance_small: ratio(total_stats.small_accepted, total_stats.small_proposed),
+        per_length,
+        non_finite_proposals: total_stats.non_finite,
+        rays: counters.rays,
+        shadow_rays: counters.shadow_rays,
+        partial,
+        mutations_detail: Vec::new(),
+        mutation_switches: Vec::new(),
+        threads: 0,
+    };
+    let mut stats = stats;
+    family.report(&chains, &mut stats);
+    Ok((film, stats))
+}
+
+pub(crate) fn check_bootstrap(
+    boot: &Bootstrap,
+    settings: &MltSettings,
+    samples: u64,
+) -> Result<(), MltError> {
+    if !boot.b.is_finite() {
+        return Err(MltError::NonFiniteBootstrap {
+            location: settings.location.clone(),
+            name: settings.name(),
+            b: boot.b,
+        });
+    }
+    if !(boot.b > 0.0) || boot.pick(0.5).is_none() {
+        return Err(MltError::NoLight {
+            location: settings.location.clone(),
+            name: settings.name(),
+            samples,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,324 @@
+//! One Markov chain of path-space MLT (Veach 1997 §11.3–11.5): the state is an [`MltPath`];
+//! each step is a large step with probability `p_large` ([`super::large_step`], T = p_L(y))
+//! or else a mutation i chosen with probability q_i(x) = w_i·s_i(x) / Σ_j w_j·s_j(x)
+//! (weight × suitability), and is accepted with
+//!
+//! a = min(1, f*(y)·q_i(y)·T_i(y→x) / (f*(x)·q_i(x)·T_i(x→y))),
+//!
+//! f* = luminance of W·H·f (zero off the crop window). Every step splats both states by
+//! expected value ([`crate::integrators::markov::chain::splat_expected`]). A proposal with T or
+//! f zero, negative or not finite is rejected and counted per mutation
+//! ([`crate::integrators::markov::MutationStats`]).
+//!
+//! Behind the `verify` feature every accepted proposal is re-evaluated from scratch
+//! (f_j from [`crate::path::measure::contribution`], T recomputed) and the vertices outside the
+//! move's [`MutationRecord`] range are checked to be the current path's.
+
+use super::large_step::{state_value, LargeStep};
+use crate::integrators::bdpt::tracer::Splat;
+use crate::integrators::markov::chain::{splat_expected, ChainStats, SplatSink};
+use crate::integrators::markov::MutationStats;
+use crate::integrators::path::tracer::PathCounters;
+use crate::math::luminance;
+use crate::mutations::{ChainSampler, MltPath, Mutation, MutationContext};
+use crate::path::walk::WalkScratch;
+use crate::samplers::Sampler;
+
+/// The chain's state with its cached figures.
+pub struct State {
+    pub path: MltPath,
+    /// f* (0 for an invalid start: the first valid proposal is then accepted).
+    pub f_star: f64,
+    splats: Vec<Splat>,
+    /// p_L(path), computed when a large step first needs it.
+    p_large: Option<f64>,
+}
+
+impl State {
+    pub fn new(ctx: &MutationContext, path: Option<MltPath>) -> State {
+        let (path, value) = match path {
+            Some(p) => {
+                let v = state_value(ctx.scene, &p);
+                (p, v)
+            }
+            None => (
+                MltPath {
+                    vertices: Vec::new(),
+                    f: crate::math::Rgb::ZERO,
+                    raster: glam::Vec2::ZERO,
+                },
+                None,
+            ),
+        };
+        let f_star = value.map_or(0.0, |v| luminance(v) as f64);
+        let f_star = if f_star.is_finite() && f_star > 0.0 {
+            f_star
+        } else {
+            0.0
+        };
+        let splats = match value {
+            Some(value) if f_star > 0.0 => vec![Splat {
+                raster: path.raster,
+                value,
+            }],
+            _ => Vec::new(),
+        };
+        State {
+            path,
+            f_star,
+            splats,
+            p_large: None,
+        }
+    }
+}
+
+/// A path-space chain.
+pub struct PathChain {
+    pub state: State,
+    pub sampler: ChainSampler,
+    pub stats: ChainStats,
+    /// Index 0: the large step; then the enabled mutations in registry order.
+    pub per_mutation: Vec<MutationStats>,
+}
+
+/// What the chain runs: the context, the large step and the enabled mutations with weights.
+pub struct Kernel<'a> {
+    pub ctx: MutationContext<'a>,
+    pub large: LargeStep,
+    pub p_large: f64,
+    pub mutations: &'a [(Box<dyn Mutation>, f32)],
+}
+
+/// How a proposal ended (for the per-mutation counters).
+enum Outcome {
+    Failed,
+    ZeroT,
+    NegativeT,
+    NonFinite,
+    ZeroF,
+    Ratio(f64),
+}
+
+impl Kernel<'_> {
+    /// q_i(x) for every mutation, and their sum.
+    fn selection(&self, path: &MltPath) -> (Vec<f64>, f64) {
+        let w: Vec<f64> = self
+            .mutations
+            .iter()
+            .map(|(m, w)| {
+                let s = m.suitability(&self.ctx, path) as f64 * *w as f64;
+                if s.is_finite() && s > 0.0 {
+                    s
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let total = w.iter().sum();
+        (w, total)
+    }
+
+    /// The acceptance ratio's parts from T in both directions.
+    fn classify(f_x: f64, f_y: f64, t_xy: f64, t_yx: f64) -> Outcome {
+        if !t_xy.is_finite() || !t_yx.is_finite() || !f_y.is_finite() {
+            return Outcome::NonFinite;
+        }
+        if t_xy < 0.0 || t_yx < 0.0 {
+            return Outcome::NegativeT;
+        }
+        if f_y <= 0.0 {
+            return Outcome::ZeroF;
+        }
+        if t_xy == 0.0 || (t_yx == 0.0 && f_x > 0.0) {
+            return Outcome::ZeroT;
+        }
+        if f_x <= 0.0 {
+            return Outcome::Ratio(1.0);
+        }
+        let r = f_y * t_yx / (f_x * t_xy);
+        if r.is_finite() {
+            Outcome::Ratio(r)
+        } else {
+            Outcome::NonFinite
+        }
+    }
+
+    /// One step of `chain`.
+    pub fn step<S: SplatSink>(
+        &self,
+        chain: &mut PathChain,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    ) {
+        let large = (chain.sampler.next_1d() as f64) < self.p_large || self.mutations.is_empty();
+        let (index, outcome, proposal) = if large {
+            chain.stats.large_proposed += 1;
+            let mut scratch = WalkScratch::default();
+            match self
+                .large
+                .sample(self.ctx.scene, &mut chain.sampler, counters, &mut scratch)
+            {
+                None => (0, Outcome::Failed, None),
+                Some(y) => {
+                    let mut s_y = State::new(&self.ctx, Some(y));
+                    let t_xy = self.large.pdf(self.ctx.scene, &s_y.path);
+                    s_y.p_large = Some(t_xy);
+                    let t_yx = if chain.state.f_star > 0.0 {
+                        *chain.state.p_large.get_or_insert_with(|| {
+                            self.large.pdf(self.ctx.scene, &chain.state.path)
+                        })
+                    } else {
+                        0.0
+                    };
+                    let o = Self::classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                    (0, o, Some(s_y))
+                }
+            }
+        } else {
+            chain.stats.small_proposed += 1;
+            let (q_x, total_x) = self.selection(&chain.state.path);
+            if total_x <= 0.0 {
+                // No mutation applies to this state: it stays (a rejection of the large step's
+                // complement, counted as a failed proposal of no mutation).
+                (0, Outcome::Failed, None)
+            } else {
+                let mut u = chain.sampler.next_1d() as f64 * total_x;
+                let mut i = q_x.len() - 1;
+                for (k, &q) in q_x.iter().enumerate() {
+                    u -= q;
+                    if u < 0.0 && q > 0.0 {
+                        i = k;
+                        break;
+                    }
+                }
+                let (m, _) = &self.mutations[i];
+                match m.propose(&self.ctx, &chain.state.path, &mut chain.sampler) {
+                    None => (i + 1, Outcome::Failed, None),
+                    Some((y, rec)) => {
+                        let rev = m.reverse_record(&chain.state.path, &y, &rec);
+                        let t_xy = q_x[i] / total_x
+                            * m.pdf_transition(&self.ctx, &chain.state.path, &y, &rec);
+                        let (q_y, total_y) = self.selection(&y);
+                        let t_yx = if total_y > 0.0 {
+                            q_y[i] / total_y
+                                * m.pdf_transition(&self.ctx, &y, &chain.state.path, &rev)
+                        } else {
+                            0.0
+                        };
+                        #[cfg(feature = "verify")]
+                        verify_proposal(&self.ctx, &chain.state.path, &y, &rec);
+                        let s_y = State::new(&self.ctx, Some(y));
+                        let o = Self::classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                        (i + 1, o, Some(s_y))
+                    }
+                }
+            }
+        };
+        let st = &mut chain.per_mutation[index];
+        st.proposals += 1;
+        let a = match outcome {
+            Outcome::Ratio(r) => r.min(1.0),
+            Outcome::Failed => {
+                st.failed += 1;
+                0.0
+            }
+            Outcome::ZeroT => {
+                st.zero_t += 1;
+                0.0
+            }
+            Outcome::NegativeT => {
+                st.negative_t += 1;
+                0.0
+            }
+            Outcome::NonFinite => {
+                st.non_finite += 1;
+                chain.stats.non_finite += 1;
+                0.0
+            }
+            Outcome::ZeroF => {
+                st.zero_f += 1;
+                0.0
+            }
+        };
+        let (y_splats, f_y): (&[Splat], f64) = match &proposal {
+            Some(s) if a > 0.0 => (&s.splats, s.f_star),
+            _ => (&[], 0.0),
+        };
+        splat_expected(
+            sink,
+            a,
+            y_splats,
+            f_y,
+            &chain.state.splats,
+            chain.state.f_star,
+        );
+        if a > 0.0 && (a >= 1.0 || (chain.sampler.next_1d() as f64) < a) {
+            st.acceptances += 1;
+            if large {
+                chain.stats.large_accepted += 1;
+            } else {
+                chain.stats.small_accepted += 1;
+            }
+            if let Some(s) = proposal {
+                chain.state = s;
+            }
+        }
+    }
+}
+
+/// `verify`: the proposal's f recomputed from its vertices, and the vertices outside the
+/// changed range equal to the current path's (positions and kinds; the flags of the two kept
+/// neighbours of the range may change).
+#[cfg(feature = "verify")]
+fn verify_proposal(
+    ctx: &MutationContext,
+    x: &MltPath,
+    y: &MltPath,
+    rec: &crate::mutations::MutationRecord,
+) {
+    use crate::path::measure::contribution;
+    let mut rng = crate::samplers::IndependentSampler::new(1);
+    if !ctx.scene.media.is_empty()
+        && ctx
+            .scene
+            .media
+            .iter()
+            .any(|m| matches!(m, crate::media::Medium::Heterogeneous(_)))
+    {
+        return; // f is a ratio-tracking estimate there, not a deterministic function.
+    }
+    let f = contribution(ctx.scene, &y.vertices, &mut rng);
+    let g = y.f.as_dvec3();
+    let err = (f - g).abs().max_element();
+    assert!(
+        err <= 1e-3 * g.abs().max_element().max(1e-30),
+        "{}: f of the proposal {g:?} != recomputed {f:?}",
+        rec.mutation
+    );
+    for k in 0..rec.first {
+        assert_eq!(
+            x.vertices[k].p, y.vertices[k].p,
+            "{}: vertex {k} moved",
+            rec.mutation
+        );
+        assert_eq!(x.vertices[k].kind, y.vertices[k].kind);
+    }
+    let tail = x.len() - rec.end_current;
+    assert_eq!(
+        y.len() - rec.end_proposed,
+        tail,
+        "{}: tail length",
+        rec.mutation
+    );
+    for k in 0..tail {
+        let (a, b) = (
+            &x.vertices[rec.end_current + k],
+            &y.vertices[rec.end_proposed + k],
+        );
+        assert_eq!(a.p, b.p, "{}: tail vertex {k} moved", rec.mutation);
+        // A kept vertex that became the light end is relabelled `Light`.
+        if rec.end_proposed + k > 0 {
+            assert_eq!(a.kind, b.kind);
+        }
+    }
+}

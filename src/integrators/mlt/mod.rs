@@ -1,0 +1,244 @@
+//! Path-space Metropolis light transport, `mlt` (Veach 1997 ch. 11; Veach and Guibas 1997;
+//! Pauly, Kollig and Keller 2000 for medium vertices; Mitsuba 0.6 `mlt` for the plugin and
+//! its parameters). A Markov chain runs directly over the path-space measure µ: its state is a
+//! complete path ([`crate::mutations::MltPath`]) with vertices on surfaces or in media, and the
+//! chain's stationary density is f*/b with f* the luminance of W·H·f_j.
+//!
+//! * The driver (bootstrap, chains on rayon in fixed groups, expected-value splatting, budgets,
+//!   progress, Ctrl-C, statistics) is [`crate::integrators::markov`], the same code `pssmlt`
+//!   and `mmlt` run; this module plugs a [`PathFamily`] into it.
+//! * The bootstrap and the large step are one sampler ([`large_step`]): a fresh BDPT path of a
+//!   random length and technique; b = E[f*/p_L].
+//! * The chain ([`chain`]) selects among the mutations built by [`build_mutations`], the one
+//!   place where mutations are registered and switched on or off for a scene.
+//!
+//! Parameters ([`crate::integrators::pssmlt::settings::MltSettings::from_spec_path_space`]):
+//! `max_depth` (−1), `luminance_samples` (100 000), `p_large`
+//! ([`crate::integrators::pssmlt::settings::MLT_P_LARGE`]), `chains`, the mutation booleans
+//! `bidirectional_mutation`, `lens_perturbation`, `caustic_perturbation`,
+//! `multi_chain_perturbation`, `medium_perturbation`, `lens_subpath_mutation` (default true)
+//! and their selection weights `<name>_weight` (default 1).
+
+pub mod chain;
+pub mod large_step;
+
+use crate::analysis::effects::{surfaces_of, MediaEffects};
+use crate::integrators::markov::chain::{ChainStats, SplatSink};
+use crate::integrators::markov::{ChainFamily, MltStats, MutationStats, MutationSwitch};
+use crate::integrators::path::tracer::PathCounters;
+use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
+use crate::mutations::bidirectional::BidirectionalMutation;
+use crate::mutations::{ChainSampler, Mutation, MutationContext};
+use crate::path::walk::WalkLimits;
+use crate::samplers::derive_seed;
+use crate::samplers::primary_sample::{PrimarySample, STREAMS};
+use crate::scene::Scene;
+use chain::{Kernel, PathChain, State};
+use large_step::{LargeStep, LargeStepTarget};
+
+/// Seed tag of the path-space chains' streams.
+const PATH_CHAIN_TAG: u64 = 0x7061_7468_6d6c_74;
+
+/// The enabled mutations with their selection weights, and a switch record (enabled or not,
+/// and why) for every mutation the settings name. THE registry of path-space mutations.
+pub fn build_mutations(
+    settings: &MltSettings,
+    scene: &Scene,
+) -> (Vec<(Box<dyn Mutation>, f32)>, Vec<MutationSwitch>) {
+    let switches = match settings.kind {
+        MltKind::PathSpace(m) => m.switches,
+        _ => [(false, 0.0); 6],
+    };
+    let specular = surfaces_of(scene).has_specular();
+    let media = MediaEffects::of(scene).present();
+    let mut out: Vec<(Box<dyn Mutation>, f32)> = Vec::new();
+    let mut report = Vec::new();
+    for (k, name) in PATH_MUTATION_NAMES.iter().enumerate() {
+        let (on, weight) = switches[k];
+        // Whether the scene can produce a path the mutation applies to.
+        let applicable: Result<(), &str> = match *name {
+            "caustic_perturbation" | "multi_chain_perturbation" if !specular => {
+                Err("the scene has no specular surface")
+            }
+            "medium_perturbation" if !media => Err("the scene has no participating medium"),
+            _ => Ok(()),
+        };
+        let built: Option<Box<dyn Mutation>> = match *name {
+            "bidirectional_mutation" => Some(Box::new(BidirectionalMutation)),
+            // ── Perturbations: added here at merge (types in `mutations/*.rs`, built from
+            // ── their parameters with defaults): LensPerturbation, CausticPerturbation,
+            // ── MultiChainPerturbation, MediumPerturbation, LensSubpathMutation.
+            _ => None,
+        };
+        let reason = if !on {
+            "switched off by the parameter".to_string()
+        } else if let Err(why) = applicable {
+            why.to_string()
+        } else if built.is_none() {
+            "not built into this version".to_string()
+        } else if weight <= 0.0 {
+            "weight 0".to_string()
+        } else {
+            "on".to_string()
+        };
+        let enabled = reason == "on";
+        if enabled {
+            if let Some(m) = built {
+                out.push((m, weight));
+            }
+        }
+        report.push(MutationSwitch {
+            name: name.to_string(),
+            enabled,
+            weight,
+            reason,
+        });
+    }
+    (out, report)
+}
+
+/// `mlt`'s chains for the shared driver.
+pub struct PathFamily<'a> {
+    pub scene: &'a Scene,
+    pub target: LargeStepTarget<'a>,
+    pub limits: WalkLimits,
+    pub p_large: f64,
+    pub mutations: Vec<(Box<dyn Mutation>, f32)>,
+    pub switches: Vec<MutationSwitch>,
+}
+
+impl<'a> PathFamily<'a> {
+    pub fn new(scene: &'a Scene, settings: &MltSettings) -> PathFamily<'a> {
+        let max_segments = if settings.max_depth == u32::MAX {
+            usize::MAX
+        } else {
+            settings.max_depth as usize
+        };
+        let (mutations, switches) = build_mutations(settings, scene);
+        PathFamily {
+            scene,
+            target: LargeStepTarget {
+                scene,
+                large: LargeStep { max_segments },
+            },
+            limits: WalkLimits {
+                max_vertices: max_segments.saturating_add(1),
+                rr_depth: u32::MAX,
+            },
+            p_large: settings.p_large,
+            mutations,
+            switches,
+        }
+    }
+
+    pub fn context(&self) -> MutationContext<'_> {
+        MutationContext {
+            scene: self.scene,
+            limits: self.limits,
+        }
+    }
+
+    fn kernel(&self) -> Kernel<'_> {
+        Kernel {
+            ctx: self.context(),
+            large: self.target.large,
+            p_large: self.p_large,
+            mutations: &self.mutations,
+        }
+    }
+
+    /// Names of the chain's per-mutation counters (large step first).
+    pub fn counter_names(&self) -> Vec<&'static str> {
+        std::iter::once("large_step")
+            .chain(self.mutations.iter().map(|(m, _)| m.name()))
+            .collect()
+    }
+
+    /// A chain at `path` (for tests), drawing from `sampler`.
+    pub fn chain_at(
+        &self,
+        path: Option<crate::mutations::MltPath>,
+        sampler: ChainSampler,
+    ) -> PathChain {
+        PathChain {
+            state: State::new(&self.context(), path),
+            sampler,
+            stats: ChainStats::default(),
+            per_mutation: self
+                .counter_names()
+                .iter()
+                .map(|n| MutationStats {
+                    name: n.to_string(),
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+}
+
+impl<'a> ChainFamily for PathFamily<'a> {
+    type Target = LargeStepTarget<'a>;
+    type Chain = PathChain;
+    type Scratch = ();
+    fn target(&self) -> &LargeStepTarget<'a> {
+        &self.target
+    }
+    fn start(
+        &self,
+        seed: u64,
+        c: u64,
+        _class: u32,
+        start_seeds: [u64; STREAMS],
+        counters: &mut PathCounters,
+    ) -> PathChain {
+        let mut ps = PrimarySample::new(start_seeds, Default::default());
+        let path = self.target.path(&mut ps, counters);
+        self.chain_at(
+            path,
+            ChainSampler::new(derive_seed(seed ^ PATH_CHAIN_TAG, c, 0)),
+        )
+    }
+    fn step<S: SplatSink>(
+        &self,
+        chain: &mut PathChain,
+        _: &mut (),
+        counters: &mut PathCounters,
+        sink: &mut S,
+    ) {
+        self.kernel().step(chain, counters, sink);
+    }
+    fn stats(chain: &PathChain) -> &ChainStats {
+        &chain.stats
+    }
+    fn class(_: &PathChain) -> u32 {
+        0
+    }
+    fn report(&self, chains: &[PathChain], stats: &mut MltStats) {
+        let mut per: Vec<MutationStats> = self
+            .counter_names()
+            .iter()
+            .map(|n| MutationStats {
+                name: n.to_string(),
+                ..Default::default()
+            })
+            .collect();
+        for c in chains {
+            for (a, b) in per.iter_mut().zip(&c.per_mutation) {
+                a.merge(b);
+            }
+        }
+        stats.mutations_detail = per;
+        let mut sw = vec![MutationSwitch {
+            name: "large_step".into(),
+            enabled: self.p_large > 0.0 || self.mutations.is_empty(),
+            weight: self.p_large as f32,
+            reason: if self.mutations.is_empty() {
+                "the only move (no mutation enabled)".into()
+            } else {
+                format!("p_large = {}", self.p_large)
+            },
+        }];
+        sw.extend(self.switches.iter().cloned());
+        stats.mutation_switches = sw;
+    }
+}
