@@ -90,14 +90,14 @@ pub struct PixelState {
     pub invalid: u64,
 }
 
-/// The estimator's state: a closed set, one variant per driver. Path-space MLT adds its own
-/// variant beside [`EstimatorState::Pssmlt`].
+/// The estimator's state: a closed set, one variant per driver.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EstimatorState {
     Pixel(PixelState),
-    /// `pssmlt`/`mmlt`: the driver's state (bootstrap constant, chains, statistics) as the
-    /// driver serialises it (`integrators::pssmlt::MltSnapshot`).
+    /// The Markov-chain driver's state (bootstrap constant, chains, statistics) as it
+    /// serialises it (`integrators::markov::MltSnapshot`): `pssmlt`/`mmlt`, and path-space
+    /// `mlt` once its chains can be saved (the name stays for the file format).
     Pssmlt(serde_json::Value),
 }
 

@@ -115,7 +115,7 @@ pub struct RenderStats {
     pub threads: usize,
     /// The MLT driver's figures (b, acceptance, chains), for `pssmlt`/`mmlt`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mlt: Option<crate::integrators::pssmlt::MltStats>,
+    pub mlt: Option<crate::integrators::markov::MltStats>,
     /// Why the render produced nothing (an MLT bootstrap that found no light); the film is
     /// then black. Callers that need the typed error call the MLT driver directly.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -125,7 +125,7 @@ pub struct RenderStats {
 impl RenderStats {
     /// The statistics of a finished MLT render over `area` pixels (its "samples" are
     /// mutations; spp = mutations per pixel).
-    pub fn of_mlt(m: crate::integrators::pssmlt::MltStats, area: u64) -> RenderStats {
+    pub fn of_mlt(m: crate::integrators::markov::MltStats, area: u64) -> RenderStats {
         let mpp = (m.mutations / area.max(1)).min(u32::MAX as u64) as u32;
         RenderStats {
             seconds: m.seconds,
@@ -612,10 +612,10 @@ fn render_mlt_observed(
         Budget::Spp(n) => n as u64,
         Budget::Time(_) => 0,
     };
-    let report = |p: &crate::integrators::pssmlt::MltProgress| {
+    let report = |p: &crate::integrators::markov::MltProgress| {
         progress(p.mutations / area.max(1), target, p.elapsed)
     };
-    match crate::integrators::pssmlt::render_mlt(scene, settings, opts, cancel, &report) {
+    match crate::integrators::markov::render_mlt(scene, settings, opts, cancel, &report) {
         Ok((film, m)) => {
             let stats = RenderStats::of_mlt(m, area);
             on_pass(&film, stats.spp_min, stats.seconds);

@@ -13,7 +13,7 @@ use clap::Args;
 use pathspace::checkpoint::{beside, read, EstimatorState, FileKind, StateFile};
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
-use pathspace::integrators::pssmlt::MltSnapshot;
+use pathspace::integrators::markov::{mlt_image_film, MltSnapshot};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -153,7 +153,7 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
     }
     if let Some((b, m)) = mlt {
         let crop = first.header.crop;
-        film = pathspace::integrators::pssmlt::mlt_image_film(&film.splat, w, h, crop, b, m);
+        film = mlt_image_film(&film.splat, w, h, crop, b, m);
     }
     Ok(film)
 }

@@ -12,8 +12,9 @@ use pathspace::checkpoint::{
 };
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
-use pathspace::integrators::pssmlt::{
-    render_mlt_resumable, MltContinuation, MltProgress, MltSnapshot,
+use pathspace::integrators::markov::{
+    can_continue, check_continuable, render_mlt_resumable, MltCheckpoint, MltContinuation,
+    MltProgress, MltSnapshot,
 };
 use pathspace::integrators::Integrator;
 use pathspace::render::{
@@ -291,6 +292,16 @@ pub fn render_job(
         integrator.name(),
         scene.film.crop,
     )?;
+    if let Integrator::Mlt(settings) = &integrator {
+        // Before any state file is read or written: refused, never ignored.
+        check_continuable(
+            settings,
+            args.resume.is_some(),
+            shard.is_some(),
+            args.checkpoint_every.is_some(),
+        )
+        .map_err(|e| e.to_string())?;
+    }
     let shard_pair = shard.unwrap_or((0, 1));
     let resumed = match &args.resume {
         Some(path) => {
@@ -512,19 +523,25 @@ pub fn render_job(
                 None => None,
             };
             let (fw, fh) = (scene.film.width, scene.film.height);
-            let mut on_checkpoint = |acc: &[[f64; 3]], snap: &MltSnapshot, last: bool| {
+            let mut on_checkpoint = |acc: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
                 let mut film = Film::new(fw, fh);
                 film.splat = acc.to_vec();
                 writer.lock().unwrap_or_else(|e| e.into_inner()).offer(
                     &film,
-                    || EstimatorState::Pssmlt(serde_json::to_value(snap).unwrap_or_default()),
+                    || {
+                        let snap = cp.snapshot().map_err(|e| e.to_string())?;
+                        let v =
+                            serde_json::to_value(snap).map_err(|e| format!("MLT state: {e}"))?;
+                        Ok(EstimatorState::Pssmlt(v))
+                    },
                     last,
                 )
             };
             let cont = MltContinuation {
                 resume,
                 shard,
-                on_checkpoint: Some(&mut on_checkpoint),
+                // Without saved chains there is no checkpoint (asking for one was refused).
+                on_checkpoint: can_continue(settings).then_some(&mut on_checkpoint as _),
             };
             let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
                 .map_err(|e| {
@@ -650,6 +667,11 @@ pub fn render_job(
                 "checkpoint: {} (continue with --resume {})",
                 writer.path.display(),
                 writer.path.display()
+            );
+        } else if matches!(&integrator, Integrator::Mlt(s) if !can_continue(s)) {
+            eprintln!(
+                "no checkpoint written: checkpoints are not supported for {} yet",
+                integrator.name()
             );
         }
     } else {

@@ -132,8 +132,14 @@ impl CheckpointWriter {
         }
     }
 
-    /// Writes the checkpoint now if it is due (always when `last`).
-    pub fn offer(&mut self, film: &Film, estimator: impl FnOnce() -> EstimatorState, last: bool) {
+    /// Writes the checkpoint now if it is due (always when `last`). A state that cannot be
+    /// made is recorded in `error`, and no checkpoint is written.
+    pub fn offer(
+        &mut self,
+        film: &Film,
+        estimator: impl FnOnce() -> Result<EstimatorState, String>,
+        last: bool,
+    ) {
         if !last {
             self.passes += 1;
             if self.cancel_after == Some(self.passes) {
@@ -147,10 +153,17 @@ impl CheckpointWriter {
         if !due {
             return;
         }
+        let estimator = match estimator() {
+            Ok(e) => e,
+            Err(e) => {
+                self.error = Some(e);
+                return;
+            }
+        };
         let file = StateFile {
             header: self
                 .identity
-                .header(FileKind::Checkpoint, self.shard, estimator()),
+                .header(FileKind::Checkpoint, self.shard, estimator),
             film: film.clone(),
         };
         match write_atomic(&self.path, &file) {
@@ -162,6 +175,6 @@ impl CheckpointWriter {
 
     /// The pixel driver's observer.
     pub fn offer_pixels(&mut self, film: &Film, state: &PixelState, last: bool) {
-        self.offer(film, || EstimatorState::Pixel(state.clone()), last)
+        self.offer(film, || Ok(EstimatorState::Pixel(state.clone())), last)
     }
 }
