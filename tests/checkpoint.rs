@@ -474,3 +474,251 @@ fn rerun_batch_resumes_from_the_checkpoint() {
     assert!(log.contains("\"status\":\"interrupted\""), "{log}");
     assert!(log.contains("a.exr.ckpt"), "{log}");
 }
+
+#[test]
+fn resume_equals_through_mmlt() {
+    resume_equals_through("mmlt");
+}
+
+#[test]
+fn shards_merge_to_through_mmlt() {
+    shards_merge_to_through("mmlt");
+}
+
+/// Path-space `mlt` cannot save its chains yet: `--resume`, `--shard` and
+/// `--checkpoint-every` are refused (exit 2, the typed error's message) before any state file
+/// is read or written, and a plain `mlt` render still runs and leaves no checkpoint.
+#[test]
+fn mlt_refuses_resume_shards_and_checkpoints() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.exr");
+    // The checkpoint named need not exist: the refusal comes first.
+    let missing = dir.path().join("none.ckpt");
+    for (what, extra) in [
+        ("--resume", vec!["--resume", missing.to_str().unwrap()]),
+        ("--shard", vec!["--shard", "0/2"]),
+        ("--checkpoint-every", vec!["--checkpoint-every", "0"]),
+    ] {
+        let o = render(&out, "mlt", 2, &extra, &[]);
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(what) && e.contains("not supported for mlt yet"),
+            "{what}: {e}"
+        );
+        assert!(!out.exists(), "{what}: no image");
+        assert!(!ckpt(&out).exists(), "{what}: no checkpoint");
+        assert!(!checkpoint::beside(&out, ".part").exists(), "{what}");
+    }
+    ok(&render(&out, "mlt", 2, &[], &[]));
+    assert!(out.exists());
+    assert!(!ckpt(&out).exists());
+}
+
+mod driver {
+    //! The generic driver's continuation through the library, without the CLI.
+    use super::scene;
+    use pathspace::film::Film;
+    use pathspace::integrators::markov::{
+        render_mlt_resumable, MltCheckpoint, MltContinuation, MltError, MltRun, MltSnapshot,
+    };
+    use pathspace::integrators::pssmlt::settings::MltSettings;
+    use pathspace::integrators::{Integrator, IntegratorSpec};
+    use pathspace::render::{Budget, RenderOptions};
+    use pathspace::scene::builder::{load_scene, LoadOptions};
+    use pathspace::scene::Scene;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    fn setup(name: &str) -> (Scene, MltSettings) {
+        let scene = load_scene(
+            &scene(),
+            &LoadOptions {
+                defines: vec![("res".into(), "24".into())],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut params = scene.integrator.params.clone();
+        params.retain(|k, _| k == "max_depth");
+        params.insert("luminance_samples".into(), "4000".into());
+        let spec = IntegratorSpec {
+            name: name.into(),
+            params,
+            location: scene.integrator.location.clone(),
+        };
+        let Integrator::Mlt(s) = Integrator::from_spec(&spec).unwrap() else {
+            panic!("{name} is not an MLT integrator");
+        };
+        (scene, s)
+    }
+
+    fn opts() -> RenderOptions {
+        RenderOptions {
+            budget: Budget::Spp(16),
+            seed: 5,
+            threads: 2,
+        }
+    }
+
+    fn go(
+        scene: &Scene,
+        s: &MltSettings,
+        cont: MltContinuation,
+        cancel: &AtomicBool,
+    ) -> Result<MltRun, MltError> {
+        render_mlt_resumable(scene, s, &opts(), cont, cancel, &|_| {})
+    }
+
+    fn bits(f: &Film) -> Vec<u64> {
+        f.sum.iter().flatten().map(|v| v.to_bits()).collect()
+    }
+
+    /// Stopped after round 5 of 16 by the observer (which raises the cancel flag), the state
+    /// of round 5 passed through JSON and resumed: the film's sums have the bits of a render
+    /// that ran through, and so do the statistics' counts.
+    fn resumed_equals_through(name: &str) {
+        let (scene, s) = setup(name);
+        let never = AtomicBool::new(false);
+        let through = go(&scene, &s, MltContinuation::default(), &never).unwrap();
+        let cancel = AtomicBool::new(false);
+        let mut kept: Option<(String, Vec<[f64; 3]>)> = None;
+        let mut rounds = 0;
+        let mut observe = |acc: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
+            if !last {
+                rounds += 1;
+                assert_eq!(cp.state().round, rounds);
+                assert!(cp.state().chains.is_empty(), "chains only when asked");
+                if rounds == 5 {
+                    let snap = cp.snapshot().unwrap();
+                    assert_eq!(snap.chains.len() as u64, snap.n_chains);
+                    kept = Some((serde_json::to_string(&snap).unwrap(), acc.to_vec()));
+                    cancel.store(true, Ordering::SeqCst);
+                }
+            }
+        };
+        let stopped = go(
+            &scene,
+            &s,
+            MltContinuation {
+                on_checkpoint: Some(&mut observe),
+                ..Default::default()
+            },
+            &cancel,
+        )
+        .unwrap();
+        assert!(stopped.stats.partial);
+        let (json, acc) = kept.expect("a checkpoint at round 5");
+        let snap: MltSnapshot = serde_json::from_str(&json).unwrap();
+        assert_eq!(snap.round, 5);
+        let resumed = go(
+            &scene,
+            &s,
+            MltContinuation {
+                resume: Some((snap, acc)),
+                ..Default::default()
+            },
+            &never,
+        )
+        .unwrap();
+        assert!(!resumed.stats.partial);
+        assert!(
+            bits(&resumed.film) == bits(&through.film),
+            "{name}: resumed ≠ through"
+        );
+        assert_eq!(resumed.stats.mutations, through.stats.mutations);
+        assert_eq!(resumed.stats.rays, through.stats.rays);
+        assert_eq!(resumed.stats.acceptance, through.stats.acceptance);
+    }
+
+    #[test]
+    fn resumed_equals_through_pssmlt() {
+        resumed_equals_through("pssmlt");
+    }
+
+    #[test]
+    fn resumed_equals_through_mmlt() {
+        resumed_equals_through("mmlt");
+    }
+
+    /// A snapshot whose chains do not fit its chain range, or splat sums of another film size,
+    /// are the typed `BadSnapshot` error, not a render.
+    #[test]
+    fn damaged_snapshots_are_refused() {
+        let (scene, s) = setup("pssmlt");
+        let never = AtomicBool::new(false);
+        let mut kept: Option<MltSnapshot> = None;
+        let mut observe = |_: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
+            if !last && kept.is_none() {
+                kept = Some(cp.snapshot().unwrap());
+            }
+        };
+        go(
+            &scene,
+            &s,
+            MltContinuation {
+                on_checkpoint: Some(&mut observe),
+                ..Default::default()
+            },
+            &never,
+        )
+        .unwrap();
+        let snap = kept.unwrap();
+        let n = (scene.film.width * scene.film.height) as usize;
+        let mut short = snap.clone();
+        short.chains.pop();
+        let mut garbled = snap.clone();
+        garbled.chains[0] = serde_json::json!({"class": "x"});
+        for (what, snap, acc) in [
+            ("a chain missing", short, vec![[0.0; 3]; n]),
+            ("a garbled chain", garbled, vec![[0.0; 3]; n]),
+            ("splat sums of another film", snap, vec![[0.0; 3]; n + 1]),
+        ] {
+            let r = go(
+                &scene,
+                &s,
+                MltContinuation {
+                    resume: Some((snap, acc)),
+                    ..Default::default()
+                },
+                &never,
+            );
+            assert!(
+                matches!(r, Err(MltError::BadSnapshot { .. })),
+                "{what}: {:?}",
+                r.as_ref().err()
+            );
+        }
+    }
+
+    /// The driver itself (not only the CLI) refuses resume, shards and checkpoint observers
+    /// for path-space `mlt`, whose chains cannot be saved yet.
+    #[test]
+    fn driver_refuses_continuation_for_mlt() {
+        let (scene, s) = setup("mlt");
+        let never = AtomicBool::new(false);
+        let mut observe = |_: &[[f64; 3]], _: &MltCheckpoint, _: bool| {};
+        let conts = [
+            MltContinuation {
+                resume: Some((MltSnapshot::default(), Vec::new())),
+                ..Default::default()
+            },
+            MltContinuation {
+                shard: Some((0, 2)),
+                ..Default::default()
+            },
+            MltContinuation {
+                on_checkpoint: Some(&mut observe),
+                ..Default::default()
+            },
+        ];
+        for cont in conts {
+            let r = go(&scene, &s, cont, &never);
+            match r {
+                Err(e @ MltError::NotContinuable { .. }) => {
+                    assert!(e.to_string().contains("not supported for mlt yet"), "{e}")
+                }
+                other => panic!("{:?}", other.err()),
+            }
+        }
+    }
+}
