@@ -2,26 +2,36 @@
 //! write EXR + PNG + optional stats JSON. Ctrl-C stops the render and still writes what exists
 //! (marked `partial` in the statistics).
 
+use super::state;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathspace::analysis::{decisions, Effects};
+use pathspace::checkpoint::{
+    beside, check_hash, read as read_state, write_atomic, EstimatorState, FileKind, PixelState,
+    StateFile,
+};
 use pathspace::film::output::{write_exr, write_png};
+use pathspace::film::Film;
 use pathspace::integrators::bdpt::settings::BdptSettings;
 use pathspace::integrators::bdpt::techniques::{render_techniques, technique_list};
-use pathspace::integrators::pssmlt::{render_mlt, MltProgress};
+use pathspace::integrators::markov::{
+    can_continue, check_continuable, render_mlt_resumable, MltCheckpoint, MltContinuation,
+    MltProgress, MltSnapshot,
+};
 use pathspace::integrators::Integrator;
 use pathspace::math::Rgb;
-use pathspace::render::{render, Budget, RenderOptions, RenderStats};
+use pathspace::render::{
+    render_pixels, shard_samples, Budget, Continuation, RenderOptions, RenderStats,
+};
 use pathspace::scene::builder::limits::parse_memory_size;
 use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 use std::time::Instant;
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone, Default)]
 pub struct RenderArgs {
     /// Scene file (Mitsuba 3 XML).
     pub scene: PathBuf,
@@ -81,6 +91,38 @@ pub struct RenderArgs {
     /// Largest finite max_depth/rr_depth [env: PATHSPACE_MAX_PATH_DEPTH; default 10000; at most 100000].
     #[arg(long, value_name = "N")]
     pub max_path_depth: Option<u64>,
+    /// Write the film and the estimator's state to <output>.ckpt every SECONDS (at the end of
+    /// a pass or round; atomically). Ctrl-C and SIGTERM always write a final one.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
+    /// Continue the render saved in CHECKPOINT (same scene file, defines and settings; with
+    /// --spp the result has the same bytes as a render that ran through).
+    #[arg(long, value_name = "CHECKPOINT")]
+    pub resume: Option<PathBuf>,
+    /// Render shard I of N (0-based): whole passes of sample indices (path, volpath, bdpt) or
+    /// a range of chains (pssmlt, mmlt); writes <output>.part for `pathspace merge` beside the
+    /// shard's own image. Needs --spp (or the scene's sample count), not --time.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+}
+
+/// What one render did (for `batch`).
+#[derive(Debug)]
+pub struct Outcome {
+    pub stats: RenderStats,
+    pub output: PathBuf,
+    pub resumed_from: Option<PathBuf>,
+    pub checkpoints_written: u32,
+}
+
+impl Outcome {
+    pub fn exit_code(&self) -> ExitCode {
+        if self.stats.partial {
+            ExitCode::from(130)
+        } else {
+            ExitCode::SUCCESS
+        }
+    }
 }
 
 /// The loading limits: defaults, then the environment, then the flags.
@@ -172,6 +214,14 @@ pub(crate) fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, St
 }
 
 pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
+    render_job(args, None).map(|o| o.exit_code())
+}
+
+/// Renders as `pathspace render` does; under `batch`, the job's progress bar joins `multi`.
+pub fn render_job(
+    args: RenderArgs,
+    multi: Option<&indicatif::MultiProgress>,
+) -> Result<Outcome, String> {
     let defines = parse_defines(&args.define)?;
     let t_load = Instant::now();
     let scene = load_scene(
@@ -232,7 +282,82 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         if matches!(budget, Budget::Time(_)) {
             return Err("--techniques needs a sample count (--spp), not --time".into());
         }
+        if args.shard.is_some() || args.resume.is_some() {
+            return Err(
+                "--techniques renders the whole image once more per technique; it cannot be combined with --shard or --resume"
+                    .into(),
+            );
+        }
     }
+    let shard = match args.shard.as_deref() {
+        Some(s) => Some(state::parse_shard(s)?),
+        None => None,
+    };
+    let spp_budget = match (budget, shard) {
+        (Budget::Time(_), Some(_)) => {
+            return Err("--shard needs a sample budget (--spp), not --time: every shard must take a fixed part of the same samples".into())
+        }
+        (Budget::Spp(n), _) => Some(n),
+        _ => None,
+    };
+    if let Some(s) = args.checkpoint_every {
+        if !(s >= 0.0 && s.is_finite()) {
+            return Err(format!(
+                "--checkpoint-every must be a number of seconds >= 0, got {s}"
+            ));
+        }
+    }
+    let identity = state::Identity::new(
+        &args.scene,
+        &defines,
+        format!(
+            "integrator={integrator:?}; budget={budget:?}; seed={}; shards={}",
+            args.seed,
+            shard.map_or(1, |s| s.1)
+        ),
+        args.seed,
+        integrator.name(),
+        scene.film.crop,
+    )?;
+    if let Integrator::Mlt(settings) = &integrator {
+        // Before any state file is read or written: refused, never ignored.
+        check_continuable(
+            settings,
+            args.resume.is_some(),
+            shard.is_some(),
+            args.checkpoint_every.is_some(),
+        )
+        .map_err(|e| e.to_string())?;
+    }
+    let shard_pair = shard.unwrap_or((0, 1));
+    let resumed = match &args.resume {
+        Some(path) => {
+            let file = read_state(path).map_err(|e| e.to_string())?;
+            check_hash(path, &file, identity.hash, &identity.settings)
+                .map_err(|e| e.to_string())?;
+            if file.header.kind != FileKind::Checkpoint {
+                return Err(format!(
+                    "{}: a partial film of a finished shard, not a checkpoint (combine it with `pathspace merge`)",
+                    path.display()
+                ));
+            }
+            if file.header.shard != shard_pair {
+                return Err(format!(
+                    "{}: checkpoint of shard {}/{}, this render is shard {}/{}",
+                    path.display(),
+                    file.header.shard.0,
+                    file.header.shard.1,
+                    shard_pair.0,
+                    shard_pair.1
+                ));
+            }
+            if file.film.width != scene.film.width || file.film.height != scene.film.height {
+                return Err(format!("{}: film size differs", path.display()));
+            }
+            Some(file)
+        }
+        None => None,
+    };
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = args
             .scene
@@ -242,17 +367,14 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         PathBuf::from(stem).with_extension("exr")
     });
 
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        // Best effort: if a handler is already installed (e.g. in tests) we simply go on.
-        let _ = ctrlc::set_handler(move || {
-            if c.swap(true, Ordering::SeqCst) {
-                // A second Ctrl-C: give up at once.
-                std::process::exit(130);
-            }
-        });
-    }
+    let cancel = state::cancel_flag();
+    let writer = Mutex::new(state::CheckpointWriter::new(
+        &output,
+        identity.clone(),
+        shard_pair,
+        args.checkpoint_every,
+        cancel.clone(),
+    ));
 
     let opts = RenderOptions {
         budget,
@@ -298,6 +420,10 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     let bar = if args.quiet || !tty {
         None
     } else {
+        let add = |pb: ProgressBar| match multi {
+            Some(m) => m.add(pb),
+            None => pb,
+        };
         let pb = match budget {
             Budget::Spp(n) => ProgressBar::new(n as u64),
             Budget::Time(t) => ProgressBar::new((t * 1000.0) as u64),
@@ -309,7 +435,7 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         pb.set_style(
             ProgressStyle::with_template(style).unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        Some(pb)
+        Some(add(pb))
     };
     let last_line = Mutex::new(Instant::now());
     let quiet = args.quiet;
@@ -337,6 +463,9 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             }
         }
     };
+    let mut shard_state: Option<EstimatorState> = None;
+    // The partial film of an MLT shard (raw splat sums); a pixel shard's is its film.
+    let mut shard_film: Option<Film> = None;
     let (film, stats) = match &integrator {
         Integrator::Mlt(settings) => {
             let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
@@ -396,13 +525,68 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
                     }
                 }
             };
-            let (film, m) =
-                render_mlt(&scene, settings, &opts, &cancel, &mlt_progress).map_err(|e| {
-                    if let Some(pb) = &bar {
-                        pb.finish_and_clear();
-                    }
-                    e.to_string()
-                })?;
+            let resume = match resumed.map(|f| (f.film, f.header.estimator)) {
+                Some((film, EstimatorState::Pssmlt(v))) => {
+                    let snap: MltSnapshot = serde_json::from_value(v).map_err(|e| {
+                        format!(
+                            "{}: MLT state: {e}",
+                            args.resume.as_deref().unwrap_or(Path::new("")).display()
+                        )
+                    })?;
+                    let acc = if film.splat.is_empty() {
+                        vec![[0.0; 3]; film.sum.len()]
+                    } else {
+                        film.splat
+                    };
+                    Some((snap, acc))
+                }
+                Some(_) => {
+                    return Err(format!(
+                        "{}: a checkpoint of a pixel integrator, not of '{}'",
+                        args.resume.as_deref().unwrap_or(Path::new("")).display(),
+                        integrator.name()
+                    ))
+                }
+                None => None,
+            };
+            let (fw, fh) = (scene.film.width, scene.film.height);
+            let mut on_checkpoint = |acc: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
+                let mut film = Film::new(fw, fh);
+                film.splat = acc.to_vec();
+                writer.lock().unwrap_or_else(|e| e.into_inner()).offer(
+                    &film,
+                    || {
+                        let snap = cp.snapshot().map_err(|e| e.to_string())?;
+                        let v =
+                            serde_json::to_value(snap).map_err(|e| format!("MLT state: {e}"))?;
+                        Ok(EstimatorState::Pssmlt(v))
+                    },
+                    last,
+                )
+            };
+            let cont = MltContinuation {
+                resume,
+                shard,
+                // Without saved chains there is no checkpoint (asking for one was refused).
+                on_checkpoint: can_continue(settings).then_some(&mut on_checkpoint as _),
+            };
+            let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
+                .map_err(|e| {
+                if let Some(pb) = &bar {
+                    pb.finish_and_clear();
+                }
+                e.to_string()
+            })?;
+            let m = run.stats;
+            let film = run.film;
+            if shard.is_some() && !m.partial {
+                let mut part = Film::new(fw, fh);
+                part.splat = run.splats;
+                shard_film = Some(part);
+                shard_state = Some(EstimatorState::Pssmlt(
+                    serde_json::to_value(&run.snapshot).map_err(|e| e.to_string())?,
+                ));
+            }
             if !args.quiet {
                 eprintln!(
                     "{}: b = {:.6e} ± {:.2e} ({} bootstrap samples, {:.2} s), {} chains, acceptance {:.3} (large {:.3}, small {:.3}), {} non-finite proposals",
@@ -420,7 +604,56 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
             }
             (film, RenderStats::of_mlt(m, area))
         }
-        _ => render(&scene, &integrator, &opts, &cancel, &progress),
+        _ => {
+            let resume = match resumed.map(|f| (f.film, f.header.estimator)) {
+                Some((film, EstimatorState::Pixel(st))) => Some((film, st)),
+                Some(_) => {
+                    return Err(format!(
+                        "{}: a checkpoint of an MLT render, not of '{}'",
+                        args.resume.as_deref().unwrap_or(Path::new("")).display(),
+                        integrator.name()
+                    ))
+                }
+                None => None,
+            };
+            let mut on_checkpoint = |f: &Film, st: &PixelState, last: bool| {
+                writer
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .offer_pixels(f, st, last)
+            };
+            let cont = Continuation {
+                resume,
+                range: match (shard, spp_budget) {
+                    (Some((i, n)), Some(spp)) => Some(shard_samples(spp, i, n)),
+                    _ => None,
+                },
+                on_checkpoint: Some(&mut on_checkpoint),
+            };
+            let (film, stats) = render_pixels(
+                &scene,
+                &integrator,
+                &opts,
+                cont,
+                &cancel,
+                &progress,
+                &mut |_, _, _| None,
+            );
+            if let (Some(_), Some(spp), false) = (shard, spp_budget, stats.partial) {
+                let (i, n) = shard_pair;
+                let range = shard_samples(spp, i, n);
+                shard_state = Some(EstimatorState::Pixel(PixelState {
+                    first_sample: range.start,
+                    next_sample: range.end,
+                    seconds: stats.seconds,
+                    rays: stats.rays,
+                    shadow_rays: stats.shadow_rays,
+                    media_loop_paths: stats.media_loop_paths,
+                    invalid: stats.invalid_samples,
+                }));
+            }
+            (film, stats)
+        }
     };
     if let Some(pb) = &bar {
         pb.finish_and_clear();
@@ -450,6 +683,45 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
     }
     if !args.quiet {
         print_summary(&stats, &output);
+    }
+    let writer = writer.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = &writer.error {
+        eprintln!("warning: checkpoint: {e}");
+    }
+    if stats.partial {
+        if writer.written > 0 && writer.error.is_none() {
+            eprintln!(
+                "checkpoint: {} (continue with --resume {})",
+                writer.path.display(),
+                writer.path.display()
+            );
+        } else if matches!(&integrator, Integrator::Mlt(s) if !can_continue(s)) {
+            eprintln!(
+                "no checkpoint written: checkpoints are not supported for {} yet",
+                integrator.name()
+            );
+        }
+    } else {
+        if let Some(est) = shard_state {
+            let part = beside(&output, ".part");
+            let file = StateFile {
+                header: identity.header(FileKind::Partial, shard_pair, est),
+                film: shard_film.take().unwrap_or_else(|| film.clone()),
+            };
+            write_atomic(&part, &file).map_err(|e| e.to_string())?;
+            if !args.quiet {
+                eprintln!(
+                    "shard {}/{}: partial film {}",
+                    shard_pair.0,
+                    shard_pair.1,
+                    part.display()
+                );
+            }
+        }
+        // The render is complete: its checkpoint would only resume a finished job.
+        if writer.path.exists() {
+            let _ = std::fs::remove_file(&writer.path);
+        }
     }
     if let (Some(dir), Integrator::Bdpt(settings), Budget::Spp(spp)) =
         (&args.techniques, &integrator, budget)
@@ -501,10 +773,11 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    Ok(if stats.partial {
-        ExitCode::from(130)
-    } else {
-        ExitCode::SUCCESS
+    Ok(Outcome {
+        stats,
+        output,
+        resumed_from: args.resume.clone(),
+        checkpoints_written: writer.written,
     })
 }
 
