@@ -370,6 +370,15 @@ fn mismatched_checkpoints_and_shards_are_refused() {
         "{}",
         stderr(&o)
     );
+    // An image without a partial film beside it (an interrupted shard) is reported, and its
+    // index counted missing.
+    std::fs::remove_file(checkpoint::beside(&s2, ".part")).unwrap();
+    let o = merge(&[&s0, &s2]);
+    let e = stderr(&o);
+    assert!(
+        e.contains("s2.exr.part") && e.contains("missing shards 1, 2, 3 of 4"),
+        "{e}"
+    );
 }
 
 /// A batch whose second job names a missing scene and whose fourth is a malformed table: the

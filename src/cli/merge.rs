@@ -46,10 +46,14 @@ fn part_path(p: &Path) -> PathBuf {
 }
 
 /// Checks that `files` are the N shards of one render; returns them ordered by index.
-pub fn check_shards(files: Vec<(PathBuf, StateFile)>) -> Result<Vec<(PathBuf, StateFile)>, String> {
-    let mut problems = Vec::new();
+/// `problems` are earlier ones (unreadable files), reported with the rest.
+pub fn check_shards(
+    files: Vec<(PathBuf, StateFile)>,
+    mut problems: Vec<String>,
+) -> Result<Vec<(PathBuf, StateFile)>, String> {
     let Some((p0, f0)) = files.first() else {
-        return Err("no shards given".into());
+        problems.push("no readable shard".into());
+        return Err(format!("merge refused:\n  {}", problems.join("\n  ")));
     };
     let (hash, n) = (f0.header.settings_hash.clone(), f0.header.shard.1);
     let mut slots: Vec<Option<(PathBuf, StateFile)>> = (0..n).map(|_| None).collect();
@@ -160,11 +164,16 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
 
 pub fn run(args: MergeArgs) -> Result<ExitCode, String> {
     let mut files = Vec::new();
+    let mut unreadable = Vec::new();
     for p in &args.parts {
         let path = part_path(p);
-        files.push((path.clone(), read(&path).map_err(|e| e.to_string())?));
+        match read(&path) {
+            Ok(f) => files.push((path, f)),
+            // E.g. the image of an interrupted shard, which has a checkpoint but no partial film.
+            Err(e) => unreadable.push(e.to_string()),
+        }
     }
-    let shards = check_shards(files)?;
+    let shards = check_shards(files, unreadable)?;
     let film = combine(&shards)?;
     let crop = shards[0].1.header.crop;
     let (w, h) = (crop.2, crop.3);
