@@ -12,7 +12,8 @@
 //!    vertices: insertion only), −1 ..= n − de otherwise.
 //! 3. ka, the number of added vertices, with weights 2^{−|ka − kd|} for |ka − kd| ≤
 //!    [`MAX_EXTRA`] (symmetric, so the reverse move exists) such that the new path has 2 ..= max vertices, ka ≥ 1 when
-//!    nothing was deleted, and at least one split (4.) is possible.
+//!    nothing was deleted, and at least one split (4.) is possible for this move and for
+//!    its reverse.
 //! 4. s' (light-side vertices) uniform among the valid splits; t' = ka − s'. Splits: t' ≥ 1
 //!    when the camera vertex was deleted (m = n: a fresh lens point and a film position uniform
 //!    over the full film); s' = 0 when l = 0 (no direction is resampled at a kept light end) and
@@ -28,7 +29,10 @@
 //! · Π_{new camera-side k} b_k, with a_k, b_k the densities of y's vertices from either end
 //! ([`crate::path::measure::densities`]: area, volume or solid-angle measure; Dirac vertices by
 //! their lobe probabilities). The sum runs over every split that could have produced y; a split
-//! whose connection would end at a Dirac vertex is impossible (term 0). Unchanged vertices
+//! whose connection would end at a Dirac vertex is impossible (term 0). A proposal whose own
+//! split has a zero recomputed term (a Dirac configuration that fails `eval_delta`'s alignment
+//! tolerance when recomputed from positions) or whose reverse move has T = 0 is not made, so
+//! the proposal density is the formula and T(x→y) > 0 ⇔ T(y→x) > 0. Unchanged vertices
 //! cancel and are left out. In heterogeneous media the free-flight densities are the
 //! surrogate of [`crate::path::segment`], so T is not exact there.
 
@@ -113,7 +117,14 @@ fn ka_weights(n: usize, del: Deletion, max_vertices: usize) -> Vec<(usize, f64)>
     (lo..=kd + MAX_EXTRA)
         .filter(|&ka| {
             let n2 = kept + ka;
-            (2..=max_vertices).contains(&n2) && split_range(n, del, ka).is_some()
+            // The reverse move (the same l, kd' = ka, ka' = kd) must be possible too.
+            let back = Deletion {
+                l: del.l,
+                m: (del.l + 1) as usize + ka,
+            };
+            (2..=max_vertices).contains(&n2)
+                && split_range(n, del, ka).is_some()
+                && split_range(n2, back, kd).is_some()
         })
         .map(|ka| {
             (
@@ -180,6 +191,26 @@ impl BidirectionalMutation {
             }
         }
         Some((del, ka))
+    }
+
+    /// True when the reverse move (regenerating x's deleted vertices from the proposal) has a
+    /// possible split on x: otherwise T(y→x) = 0 for every y this move could make, and the
+    /// move is not tried (so T(x→y) > 0 ⇔ T(y→x) > 0 for every proposal made).
+    fn reversible(scene: &Scene, x: &MltPath, del: Deletion, ka: usize) -> bool {
+        let n = x.len();
+        let kd = (del.m as isize - del.l - 1) as usize;
+        let n2 = n - kd + ka;
+        let back = Deletion {
+            l: del.l,
+            m: (del.l + 1) as usize + ka,
+        };
+        let Some((lo, hi)) = split_range(n2, back, kd) else {
+            return false;
+        };
+        (lo..=hi).any(|s| {
+            let c = del.l + s as isize;
+            split_possible(scene, &x.vertices, (c >= 0).then_some(c as usize))
+        })
     }
 
     /// Builds the proposal for a chosen deletion, ka and split s'.
@@ -370,6 +401,9 @@ impl Mutation for BidirectionalMutation {
     ) -> Option<(MltPath, MutationRecord)> {
         let n = current.len();
         let (del, ka) = Self::sample_deletion(n, ctx.limits.max_vertices, sampler)?;
+        if !Self::reversible(ctx.scene, current, del, ka) {
+            return None;
+        }
         let (lo, hi) = split_range(n, del, ka)?;
         let count = hi - lo + 1;
         let s = lo + ((sampler.next_1d() * count as f32) as usize).min(count - 1);
@@ -382,6 +416,18 @@ impl Mutation for BidirectionalMutation {
             end_proposed: first + ka,
             detail: s as u32,
         };
+        // T is recomputed from positions: a Dirac configuration can fail `eval_delta`'s
+        // alignment tolerance there (a short segment next to a specular vertex), and that
+        // split's term is then 0. Making exactly such moves impossible keeps the proposal
+        // density equal to the formula (each split contributes its term iff the term is > 0),
+        // and refusing moves whose reverse has T = 0 keeps T(x→y) > 0 ⇔ T(y→x) > 0.
+        let (_, terms) = split_terms(ctx, current, &y, &rec)?;
+        if !terms.iter().any(|&(k, t)| k == s && t > 0.0) {
+            return None;
+        }
+        if !(self.pdf_transition(ctx, &y, current, &self.reverse_record(current, &y, &rec)) > 0.0) {
+            return None;
+        }
         Some((y, rec))
     }
 

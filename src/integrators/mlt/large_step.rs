@@ -13,7 +13,10 @@
 //! p_L(y) = P(k) · 1/(k + 1) · Σ_{s possible for y} p_{s,t}(y),
 //!
 //! with p_{s,t} from [`crate::path::measure::densities`] and "possible" as
-//! [`crate::mutations::subpaths::split_possible`] (no connection at a Dirac vertex).
+//! [`crate::mutations::subpaths::split_possible`] (no connection at a Dirac vertex). A sample
+//! whose own technique's recomputed density is 0 (a Dirac configuration failing `eval_delta`'s
+//! tolerance when recomputed from positions) is discarded, which keeps the sampler's density
+//! equal to this formula (each technique contributes iff its recomputed term is > 0).
 
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::chain::MltTarget;
@@ -112,6 +115,13 @@ impl LargeStep {
             return None;
         }
         if !split_possible(scene, &vertices, s.checked_sub(1)) {
+            return None;
+        }
+        // The density is recomputed from positions; a Dirac configuration may fail
+        // `eval_delta`'s alignment tolerance there (term 0). Such samples are not made, so the
+        // sampler's density is exactly the formula of [`LargeStep::pdf`].
+        let d = densities(scene, &vertices, &mut IndependentSampler::new(0));
+        if !(d.technique(s) > 0.0) {
             return None;
         }
         let mut y = MltPath {

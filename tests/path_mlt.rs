@@ -1,0 +1,294 @@
+//! Path-space MLT (`mlt`: bidirectional mutation + large step) on scenes.
+//!
+//! * Agreement with `bdpt` on cbox (32², crop = film), exactly the statistics of `tests/mlt.rs`
+//!   (helpers in `tests/common/agreement.rs`): R = 8 runs (seeds 100…107, 64 mutations per
+//!   pixel, 20 000 bootstrap samples) against one `bdpt` render of 1024 spp; image mean within
+//!   3σ (σ from the bootstrap's standard error and the reference's variance image), 16×16 block
+//!   means within k = 6 σ (σ from the spread of the R runs + the reference's block variance;
+//!   P(|t₇| > 6) ≈ 5·10⁻⁴ per comparison). No proposal had T or f non-finite or negative, and
+//!   no built proposal had T = 0 in either direction.
+//! * 1 and 2 threads give identical images; another seed changes the image.
+//! * Bidirectional mutation, on cbox (surfaces only) and `scenes/cornell-fog.xml` (medium
+//!   vertices): T(x→y) > 0 ⇔ T(y→x) > 0 on every proposal; the split s' that produced each
+//!   proposal is distributed as the claimed T implies (the posterior P(s'|y) ∝ the split's term
+//!   of T), binned by (s', first new vertex in a medium or on a surface), per bin
+//!   |O − E| < 4σ with σ² = Σ P(1 − P) (independent Bernoulli given y); the walks' stored
+//!   densities of the new vertices equal the recomputed a_k / b_k that T uses.
+//! * `#[ignore]` (about 10 min on 2 cores): the cbox comparison on veach-bidir, cornell-vol and
+//!   volumetric-caustic (64², 4 runs, 32² blocks).
+
+mod common;
+
+use common::agreement::{agreement, mlt, reference, runs};
+use common::{load, repo_path, shared_dir};
+use pathspace::integrators::mlt::PathFamily;
+use pathspace::integrators::pssmlt::settings::MltSettings;
+use pathspace::integrators::{Integrator, IntegratorSpec};
+use pathspace::mutations::bidirectional::{split_terms, BidirectionalMutation};
+use pathspace::mutations::{ChainSampler, MltPath, Mutation};
+use pathspace::path::measure::densities;
+use pathspace::path::walk::WalkScratch;
+use pathspace::path::VertexKind;
+use pathspace::samplers::IndependentSampler;
+use pathspace::scene::Scene;
+use std::collections::BTreeMap;
+
+/// Only the bidirectional mutation (and the large step): the perturbations off.
+const BIDIR_ONLY: [(&str, &str); 6] = [
+    ("luminance_samples", "20000"),
+    ("lens_perturbation", "false"),
+    ("caustic_perturbation", "false"),
+    ("multi_chain_perturbation", "false"),
+    ("medium_perturbation", "false"),
+    ("lens_subpath_mutation", "false"),
+];
+
+fn settings(scene: &Scene) -> MltSettings {
+    let mut params = BTreeMap::new();
+    if let Some(d) = scene.integrator.params.get("max_depth") {
+        params.insert("max_depth".to_string(), d.clone());
+    }
+    for (k, v) in BIDIR_ONLY {
+        params.insert(k.to_string(), v.to_string());
+    }
+    let spec = IntegratorSpec {
+        name: "mlt".into(),
+        params,
+        location: scene.integrator.location.clone(),
+    };
+    match Integrator::from_spec(&spec).expect("mlt spec") {
+        Integrator::Mlt(s) => s,
+        _ => panic!("mlt is not an MLT integrator"),
+    }
+}
+
+fn check_counters(stats: &pathspace::integrators::markov::MltStats) {
+    assert_eq!(stats.non_finite_proposals, 0);
+    assert_eq!(stats.bootstrap_non_finite, 0);
+    assert!(!stats.mutations_detail.is_empty());
+    for m in &stats.mutations_detail {
+        assert_eq!(m.non_finite, 0, "{}: non-finite T or f", m.name);
+        assert_eq!(m.negative_t, 0, "{}: negative T", m.name);
+        assert_eq!(m.zero_t, 0, "{}: T = 0 on a built proposal", m.name);
+        assert!(
+            m.proposals > 0 && m.acceptances > 0,
+            "{}: never ran",
+            m.name
+        );
+    }
+}
+
+#[test]
+fn mlt_agrees_with_bdpt_on_cbox() {
+    let Some(dir) = shared_dir() else { return };
+    let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
+    let bdpt = reference(&scene, "bdpt", &[], 1024);
+    let rs = runs(&scene, "mlt", &BIDIR_ONLY, 64, 8);
+    for (_, s) in &rs {
+        check_counters(s);
+        assert_eq!(s.mutations, 64 * 32 * 32);
+        assert!(s.acceptance > 0.05 && s.acceptance < 0.99, "acceptance");
+        let on: Vec<&str> = s
+            .mutation_switches
+            .iter()
+            .filter(|m| m.enabled)
+            .map(|m| m.name.as_str())
+            .collect();
+        assert_eq!(on, ["large_step", "bidirectional_mutation"]);
+    }
+    let a = agreement("cbox mlt vs bdpt", &scene, &rs, &bdpt, 16);
+    assert!(a.mean_z < 3.0, "image mean {} σ off", a.mean_z);
+    assert!(
+        a.worst_block_z < 6.0,
+        "a block is {} σ off",
+        a.worst_block_z
+    );
+}
+
+#[test]
+fn mlt_is_identical_for_one_and_two_threads() {
+    let Some(dir) = shared_dir() else { return };
+    let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "16")]);
+    let p = [("luminance_samples", "5000")];
+    let one = mlt(&scene, "mlt", &p, 8, 42, 1).unwrap();
+    let two = mlt(&scene, "mlt", &p, 8, 42, 2).unwrap();
+    let bits = |f: &pathspace::film::Film| {
+        f.image()
+            .iter()
+            .flat_map(|v| v.to_array().map(f32::to_bits))
+            .collect::<Vec<u32>>()
+    };
+    assert_eq!(bits(&one.0), bits(&two.0), "1 vs 2 threads");
+    assert_eq!(one.1.mutations_detail, two.1.mutations_detail);
+    let other = mlt(&scene, "mlt", &p, 8, 43, 2).unwrap();
+    assert_ne!(bits(&one.0), bits(&other.0), "the seed changes nothing");
+}
+
+/// Paths from the large step (the chain's start distribution, unweighted), with at least
+/// `min_vertices` vertices.
+fn start_paths(
+    scene: &Scene,
+    family: &PathFamily,
+    count: usize,
+    min_vertices: usize,
+) -> Vec<MltPath> {
+    let mut rng = IndependentSampler::new(5);
+    let mut pc = Default::default();
+    let mut scratch = WalkScratch::default();
+    let mut out = Vec::new();
+    for _ in 0..200_000 {
+        if out.len() == count {
+            break;
+        }
+        if let Some(p) = family
+            .target
+            .large
+            .sample(scene, &mut rng, &mut pc, &mut scratch)
+        {
+            if p.len() >= min_vertices {
+                out.push(p);
+            }
+        }
+    }
+    assert_eq!(out.len(), count, "too few start paths");
+    out
+}
+
+/// Runs the bidirectional-mutation checks of the header on `scene`; returns the number of
+/// proposals whose first new vertex was a medium vertex.
+fn check_bidirectional(scene: &Scene, label: &str, proposals: usize) -> usize {
+    let s = settings(scene);
+    let family = PathFamily::new(scene, &s);
+    let ctx = family.context();
+    let mutation = BidirectionalMutation;
+    let mut medium_vertices = 0;
+    let mut sampler = ChainSampler::new(11);
+    // bin (s', first new vertex kind) → (observed, expected, variance)
+    let mut bins: BTreeMap<(usize, u8), (f64, f64, f64)> = BTreeMap::new();
+    let mut built = 0usize;
+    for x in start_paths(scene, &family, 40, 3) {
+        for _ in 0..proposals / 40 {
+            let Some((y, rec)) = mutation.propose(&ctx, &x, &mut sampler) else {
+                continue;
+            };
+            built += 1;
+            let rev = mutation.reverse_record(&x, &y, &rec);
+            let t_xy = mutation.pdf_transition(&ctx, &x, &y, &rec);
+            let t_yx = mutation.pdf_transition(&ctx, &y, &x, &rev);
+            assert!(
+                t_xy.is_finite() && t_yx.is_finite(),
+                "{label}: T not finite"
+            );
+            assert!(
+                t_xy > 0.0 && t_yx > 0.0,
+                "{label}: T(x→y) = {t_xy}, T(y→x) = {t_yx} for {rec:?} (x {} vertices, y {})\nx {:?}\nx densities {:?}\ny {:?}\ny densities {:?}",
+                x.len(),
+                y.len(),
+                x.vertices.iter().map(|v| (v.kind, v.delta, v.shape)).collect::<Vec<_>>(),
+                densities(scene, &x.vertices, &mut IndependentSampler::new(0)),
+                y.vertices.iter().map(|v| (v.kind, v.delta, v.shape, v.pdf_fwd)).collect::<Vec<_>>(),
+                densities(scene, &y.vertices, &mut IndependentSampler::new(0)),
+            );
+            let (_, terms) = split_terms(&ctx, &x, &y, &rec).expect("possible move");
+            let total: f64 = terms.iter().map(|&(_, t)| t).sum();
+            let kind = if rec.end_proposed > rec.first {
+                match y.vertices[rec.first].kind {
+                    VertexKind::Medium => {
+                        medium_vertices += 1;
+                        2
+                    }
+                    _ => 1,
+                }
+            } else {
+                0
+            };
+            let s_used = rec.detail as usize;
+            assert!(
+                terms.iter().any(|&(s, t)| s == s_used && t > 0.0),
+                "{label}: the split that made y has no term in T ({rec:?})"
+            );
+            for &(s, t) in &terms {
+                let p = t / total;
+                let e = bins.entry((s, kind)).or_insert((0.0, 0.0, 0.0));
+                e.1 += p;
+                e.2 += p * (1.0 - p);
+                if s == s_used {
+                    e.0 += 1.0;
+                }
+            }
+            // The walks' stored densities of the new vertices are T's a_k / b_k.
+            let d = densities(scene, &y.vertices, &mut IndependentSampler::new(0));
+            let c = rec.first + s_used;
+            for k in rec.first..rec.end_proposed {
+                let v = &y.vertices[k];
+                let want = if k < c {
+                    d.from_light[k]
+                } else {
+                    d.from_camera[k]
+                };
+                if v.infinite {
+                    continue;
+                }
+                assert!(
+                    (v.pdf_fwd - want).abs() <= 2e-3 * want.abs().max(1e-30),
+                    "{label}: vertex {k} stored density {} vs recomputed {want} ({rec:?})",
+                    v.pdf_fwd
+                );
+            }
+        }
+    }
+    assert!(
+        built > proposals / 10,
+        "{label}: only {built} proposals built"
+    );
+    let mut compared = 0;
+    for ((s, kind), (o, e, var)) in &bins {
+        if *var < 5.0 {
+            continue;
+        }
+        compared += 1;
+        let z = (o - e) / var.sqrt();
+        println!("{label}: split {s} kind {kind}: observed {o}, expected {e:.1}, z {z:.2}");
+        assert!(z.abs() < 4.0, "{label}: split {s} kind {kind}: z = {z}");
+    }
+    assert!(compared >= 2, "{label}: no split had two alternatives");
+    medium_vertices
+}
+
+#[test]
+fn bidirectional_mutation_t_on_cbox() {
+    let Some(dir) = shared_dir() else { return };
+    let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
+    check_bidirectional(&scene, "cbox", 20_000);
+}
+
+#[test]
+fn bidirectional_mutation_t_with_medium_vertices() {
+    let scene = load(&repo_path("scenes/cornell-fog.xml"), &[("res", "32")]);
+    let medium = check_bidirectional(&scene, "cornell-fog", 20_000);
+    assert!(
+        medium > 100,
+        "only {medium} proposals started with a medium vertex"
+    );
+}
+
+#[test]
+#[ignore]
+fn mlt_agrees_on_shared_scenes() {
+    let Some(dir) = shared_dir() else { return };
+    let res = [("resx", "64"), ("resy", "64"), ("res", "64")];
+    for file in [
+        "scenes/veach-bidir/scene.xml",
+        "scenes/cornell-vol/cornell-vol.xml",
+        "scenes/volumetric-caustic/scene.xml",
+    ] {
+        let scene = load(&dir.join(file), &res);
+        let bdpt = reference(&scene, "bdpt", &[], 512);
+        let rs = runs(&scene, "mlt", &BIDIR_ONLY, 64, 4);
+        for (_, s) in &rs {
+            check_counters(s);
+        }
+        let a = agreement(&format!("{file} mlt vs bdpt"), &scene, &rs, &bdpt, 32);
+        assert!(a.mean_z < 3.0 && a.worst_block_z < 6.0, "{file}");
+    }
+}
