@@ -84,8 +84,12 @@ fn mlt_agrees_with_bdpt_on_cbox() {
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
     let bdpt = reference(&scene, "bdpt", &[], 1024);
     let rs = runs(&scene, "mlt", &BIDIR_ONLY, 64, 8);
-    for (_, s) in &rs {
+    for (f, s) in &rs {
         check_counters(s);
+        assert!(
+            f.image().iter().all(|p| p.is_finite()),
+            "a pixel is not finite"
+        );
         assert_eq!(s.mutations, 64 * 32 * 32);
         assert!(s.acceptance > 0.05 && s.acceptance < 0.99, "acceptance");
         let on: Vec<&str> = s
@@ -285,10 +289,120 @@ fn mlt_agrees_on_shared_scenes() {
         let scene = load(&dir.join(file), &res);
         let bdpt = reference(&scene, "bdpt", &[], 512);
         let rs = runs(&scene, "mlt", &BIDIR_ONLY, 64, 4);
-        for (_, s) in &rs {
+        for (f, s) in &rs {
             check_counters(s);
+            assert!(
+                f.image().iter().all(|p| p.is_finite()),
+                "{file}: a pixel is not finite"
+            );
         }
         let a = agreement(&format!("{file} mlt vs bdpt"), &scene, &rs, &bdpt, 32);
         assert!(a.mean_z < 3.0 && a.worst_block_z < 6.0, "{file}");
+    }
+}
+
+/// Pearson's chi-square p-value of `counts` against probabilities `p` (bins with an expected
+/// count below 5 pooled).
+fn chi2_p(
+    counts: &BTreeMap<(isize, usize, usize), u64>,
+    p: &BTreeMap<(isize, usize, usize), f64>,
+    n: u64,
+) -> f64 {
+    let (mut chi2, mut dof) = (0.0, 0usize);
+    let (mut pool_o, mut pool_e) = (0.0, 0.0);
+    for (k, &pk) in p {
+        let o = *counts.get(k).unwrap_or(&0) as f64;
+        let e = pk * n as f64;
+        if e < 5.0 {
+            pool_o += o;
+            pool_e += e;
+        } else {
+            chi2 += (o - e).powi(2) / e;
+            dof += 1;
+        }
+    }
+    if pool_e > 0.0 {
+        chi2 += (pool_o - pool_e).powi(2) / pool_e.max(1e-12);
+        dof += 1;
+    }
+    // Every sampled outcome has positive claimed probability.
+    for k in counts.keys() {
+        assert!(
+            p.get(k).is_some_and(|&x| x > 0.0),
+            "sampled {k:?} with claimed probability 0"
+        );
+    }
+    pathspace::math::chi2::chi2_survival(chi2, dof.saturating_sub(1).max(1))
+}
+
+/// The bidirectional mutation's deletion sampler (de, l, ka) against its claimed probability
+/// `pdf_deletion`, for paths of 2…7 vertices with max 8 vertices and unbounded: Pearson
+/// chi-square, 200 000 draws each, α = 10⁻³ per case (Šidák over the 12 cases ≈ 1.2 %); the
+/// claimed probabilities sum to 1.
+#[test]
+fn deletion_sampler_matches_its_pdf() {
+    use pathspace::mutations::bidirectional::{pdf_deletion, Deletion};
+    for max_vertices in [8usize, usize::MAX] {
+        for n in 2..=7usize {
+            let mut p = BTreeMap::new();
+            for l in -1..n as isize {
+                for m in (l + 1).max(0) as usize..=n {
+                    for ka in 0..=n + 4 {
+                        let pr = pdf_deletion(n, Deletion { l, m }, ka, max_vertices);
+                        if pr > 0.0 {
+                            p.insert((l, m, ka), pr);
+                        }
+                    }
+                }
+            }
+            let sum: f64 = p.values().sum();
+            let mut sampler = ChainSampler::new(n as u64);
+            let draws = 200_000u64;
+            let mut counts = BTreeMap::new();
+            let mut none = 0u64;
+            for _ in 0..draws {
+                match BidirectionalMutation::sample_deletion(n, max_vertices, &mut sampler) {
+                    Some((d, ka)) => *counts.entry((d.l, d.m, ka)).or_insert(0u64) += 1,
+                    None => none += 1,
+                }
+            }
+            // Deletions without any valid ka are the missing mass 1 − Σ.
+            let e_none = (1.0 - sum) * draws as f64;
+            assert!(
+                (none as f64 - e_none).abs() <= 5.0 * e_none.max(1.0).sqrt() + 1.0,
+                "n {n}: {none} draws without ka, expected {e_none:.0}"
+            );
+            let pn: BTreeMap<_, _> = p.iter().map(|(k, v)| (*k, v / sum)).collect();
+            let pv = chi2_p(&counts, &pn, draws - none);
+            assert!(pv > 1e-3, "n {n}, max {max_vertices}: p = {pv}");
+        }
+    }
+}
+
+/// The large step's path-length sampler against `pdf_length` (max 5, 12 and unbounded
+/// segments): Pearson chi-square over 200 000 draws, α = 10⁻³; the pdf sums to 1 over
+/// 1 … 200.
+#[test]
+fn large_step_length_sampler_matches_its_pdf() {
+    use pathspace::integrators::mlt::large_step::LargeStep;
+    for max_segments in [5usize, 12, usize::MAX] {
+        let ls = LargeStep { max_segments };
+        let total: f64 = (1..=200).map(|k| ls.pdf_length(k)).sum();
+        assert!((total - 1.0).abs() < 1e-12, "Σ P(k) = {total}");
+        let p: BTreeMap<_, _> = (1..=200usize)
+            .filter(|&k| ls.pdf_length(k) > 0.0)
+            .map(|k| ((0isize, k, 0usize), ls.pdf_length(k)))
+            .collect();
+        let mut rng = IndependentSampler::new(3);
+        let draws = 200_000u64;
+        let mut counts = BTreeMap::new();
+        for _ in 0..draws {
+            let u = pathspace::samplers::Sampler::next_1d(&mut rng) as f64;
+            *counts
+                .entry((0isize, ls.sample_length(u), 0usize))
+                .or_insert(0u64) += 1;
+        }
+        let pv = chi2_p(&counts, &p, draws);
+        assert!(pv > 1e-3, "max {max_segments}: p = {pv}");
     }
 }

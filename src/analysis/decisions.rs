@@ -13,7 +13,8 @@
 //! 3. media → `volpath`;
 //! 4. otherwise → `path` (Mitsuba's `path` ignores media, so it is chosen only without them).
 //!
-//! Rules 1–2 would pick `mlt` once it exists; it does not yet, and the reason says so.
+//! Rules 1–2 would pick `mlt` once it has its perturbations; today it has only the
+//! bidirectional mutation and the large step, so `auto` keeps `bdpt`, and the reason says so.
 //! Every choice is unbiased for the effects it is chosen for except rule 1 with media, where
 //! the alternatives are worse (`volpath` misses the light entirely).
 //!
@@ -70,7 +71,7 @@ through this analysis";
 /// Rule-based estimator choice (see the module header).
 pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
     let media = e.media.present();
-    let later = "bdpt for now; mlt will take this over once it exists (it does not yet)";
+    let later = "bdpt for now; mlt will take this over once its perturbations exist (today it has only the bidirectional mutation)";
     if !e.delta_lights_only_through_specular.is_empty() {
         let mut reason = format!(
             "delta light(s) {:?} reachable only through specular chains: unidirectional \
@@ -110,8 +111,8 @@ pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
         return IntegratorChoice {
             name: "volpath",
             reason: format!(
-                "{what}, with media: bdpt would be chosen (later mlt, which does not exist \
-                 yet), but bdpt has an open bias on glass in participating media; volpath is \
+                "{what}, with media: bdpt would be chosen (later mlt, once its perturbations \
+                 exist), but bdpt has an open bias on glass in participating media; volpath is \
                  unbiased but noisy on these caustics"
             ),
         };

@@ -32,7 +32,7 @@ pub struct RenderArgs {
     /// Render for this many seconds instead of a sample count.
     #[arg(long)]
     pub time: Option<f64>,
-    /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, pssmlt, mmlt, or
+    /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, pssmlt, mmlt, mlt, or
     /// auto (chosen from the scene analysis; the reason is printed and written to the stats).
     #[arg(long)]
     pub integrator: Option<String>,
@@ -396,6 +396,20 @@ pub fn run(args: RenderArgs) -> Result<ExitCode, String> {
                     m.acceptance_small,
                     m.non_finite_proposals
                 );
+                for sw in &m.mutation_switches {
+                    eprintln!(
+                        "  {}: {} ({})",
+                        sw.name,
+                        if sw.enabled { "on" } else { "off" },
+                        sw.reason
+                    );
+                }
+                for d in &m.mutations_detail {
+                    eprintln!(
+                        "  {}: {} proposals, acceptance {:.3}, {} not built, rejected for T = 0: {}, T < 0: {}, non-finite: {}, f* = 0: {}",
+                        d.name, d.proposals, d.acceptance, d.failed, d.zero_t, d.negative_t, d.non_finite, d.zero_f
+                    );
+                }
             }
             (film, RenderStats::of_mlt(m, area))
         }

@@ -29,6 +29,7 @@ pub struct State {
     pub path: MltPath,
     /// f* (0 for an invalid start: the first valid proposal is then accepted).
     pub f_star: f64,
+    /// The state's splat divided by f* (unit luminance); empty when f* = 0.
     splats: Vec<Splat>,
     /// p_L(path), computed when a large step first needs it.
     p_large: Option<f64>,
@@ -56,11 +57,16 @@ impl State {
         } else {
             0.0
         };
+        // Stored divided by f* (computed in f64): f* of a long path in a dense medium can be
+        // so small that a/f* overflows f32 and 0·∞ = NaN would reach the film.
         let splats = match value {
-            Some(value) if f_star > 0.0 => vec![Splat {
-                raster: path.raster,
-                value,
-            }],
+            Some(v) if f_star > 0.0 => {
+                let k = |c: f32| (c as f64 / f_star) as f32;
+                vec![Splat {
+                    raster: path.raster,
+                    value: crate::math::Rgb::new(k(v.x), k(v.y), k(v.z)),
+                }]
+            }
             _ => Vec::new(),
         };
         State {
@@ -89,58 +95,82 @@ pub struct Kernel<'a> {
     pub mutations: &'a [(Box<dyn Mutation>, f32)],
 }
 
+/// w_i·s_i(x) of every mutation (non-finite or negative values count as 0) and their sum:
+/// mutation i is selected with probability q_i(x) = w_i·s_i(x) / Σ.
+pub fn selection_weights(ws: impl Iterator<Item = f64>) -> (Vec<f64>, f64) {
+    let w: Vec<f64> = ws
+        .map(|s| if s.is_finite() && s > 0.0 { s } else { 0.0 })
+        .collect();
+    let total = w.iter().sum();
+    (w, total)
+}
+
+/// The mutation selected by uniform `u` ∈ [0, 1) from weights `q` with sum `total` > 0.
+pub fn select(q: &[f64], total: f64, u: f64) -> usize {
+    let mut x = u * total;
+    let mut last = 0;
+    for (k, &w) in q.iter().enumerate() {
+        if w > 0.0 {
+            last = k;
+            x -= w;
+            if x < 0.0 {
+                return k;
+            }
+        }
+    }
+    last
+}
+
+/// The Metropolis–Hastings ratio f*(y)·T(y→x) / (f*(x)·T(x→y)), T including the selection
+/// probabilities, or why the proposal is rejected.
+pub fn classify(f_x: f64, f_y: f64, t_xy: f64, t_yx: f64) -> Outcome {
+    if !t_xy.is_finite() || !t_yx.is_finite() || !f_y.is_finite() {
+        return Outcome::NonFinite;
+    }
+    if t_xy < 0.0 || t_yx < 0.0 {
+        return Outcome::NegativeT;
+    }
+    if f_y <= 0.0 {
+        return Outcome::ZeroF;
+    }
+    if t_xy == 0.0 || (t_yx == 0.0 && f_x > 0.0) {
+        return Outcome::ZeroT;
+    }
+    if f_x <= 0.0 {
+        return Outcome::Ratio(1.0);
+    }
+    let r = f_y * t_yx / (f_x * t_xy);
+    if r.is_finite() {
+        Outcome::Ratio(r)
+    } else {
+        Outcome::NonFinite
+    }
+}
+
 /// How a proposal ended (for the per-mutation counters).
-enum Outcome {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// The mutation built no proposal.
     Failed,
+    /// T(x→y) or T(y→x) is 0.
     ZeroT,
     NegativeT,
+    /// T, f or the ratio is NaN or infinite.
     NonFinite,
+    /// f*(y) = 0 (off the crop window).
     ZeroF,
+    /// The ratio; the acceptance is min(1, ratio).
     Ratio(f64),
 }
 
 impl Kernel<'_> {
-    /// q_i(x) for every mutation, and their sum.
+    /// w_i·s_i(x) for every mutation, and their sum.
     fn selection(&self, path: &MltPath) -> (Vec<f64>, f64) {
-        let w: Vec<f64> = self
-            .mutations
-            .iter()
-            .map(|(m, w)| {
-                let s = m.suitability(&self.ctx, path) as f64 * *w as f64;
-                if s.is_finite() && s > 0.0 {
-                    s
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let total = w.iter().sum();
-        (w, total)
-    }
-
-    /// The acceptance ratio's parts from T in both directions.
-    fn classify(f_x: f64, f_y: f64, t_xy: f64, t_yx: f64) -> Outcome {
-        if !t_xy.is_finite() || !t_yx.is_finite() || !f_y.is_finite() {
-            return Outcome::NonFinite;
-        }
-        if t_xy < 0.0 || t_yx < 0.0 {
-            return Outcome::NegativeT;
-        }
-        if f_y <= 0.0 {
-            return Outcome::ZeroF;
-        }
-        if t_xy == 0.0 || (t_yx == 0.0 && f_x > 0.0) {
-            return Outcome::ZeroT;
-        }
-        if f_x <= 0.0 {
-            return Outcome::Ratio(1.0);
-        }
-        let r = f_y * t_yx / (f_x * t_xy);
-        if r.is_finite() {
-            Outcome::Ratio(r)
-        } else {
-            Outcome::NonFinite
-        }
+        selection_weights(
+            self.mutations
+                .iter()
+                .map(|(m, w)| m.suitability(&self.ctx, path) as f64 * *w as f64),
+        )
     }
 
     /// One step of `chain`.
@@ -170,7 +200,7 @@ impl Kernel<'_> {
                     } else {
                         0.0
                     };
-                    let o = Self::classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                    let o = classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
                     (0, o, Some(s_y))
                 }
             }
@@ -182,15 +212,7 @@ impl Kernel<'_> {
                 // complement, counted as a failed proposal of no mutation).
                 (0, Outcome::Failed, None)
             } else {
-                let mut u = chain.sampler.next_1d() as f64 * total_x;
-                let mut i = q_x.len() - 1;
-                for (k, &q) in q_x.iter().enumerate() {
-                    u -= q;
-                    if u < 0.0 && q > 0.0 {
-                        i = k;
-                        break;
-                    }
-                }
+                let i = select(&q_x, total_x, chain.sampler.next_1d() as f64);
                 let (m, _) = &self.mutations[i];
                 match m.propose(&self.ctx, &chain.state.path, &mut chain.sampler) {
                     None => (i + 1, Outcome::Failed, None),
@@ -208,7 +230,7 @@ impl Kernel<'_> {
                         #[cfg(feature = "verify")]
                         verify_proposal(&self.ctx, &chain.state.path, &y, &rec);
                         let s_y = State::new(&self.ctx, Some(y));
-                        let o = Self::classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                        let o = classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
                         (i + 1, o, Some(s_y))
                     }
                 }
@@ -240,17 +262,19 @@ impl Kernel<'_> {
                 0.0
             }
         };
-        let (y_splats, f_y): (&[Splat], f64) = match &proposal {
-            Some(s) if a > 0.0 => (&s.splats, s.f_star),
-            _ => (&[], 0.0),
+        // Splats are stored divided by f*, so the f* passed here are 1 (or 0: no state).
+        let y_splats: &[Splat] = match &proposal {
+            Some(s) if a > 0.0 => &s.splats,
+            _ => &[],
         };
+        let unit = |f: f64| if f > 0.0 { 1.0 } else { 0.0 };
         splat_expected(
             sink,
             a,
             y_splats,
-            f_y,
+            1.0,
             &chain.state.splats,
-            chain.state.f_star,
+            unit(chain.state.f_star),
         );
         if a > 0.0 && (a >= 1.0 || (chain.sampler.next_1d() as f64) < a) {
             st.acceptances += 1;
@@ -269,6 +293,10 @@ impl Kernel<'_> {
 /// `verify`: the proposal's f recomputed from its vertices, and the vertices outside the
 /// changed range equal to the current path's (positions and kinds; the flags of the two kept
 /// neighbours of the range may change).
+#[cfg(test)]
+#[path = "toy_tests.rs"]
+mod toy_tests;
+
 #[cfg(feature = "verify")]
 fn verify_proposal(
     ctx: &MutationContext,
