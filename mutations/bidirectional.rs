@@ -100,7 +100,7 @@ pub fn split_range(n: usize, del: Deletion, ka: usize) -> Option<(usize, usize)>
         hi = hi.checked_sub(1)?;
     }
     if del.l == 0 {
-        hi = hi.min(0);
+        hi = 0;
     }
     if del.m + 1 == n {
         lo = ka;

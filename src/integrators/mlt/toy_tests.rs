@@ -27,7 +27,7 @@ fn cdf(x: f64) -> f64 {
 }
 
 fn weights(x: f64) -> (Vec<f64>, f64) {
-    selection_weights([1.0 * (1.0 - x / 2.0), 2.0 * x].into_iter())
+    selection_weights([1.0 - x / 2.0, 2.0 * x].into_iter())
 }
 
 fn step(x: f64, rng: &mut IndependentSampler, with_selection: bool) -> f64 {
