@@ -16,7 +16,12 @@
 //! Rule of dependency: this folder sees paths, samplers and the scene's query interface; it never
 //! sees the XML loader or the film.
 
+pub mod caustic_perturbation;
+pub mod lens_perturbation;
+pub mod medium_perturbation;
+pub mod multi_chain_perturbation;
 pub mod path;
+pub mod perturb_common;
 
 pub use path::MltPath;
 
