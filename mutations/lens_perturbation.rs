@@ -121,6 +121,9 @@ impl LensPerturbation {
         if !y.evaluate(scene, sampler) {
             return None;
         }
+        // Keep the sampled film position (evaluate recomputes it from the direction, ≈ 1e-4
+        // pixel off), so T sees exactly the offset that was drawn.
+        y.raster = raster;
         let rec = MutationRecord {
             mutation: Self::NAME,
             first: j,

@@ -18,6 +18,7 @@
 
 pub mod caustic_perturbation;
 pub mod lens_perturbation;
+pub mod lens_subpath;
 pub mod medium_perturbation;
 pub mod multi_chain_perturbation;
 pub mod path;

@@ -178,7 +178,12 @@ impl Mutation for MultiChainPerturbation {
             end_proposed: n - 1,
             detail: 0,
         };
-        if !y.evaluate(scene, sampler) || self.pdf_transition(ctx, current, &y, &rec) == 0.0 {
+        if !y.evaluate(scene, sampler) {
+            return None;
+        }
+        // Keep the sampled film position (see the lens perturbation).
+        y.raster = raster;
+        if self.pdf_transition(ctx, current, &y, &rec) == 0.0 {
             return None;
         }
         verify_unchanged(current, &y, &rec);

@@ -232,6 +232,24 @@ pub fn delta_direction(
     None
 }
 
+/// The point where the exact line from `from` along unit `d` meets the tangent plane of a hit
+/// found at `hit` (normal `ng`) by a ray from an offset origin. The offset shifts the ray by
+/// ≈ 256 ULPs, which on a short segment after a Dirac vertex turns the direction between the
+/// vertex positions by more than `DELTA_LOBE_TOLERANCE` (the path's f would then lose the
+/// Dirac); on the line, positions and the traced direction agree to rounding.
+pub fn on_line(from: Vec3, d: Vec3, hit: Vec3, ng: Vec3) -> Vec3 {
+    let c = d.dot(ng);
+    if c.abs() < 1e-3 {
+        return hit;
+    }
+    let t = (hit - from).dot(ng) / c;
+    if t > 0.0 && t.is_finite() {
+        from + d * t
+    } else {
+        hit
+    }
+}
+
 /// What a retraced vertex must be: the source path's vertex at the same index (its kind, and
 /// its Dirac flag on a surface), with the new distance along the ray for a medium vertex.
 #[derive(Clone, Copy, Debug)]
@@ -285,7 +303,7 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
         {
             return None;
         }
-        let mut v = Vertex::new(VertexKind::Surface, si.p);
+        let mut v = Vertex::new(VertexKind::Surface, on_line(from.p, d, si.p, si.ng));
         v.ng = si.ng;
         v.frame = si.frame;
         v.uv = si.uv;
