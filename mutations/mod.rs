@@ -17,7 +17,13 @@
 //! sees the XML loader or the film.
 
 pub mod bidirectional;
+pub mod caustic_perturbation;
+pub mod lens_perturbation;
+pub mod lens_subpath;
+pub mod medium_perturbation;
+pub mod multi_chain_perturbation;
 pub mod path;
+pub mod perturb_common;
 pub mod subpaths;
 
 pub use path::MltPath;

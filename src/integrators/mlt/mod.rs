@@ -28,6 +28,11 @@ use crate::integrators::markov::{ChainFamily, MltStats, MutationStats, MutationS
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
 use crate::mutations::bidirectional::BidirectionalMutation;
+use crate::mutations::caustic_perturbation::CausticPerturbation;
+use crate::mutations::lens_perturbation::LensPerturbation;
+use crate::mutations::lens_subpath::LensSubpathMutation;
+use crate::mutations::medium_perturbation::MediumPerturbation;
+use crate::mutations::multi_chain_perturbation::MultiChainPerturbation;
 use crate::mutations::{ChainSampler, Mutation, MutationContext};
 use crate::path::walk::WalkLimits;
 use crate::samplers::derive_seed;
@@ -65,9 +70,12 @@ pub fn build_mutations(
         };
         let built: Option<Box<dyn Mutation>> = match *name {
             "bidirectional_mutation" => Some(Box::new(BidirectionalMutation)),
-            // ── Perturbations: added here at merge (types in `mutations/*.rs`, built from
-            // ── their parameters with defaults): LensPerturbation, CausticPerturbation,
-            // ── MultiChainPerturbation, MediumPerturbation, LensSubpathMutation.
+            // Perturbation sizes are Veach's / Mitsuba 0.6's fixed defaults (see each type).
+            "lens_perturbation" => Some(Box::new(LensPerturbation::default())),
+            "caustic_perturbation" => Some(Box::new(CausticPerturbation::default())),
+            "multi_chain_perturbation" => Some(Box::new(MultiChainPerturbation::default())),
+            "medium_perturbation" => Some(Box::new(MediumPerturbation::default())),
+            "lens_subpath_mutation" => Some(Box::new(LensSubpathMutation::new())),
             _ => None,
         };
         let reason = if !on {
