@@ -42,14 +42,17 @@ use chain::{Kernel, PathChain, State};
 use large_step::{LargeStep, LargeStepTarget};
 
 /// Seed tag of the path-space chains' streams.
-const PATH_CHAIN_TAG: u64 = 0x7061_7468_6d6c_74;
+const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
+
+/// Mutations with their selection weights.
+pub type WeightedMutations = Vec<(Box<dyn Mutation>, f32)>;
 
 /// The enabled mutations with their selection weights, and a switch record (enabled or not,
 /// and why) for every mutation the settings name. THE registry of path-space mutations.
 pub fn build_mutations(
     settings: &MltSettings,
     scene: &Scene,
-) -> (Vec<(Box<dyn Mutation>, f32)>, Vec<MutationSwitch>) {
+) -> (WeightedMutations, Vec<MutationSwitch>) {
     let switches = match settings.kind {
         MltKind::PathSpace(m) => m.switches,
         _ => [(false, 0.0); 6],
@@ -111,7 +114,7 @@ pub struct PathFamily<'a> {
     pub target: LargeStepTarget<'a>,
     pub limits: WalkLimits,
     pub p_large: f64,
-    pub mutations: Vec<(Box<dyn Mutation>, f32)>,
+    pub mutations: WeightedMutations,
     pub switches: Vec<MutationSwitch>,
 }
 
