@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# Equal-time comparison of integrators (default volpath, bdpt, pssmlt, mmlt, mlt; issues 5, 6
+# and 7; `bdpt_equal_time.sh` and `mlt_equal_time.sh` run it with their lists): each renders each scene for the same
+# wall time (default 60 s) through `pathspace converge` (one run, fixed seed), and the relative
+# MSE (ε = 0.01, the converge metric) of the final image against the Mitsuba 3 reference in
+# ../shared/references is printed as a markdown table with the ratio to volpath's relMSE
+# (< 1: better than volpath at equal time). relMSE against a noisy caustic reference includes
+# the reference's own error (see ../shared/README.md): compare the columns with each other.
+#
+# usage: benches/equal_time.sh [--integrators LIST] [--time SECONDS] [--threads T] [--seed S]
+#                              [--out DIR] [--scenes "veach-bidir volumetric-caustic"]
+#   --integrators LIST  comma-separated, volpath first (the ratios are to it; default
+#                   volpath,bdpt,pssmlt,mmlt,mlt)
+#   --time SECONDS  wall time of every render (default 60)
+#   --threads T     worker threads (default 2)
+#   --seed S        seed (default 1)
+#   --out DIR       where the converge reports go (default a temporary folder, removed)
+#   --scenes LIST   scene folders under ../shared/scenes (default veach-bidir volumetric-caustic)
+# Environment: CARGO_TARGET_DIR (the build to use, default target/); PATHSPACE_BIN: an already
+# built binary (skips the build).
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+shared="$root/../shared"
+time_s=60
+threads=2
+seed=1
+out=""
+scenes="veach-bidir volumetric-caustic"
+integrators="volpath,bdpt,pssmlt,mmlt,mlt"
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --time) time_s="$2"; shift 2 ;;
+        --threads) threads="$2"; shift 2 ;;
+        --seed) seed="$2"; shift 2 ;;
+        --out) out="$2"; shift 2 ;;
+        --scenes) scenes="$2"; shift 2 ;;
+        --integrators) integrators="$2"; shift 2 ;;
+        -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+        *) echo "equal_time.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    esac
+done
+if [[ ! -d "$shared/scenes" ]]; then
+    echo "equal_time.sh: ../shared not found (scenes and references)" >&2
+    exit 1
+fi
+bin="${PATHSPACE_BIN:-}"
+if [[ -z "$bin" ]]; then
+    (cd "$root" && cargo build --release --quiet)
+    bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
+fi
+if [[ -z "$out" ]]; then
+    out="$(mktemp -d)"
+    trap 'rm -rf "$out"' EXIT
+fi
+
+echo "| scene | integrator | seconds | spp / mutations per pixel | relMSE | relMSE / volpath |"
+echo "|---|---|---|---|---|---|"
+for s in $scenes; do
+    ref=$(ls "$shared/references/${s}"_*.exr | grep -v '\.var\.exr$' | head -1)
+    size=$(basename "$ref" .exr | sed 's/.*_//')
+    w=${size%x*}
+    h=${size#*x}
+    xml="$shared/scenes/$s/scene.xml"
+    [[ -f "$xml" ]] || xml=$(ls "$shared/scenes/$s"/*.xml | head -1)
+    dir="$out/$s"
+    "$bin" converge "$xml" --time "$time_s" --reference "$ref" \
+        --integrators "$integrators" --runs 1 --seed "$seed" -o "$dir" \
+        -D "resx=$w" -D "resy=$h" -D "res=$w" >/dev/null 2>"$dir.log" || {
+        echo "equal_time.sh: converge failed on $s (see $dir.log)" >&2
+        cat "$dir.log" >&2
+        exit 1
+    }
+    # The last time point of each integrator.
+    awk -F, -v scene="$s" '
+        NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+        { if ($2 >= last[$1]) { last[$1] = $2; row[$1] = $0 } order[$1] = order[$1] ? order[$1] : ++n; names[n] = $1 }
+        END {
+            split(row["volpath"], v, ","); base = v[col["rel_mse_mean"]]
+            for (k = 1; k <= n; k++) {
+                name = names[k]; split(row[name], r, ",")
+                rel = r[col["rel_mse_mean"]]
+                printf "| %s | %s | %.1f | %s | %.4g | %.3f |\n", scene, name, r[col["seconds"]], r[col["spp"]], rel, (base > 0 ? rel / base : 0)
+            }
+        }' "$dir/results.csv"
+done
