@@ -492,6 +492,35 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_pcg::Pcg64Mcg;
 
+    /// Expected counts of `n` samples over `nx` cells uniform in log x on [x1, x2] times `nphi`
+    /// equal φ cells, for a density that, integrated over φ, is 2π·`radial(x)` per unit x
+    /// (midpoint quadrature, 400 points per cell); also the total (≈ n if it integrates to 1).
+    fn log_polar_expected(
+        x1: f64,
+        x2: f64,
+        nx: usize,
+        nphi: usize,
+        n: usize,
+        radial: impl Fn(f64) -> f64,
+    ) -> (Vec<f64>, f64) {
+        let lx = (x2 / x1).ln();
+        let mut exp = vec![0.0; nx * nphi];
+        let mut total = 0.0;
+        for i in 0..nx {
+            let a = x1 * (lx * i as f64 / nx as f64).exp();
+            let b = x1 * (lx * (i + 1) as f64 / nx as f64).exp();
+            let m = 400;
+            let s: f64 = (0..m)
+                .map(|q| radial(a + (b - a) * (q as f64 + 0.5) / m as f64) * (b - a) / m as f64)
+                .sum();
+            for j in 0..nphi {
+                exp[i * nphi + j] = s * 2.0 * PI / nphi as f64 * n as f64;
+                total += exp[i * nphi + j];
+            }
+        }
+        (exp, total)
+    }
+
     fn pearson(obs: &[f64], exp: &[f64]) -> (f64, usize) {
         let mut s = 0.0;
         let mut cells = 0;
@@ -538,23 +567,10 @@ mod tests {
             let j = ((phi / (2.0 * PI) * nphi as f64) as usize).min(nphi - 1);
             obs[i * nphi + j] += 1.0;
         }
-        // Expected: midpoint quadrature of pdf·r over each cell in (r, φ).
-        let mut exp = vec![0.0; nr * nphi];
-        let mut total = 0.0;
-        for i in 0..nr {
-            let ra = r1 as f64 * (lr * i as f64 / nr as f64).exp();
-            let rb = r1 as f64 * (lr * (i + 1) as f64 / nr as f64).exp();
-            let m = 400;
-            let mut s = 0.0;
-            for q in 0..m {
-                let r = ra + (rb - ra) * (q as f64 + 0.5) / m as f64;
-                s += pdf_image_offset(Vec2::new(r as f32, 0.0), r1, r2) * r * (rb - ra) / m as f64;
-            }
-            for j in 0..nphi {
-                exp[i * nphi + j] = s * 2.0 * PI / nphi as f64 * n as f64;
-                total += exp[i * nphi + j];
-            }
-        }
+        // Expected: pdf·r over each cell in (r, φ).
+        let (exp, total) = log_polar_expected(r1 as f64, r2 as f64, nr, nphi, n, |r| {
+            pdf_image_offset(Vec2::new(r as f32, 0.0), r1, r2) * r
+        });
         assert!(
             (total / n as f64 - 1.0).abs() < 1e-3,
             "pdf integral {}",
@@ -595,23 +611,11 @@ mod tests {
             let j = ((phi / (2.0 * PI) * nphi as f64) as usize).min(nphi - 1);
             obs[i * nphi + j] += 1.0;
         }
-        let mut exp = vec![0.0; nt * nphi];
-        let mut total = 0.0;
-        for i in 0..nt {
-            let ta = t1 as f64 * (lt * i as f64 / nt as f64).exp();
-            let tb = t1 as f64 * (lt * (i + 1) as f64 / nt as f64).exp();
-            let m = 400;
-            let mut s = 0.0;
-            for q in 0..m {
-                let th = ta + (tb - ta) * (q as f64 + 0.5) / m as f64;
-                let w = frame.to_world(Vec3::new(th.sin() as f32, 0.0, th.cos() as f32));
-                s += pdf_direction_perturbation(axis, w, t1, t2) * th.sin() * (tb - ta) / m as f64;
-            }
-            for j in 0..nphi {
-                exp[i * nphi + j] = s * 2.0 * PI / nphi as f64 * n as f64;
-                total += exp[i * nphi + j];
-            }
-        }
+        // Expected: pdf·sin θ over each cell in (θ, φ).
+        let (exp, total) = log_polar_expected(t1 as f64, t2 as f64, nt, nphi, n, |th| {
+            let w = frame.to_world(Vec3::new(th.sin() as f32, 0.0, th.cos() as f32));
+            pdf_direction_perturbation(axis, w, t1, t2) * th.sin()
+        });
         // f32 angles near θ1 carry ~1e-7 absolute error: 1e-3 relative on the integral.
         assert!(
             (total / n as f64 - 1.0).abs() < 2e-3,
