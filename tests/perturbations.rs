@@ -411,6 +411,37 @@ fn pearson(obs: &[f64], exp: &[f64]) -> (f64, usize) {
 /// histogram the claimed T implies, with |dA/do| the floor area per film area by central
 /// differences (h = 0.02 px; quadrature 6×6 points per cell). Chi-square at the Šidák α for
 /// the 4 chi-square tests of this file (α = 0.01).
+/// Cell of a distance offset d: `cells` equal cells over [−lim, lim), then the two tails.
+fn distance_cell(d: f64, lim: f64, cells: usize) -> usize {
+    if d < -lim {
+        cells
+    } else if d >= lim {
+        cells + 1
+    } else {
+        (((d + lim) / (2.0 * lim) * cells as f64) as usize).min(cells - 1)
+    }
+}
+
+/// Expected counts of `got` Laplace distance offsets (`pdf_distance_offset`, rate `sigma`) in
+/// the cells of [`distance_cell`]: midpoint quadrature inside, the closed form in the tails.
+fn distance_expected(lim: f64, cells: usize, sigma: f32, got: usize) -> Vec<f64> {
+    let mut exp = vec![0.0; cells + 2];
+    for (c, e) in exp.iter_mut().enumerate().take(cells) {
+        let a = -lim + 2.0 * lim * c as f64 / cells as f64;
+        let b = a + 2.0 * lim / cells as f64;
+        *e = (0..100)
+            .map(|k| pdf_distance_offset(a + (b - a) * (k as f64 + 0.5) / 100.0, sigma))
+            .sum::<f64>()
+            * (b - a)
+            / 100.0
+            * got as f64;
+    }
+    let tail = 0.5 * (-(sigma as f64) * lim).exp() * got as f64;
+    exp[cells] = tail;
+    exp[cells + 1] = tail;
+    exp
+}
+
 #[test]
 fn lens_perturbation_offsets_follow_the_claimed_density() {
     let scene = scene("tests/data/perturb-mirror.xml", &[("res", "64")]);
@@ -597,33 +628,13 @@ fn lens_perturbation_of_a_medium_vertex_has_the_claimed_volume_density() {
         };
         got += 1;
         let d = (y.vertices[n - 2].p - cam).length() as f64 - tx;
-        let c = if d < -lim {
-            cells
-        } else if d >= lim {
-            cells + 1
-        } else {
-            (((d + lim) / (2.0 * lim) * cells as f64) as usize).min(cells - 1)
-        };
-        obs[c] += 1.0;
+        obs[distance_cell(d, lim, cells)] += 1.0;
     }
     assert!(
         got as f64 > 0.99 * nsamp as f64,
         "{got} of {nsamp} proposals succeeded"
     );
-    let mut exp = vec![0.0; cells + 2];
-    for (c, e) in exp.iter_mut().enumerate().take(cells) {
-        let a = -lim + 2.0 * lim * c as f64 / cells as f64;
-        let b = a + 2.0 * lim / cells as f64;
-        *e = (0..100)
-            .map(|k| pdf_distance_offset(a + (b - a) * (k as f64 + 0.5) / 100.0, sigma))
-            .sum::<f64>()
-            * (b - a)
-            / 100.0
-            * got as f64;
-    }
-    let tail = 0.5 * (-(sigma as f64) * lim).exp() * got as f64;
-    exp[cells] = tail;
-    exp[cells + 1] = tail;
+    let exp = distance_expected(lim, cells, sigma, got);
     let (stat, dof) = pearson(&obs, &exp);
     let p = chi2_survival(stat, dof);
     println!("fog lens distances: chi2 {stat:.1} / {dof} dof, p = {p:.3}");
@@ -834,29 +845,9 @@ fn medium_perturbation_distances_follow_the_claimed_density() {
         assert!(d0.dot(d1) > 1.0 - 1e-5, "the vertex left its line");
         got += 1;
         let d = (y.vertices[i].p - anchor).length() as f64 - tx;
-        let c = if d < -lim {
-            cells
-        } else if d >= lim {
-            cells + 1
-        } else {
-            (((d + lim) / (2.0 * lim) * cells as f64) as usize).min(cells - 1)
-        };
-        obs[c] += 1.0;
+        obs[distance_cell(d, lim, cells)] += 1.0;
     }
-    let mut exp = vec![0.0; cells + 2];
-    for (c, e) in exp.iter_mut().enumerate().take(cells) {
-        let a = -lim + 2.0 * lim * c as f64 / cells as f64;
-        let b = a + 2.0 * lim / cells as f64;
-        *e = (0..100)
-            .map(|k| pdf_distance_offset(a + (b - a) * (k as f64 + 0.5) / 100.0, sigma))
-            .sum::<f64>()
-            * (b - a)
-            / 100.0
-            * got as f64;
-    }
-    let tail = 0.5 * (-(sigma as f64) * lim).exp() * got as f64;
-    exp[cells] = tail;
-    exp[cells + 1] = tail;
+    let exp = distance_expected(lim, cells, sigma, got);
     let (stat, dof) = pearson(&obs, &exp);
     let p = chi2_survival(stat, dof);
     println!("medium distances: {got} of {n} proposals, chi2 {stat:.1} / {dof} dof, p = {p:.3}");
