@@ -28,10 +28,11 @@
 //! T(x→y) = P(de) · P(l | de) · P(ka | …) · Σ_{valid s'} (1/#splits) · Π_{new light-side k} a_k
 //! · Π_{new camera-side k} b_k, with a_k, b_k the densities of y's vertices from either end
 //! ([`crate::path::measure::densities`]: area, volume or solid-angle measure; Dirac vertices by
-//! their lobe probabilities). The sum runs over every split that could have produced y; a split
+//! their lobe probabilities, a_k converted to f's measure by the lobe's Jacobian,
+//! `PathDensities::light_in_path_measure`). The sum runs over every split that could have produced y; a split
 //! whose connection would end at a Dirac vertex is impossible (term 0). A proposal whose own
-//! split has a zero recomputed term (a Dirac configuration that fails `eval_delta`'s alignment
-//! tolerance when recomputed from positions) or whose reverse move has T = 0 is not made, so
+//! split has a zero recomputed term (a Dirac lobe not recognised from positions, see
+//! `Vertex::dirac_tolerance`: only grazing configurations) or whose reverse move has T = 0 is not made, so
 //! the proposal density is the formula and T(x→y) > 0 ⇔ T(y→x) > 0. Unchanged vertices
 //! cancel and are left out. In heterogeneous media the free-flight densities are the
 //! surrogate of [`crate::path::segment`], so T is not exact there.
@@ -354,9 +355,8 @@ pub fn split_terms(
     let terms = (lo..=hi)
         .filter(|&s| split_possible(ctx.scene, &to.vertices, (first + s).checked_sub(1)))
         .map(|s| {
-            let a: f64 = d.from_light[first..first + s]
-                .iter()
-                .map(|&x| x as f64)
+            let a: f64 = (first..first + s)
+                .map(|k| d.light_in_path_measure(k))
                 .product();
             let b: f64 = d.from_camera[first + s..end]
                 .iter()
@@ -416,9 +416,9 @@ impl Mutation for BidirectionalMutation {
             end_proposed: first + ka,
             detail: s as u32,
         };
-        // T is recomputed from positions: a Dirac configuration can fail `eval_delta`'s
-        // alignment tolerance there (a short segment next to a specular vertex), and that
-        // split's term is then 0. Making exactly such moves impossible keeps the proposal
+        // T is recomputed from positions: a Dirac lobe may not be recognised there (a grazing
+        // configuration, see `Vertex::dirac_tolerance`), and that split's term is then 0.
+        // Making exactly such moves impossible keeps the proposal
         // density equal to the formula (each split contributes its term iff the term is > 0),
         // and refusing moves whose reverse has T = 0 keeps T(x→y) > 0 ⇔ T(y→x) > 0.
         let (_, terms) = split_terms(ctx, current, &y, &rec)?;

@@ -16,10 +16,10 @@
 //! depend on x. Scenes with heterogeneous media (no closed-form tracking density) are not
 //! supported: the mutation's suitability is 0 there. No parameters.
 
-use super::perturb_common::{connectible_end, on_line, verify_unchanged};
+use super::perturb_common::{connectible_end, verify_unchanged};
 use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
 use crate::bsdfs::{LobeFlags, TransportMode};
-use crate::geometry::offset::spawn_origin;
+use crate::geometry::offset::{onto_line, spawn_origin};
 use crate::geometry::Ray;
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::Rgb;
@@ -98,14 +98,14 @@ impl LensSubpathMutation {
         let mut out = vec![camv];
         let mut o = ray.o + d * (ray.tmin * len);
         let mut medium = scene.camera_medium;
-        // Vertices are put on the exact line from the previous vertex (see `on_line`).
+        // Vertices are put on the exact line from the previous vertex (see `offset::onto_line`).
         let mut from = ray.o;
         if max < 2 {
             return None;
         }
         {
             let mut found = None;
-            for _ in 0..MAX_NULL_CROSSINGS {
+            for crossings in 0..MAX_NULL_CROSSINGS {
                 let r = Ray::new(o, d);
                 let hit = scene.intersect(&r);
                 let t_surf = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
@@ -144,7 +144,10 @@ impl LensSubpathMutation {
                     o = spawn_origin(si.p, si.ng, d);
                     continue;
                 }
-                let mut v = Vertex::new(VertexKind::Surface, on_line(from, d, si.p, si.ng));
+                let mut v = Vertex::new(
+                    VertexKind::Surface,
+                    onto_line(from, d, si.p, si.ng, (crossings + 2) as f32),
+                );
                 v.ng = si.ng;
                 v.frame = si.frame;
                 v.uv = si.uv;

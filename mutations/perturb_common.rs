@@ -25,7 +25,7 @@
 //! (its reflection) is never found again: paths holding one in a perturbed piece are rejected.
 
 use crate::bsdfs::{LobeFlags, TransportMode};
-use crate::geometry::offset::spawn_origin;
+use crate::geometry::offset::{onto_line, spawn_origin};
 use crate::geometry::Ray;
 use crate::math::frame::Frame;
 use crate::media::Medium;
@@ -197,11 +197,15 @@ pub fn delta_lobe(scene: &Scene, path: &[Vertex], k: usize) -> Option<LobeFlags>
     let wo = v.direction_to(&path[k + 1])?;
     let wi = v.direction_to(&path[k - 1])?;
     let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
-    bsdf.eval_delta(
+    // Recognised with the tolerance f_j's evaluation uses (`path::measure`), so every path
+    // with f > 0 can be perturbed.
+    let tol = v.dirac_tolerance(Some(&path[k - 1]), &path[k + 1]);
+    bsdf.eval_delta_within(
         v.frame.to_local(wo),
         v.frame.to_local(wi),
         v.uv,
         TransportMode::Radiance,
+        tol,
     )
     .map(|(_, _, lobe)| lobe)
 }
@@ -232,24 +236,6 @@ pub fn delta_direction(
     None
 }
 
-/// The point where the exact line from `from` along unit `d` meets the tangent plane of a hit
-/// found at `hit` (normal `ng`) by a ray from an offset origin. The offset shifts the ray by
-/// ≈ 256 ULPs, which on a short segment after a Dirac vertex turns the direction between the
-/// vertex positions by more than `DELTA_LOBE_TOLERANCE` (the path's f would then lose the
-/// Dirac); on the line, positions and the traced direction agree to rounding.
-pub fn on_line(from: Vec3, d: Vec3, hit: Vec3, ng: Vec3) -> Vec3 {
-    let c = d.dot(ng);
-    if c.abs() < 1e-3 {
-        return hit;
-    }
-    let t = (hit - from).dot(ng) / c;
-    if t > 0.0 && t.is_finite() {
-        from + d * t
-    } else {
-        hit
-    }
-}
-
 /// What a retraced vertex must be: the source path's vertex at the same index (its kind, and
 /// its Dirac flag on a surface), with the new distance along the ray for a medium vertex.
 #[derive(Clone, Copy, Debug)]
@@ -275,7 +261,7 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
     if want_medium && !(tpl.distance > tmin) {
         return None;
     }
-    for _ in 0..MAX_NULL_CROSSINGS {
+    for crossings in 0..MAX_NULL_CROSSINGS {
         let hit = scene.intersect(&Ray::new(o, d));
         let hit_dist = hit.as_ref().map(|h| (h.p - from.p).length());
         if want_medium && hit_dist.is_none_or(|t| t > tpl.distance) {
@@ -303,7 +289,10 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
         {
             return None;
         }
-        let mut v = Vertex::new(VertexKind::Surface, on_line(from.p, d, si.p, si.ng));
+        let mut v = Vertex::new(
+            VertexKind::Surface,
+            onto_line(from.p, d, si.p, si.ng, (crossings + 2) as f32),
+        );
         v.ng = si.ng;
         v.frame = si.frame;
         v.uv = si.uv;

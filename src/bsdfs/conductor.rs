@@ -98,15 +98,16 @@ impl Conductor {
 
     /// The Dirac coefficient F·scale/cos θ_i and probability 1 of the mirror lobe when `wi` is
     /// the mirror image of `wo` (see [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
-    pub fn eval_delta(
+    pub fn eval_delta_within(
         &self,
         wo: Vec3,
         wi: Vec3,
         uv: Vec2,
         _mode: TransportMode,
+        tol: f32,
     ) -> Option<(Rgb, f32, LobeFlags)> {
         let cos_o = wo.z;
-        if cos_o <= 0.0 || !on_delta_lobe(wi, reflect(wo)) {
+        if cos_o <= 0.0 || !on_delta_lobe(wi, reflect(wo), tol) {
             return None;
         }
         let fr = fresnel_conductor(cos_o, self.eta.eval(uv), self.k.eval(uv));

@@ -272,3 +272,74 @@ fn delta_lobes_are_adjoint_in_importance_mode() {
         }
     }
 }
+
+/// The ratio of a Dirac lobe's coefficients in the two modes, f_R(ω_c → ω_l) / f_I(ω_l → ω_c),
+/// equals the Jacobian |dω_l/dω_c| of the lobe's map measured numerically (the solid angle a
+/// small cone of camera-side directions maps to): what `path::measure` multiplies a
+/// light-side Dirac probability by to express it in the measure of f_j. Tolerance: the
+/// first-order cone estimate with ε = 10⁻³ rad is good to ~10⁻² relative (checked: 10× smaller
+/// ε changes it by less than that) away from grazing and total internal reflection, which
+/// are excluded (|cos| > 0.2 on both sides).
+#[test]
+fn dirac_coefficient_ratio_is_the_lobe_jacobian() {
+    let mut rng = rng(4242);
+    let glass = Bsdf::Dielectric(Dielectric::new(1.5, 1.0).expect("glass"));
+    let cu = Bsdf::Conductor(Conductor::from_material("Cu").expect("Cu"));
+    for (name, b) in [("dielectric", glass), ("conductor", cu)] {
+        let mut checked = 0;
+        for _ in 0..2000 {
+            let wc = random_dir(&mut rng);
+            // The lobe of the camera-side sample (sweep the lobe choice for each lobe).
+            for u_lobe in [0.01f32, 0.99] {
+                let Some(bs) = b.sample(
+                    wc,
+                    UV,
+                    u_lobe,
+                    glam::Vec2::splat(0.5),
+                    TransportMode::Radiance,
+                ) else {
+                    continue;
+                };
+                if !bs.lobe.is_delta() || bs.wi.z.abs() < 0.2 || wc.z.abs() < 0.2 {
+                    continue;
+                }
+                let wl = bs.wi;
+                let map = |w: Vec3| {
+                    b.sample(
+                        w,
+                        UV,
+                        u_lobe,
+                        glam::Vec2::splat(0.5),
+                        TransportMode::Radiance,
+                    )
+                    .filter(|s| s.lobe == bs.lobe)
+                    .map(|s| s.wi)
+                };
+                let eps = 1e-3f32;
+                let (t1, t2) = wc.any_orthonormal_pair();
+                let (Some(l1), Some(l2)) = (
+                    map((wc + t1 * eps).normalize()),
+                    map((wc + t2 * eps).normalize()),
+                ) else {
+                    continue;
+                };
+                let area_c = (t1 * eps).cross(t2 * eps).length();
+                let area_l = (l1 - wl).cross(l2 - wl).length();
+                let jacobian = area_l / area_c;
+                let (fr, _, _) = b
+                    .eval_delta(wc, wl, UV, TransportMode::Radiance)
+                    .expect("radiance lobe");
+                let (fi, _, _) = b
+                    .eval_delta(wl, wc, UV, TransportMode::Importance)
+                    .expect("importance lobe");
+                let ratio = fr.x / fi.x;
+                assert!(
+                    rel_close(ratio, jacobian, 2e-2),
+                    "{name}: f_R/f_I = {ratio}, numerical |dω_l/dω_c| = {jacobian} (wc {wc}, wl {wl})"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "{name}: only {checked} lobes checked");
+    }
+}

@@ -131,19 +131,20 @@ impl Dielectric {
     /// The Dirac coefficient and lobe probability [`sample`](Self::sample) returns for the
     /// reflection or refraction that maps `wo` to `wi` (see
     /// [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
-    pub fn eval_delta(
+    pub fn eval_delta_within(
         &self,
         wo: Vec3,
         wi: Vec3,
         uv: Vec2,
         mode: TransportMode,
+        tol: f32,
     ) -> Option<(Rgb, f32, LobeFlags)> {
         let cos_o = wo.z;
         if cos_o == 0.0 {
             return None;
         }
         let fr = fresnel_dielectric(cos_o, self.eta);
-        if fr.r > 0.0 && on_delta_lobe(wi, reflect(wo)) {
+        if fr.r > 0.0 && on_delta_lobe(wi, reflect(wo), tol) {
             let f = self.specular_reflectance.eval(uv) * (fr.r / cos_o.abs());
             return Some((f, fr.r, LobeFlags::DELTA_REFLECTION));
         }
@@ -151,7 +152,7 @@ impl Dielectric {
         if t <= 0.0 || fr.cos_theta_t == 0.0 {
             return None;
         }
-        if !on_delta_lobe(wi, refract(wo, fr.cos_theta_t, fr.eta_ti)) {
+        if !on_delta_lobe(wi, refract(wo, fr.cos_theta_t, fr.eta_ti), tol) {
             return None;
         }
         let scale = match mode {

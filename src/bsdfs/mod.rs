@@ -212,11 +212,11 @@ pub enum BsdfError {
 /// [`Bsdf::eval_delta`] still attributes `wi` to the delta lobe direction `w_lobe`.
 pub const DELTA_LOBE_TOLERANCE: f32 = 1e-4;
 
-/// True when unit `wi` lies within [`DELTA_LOBE_TOLERANCE`] of the delta lobe direction
-/// `w_lobe` (unit).
+/// True when unit `wi` lies within `tol` (normally [`DELTA_LOBE_TOLERANCE`]) of the delta
+/// lobe direction `w_lobe` (unit).
 #[inline]
-pub(crate) fn on_delta_lobe(wi: Vec3, w_lobe: Vec3) -> bool {
-    (wi - w_lobe).length_squared() <= DELTA_LOBE_TOLERANCE * DELTA_LOBE_TOLERANCE
+pub(crate) fn on_delta_lobe(wi: Vec3, w_lobe: Vec3, tol: f32) -> bool {
+    (wi - w_lobe).length_squared() <= tol * tol
 }
 
 /// The closed set of BSDFs.
@@ -334,13 +334,28 @@ impl Bsdf {
         uv: Vec2,
         mode: TransportMode,
     ) -> Option<(Rgb, f32, LobeFlags)> {
+        self.eval_delta_within(wo, wi, uv, mode, DELTA_LOBE_TOLERANCE)
+    }
+
+    /// [`Bsdf::eval_delta`] with `wi` attributed to a lobe direction within `tol` (|wi − w|,
+    /// ≈ radians) instead of [`DELTA_LOBE_TOLERANCE`]: for directions recomputed from vertex
+    /// positions, whose precision is limited by the positions' (see
+    /// `path::vertex::Vertex::dirac_tolerance`).
+    pub fn eval_delta_within(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        uv: Vec2,
+        mode: TransportMode,
+        tol: f32,
+    ) -> Option<(Rgb, f32, LobeFlags)> {
         match self {
-            Bsdf::Dielectric(b) => b.eval_delta(wo, wi, uv, mode),
-            Bsdf::Conductor(b) => b.eval_delta(wo, wi, uv, mode),
-            Bsdf::ThinDielectric(b) => b.eval_delta(wo, wi, uv, mode),
-            Bsdf::Plastic(b) => b.eval_delta(wo, wi, uv, mode),
-            Bsdf::TwoSided(front, back) => twosided::eval_delta(front, back, wo, wi, uv, mode),
-            Bsdf::Null => null::eval_delta(wo, wi, uv, mode),
+            Bsdf::Dielectric(b) => b.eval_delta_within(wo, wi, uv, mode, tol),
+            Bsdf::Conductor(b) => b.eval_delta_within(wo, wi, uv, mode, tol),
+            Bsdf::ThinDielectric(b) => b.eval_delta_within(wo, wi, uv, mode, tol),
+            Bsdf::Plastic(b) => b.eval_delta_within(wo, wi, uv, mode, tol),
+            Bsdf::TwoSided(front, back) => twosided::eval_delta(front, back, wo, wi, uv, mode, tol),
+            Bsdf::Null => null::eval_delta(wo, wi, uv, mode, tol),
             Bsdf::Diffuse(_)
             | Bsdf::RoughConductor(_)
             | Bsdf::RoughDielectric(_)

@@ -53,8 +53,9 @@ pub fn eval_delta(
     wi: Vec3,
     _uv: Vec2,
     _mode: TransportMode,
+    tol: f32,
 ) -> Option<(Rgb, f32, LobeFlags)> {
-    (wo.z != 0.0 && on_delta_lobe(wi, -wo)).then(|| (Rgb::splat(1.0 / wo.z.abs()), 1.0, FLAGS))
+    (wo.z != 0.0 && on_delta_lobe(wi, -wo, tol)).then(|| (Rgb::splat(1.0 / wo.z.abs()), 1.0, FLAGS))
 }
 
 #[cfg(test)]

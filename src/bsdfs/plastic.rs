@@ -192,14 +192,15 @@ impl Plastic {
     /// The Dirac coefficient F_o·`specular_reflectance`/cos θ_i and the probability P_s of the
     /// specular coating when `wi` is the mirror image of `wo` (see
     /// [`Bsdf::eval_delta`](super::Bsdf::eval_delta)); the diffuse lobe is not a delta.
-    pub fn eval_delta(
+    pub fn eval_delta_within(
         &self,
         wo: Vec3,
         wi: Vec3,
         uv: Vec2,
         _mode: TransportMode,
+        tol: f32,
     ) -> Option<(Rgb, f32, LobeFlags)> {
-        if wo.z <= 0.0 || !on_delta_lobe(wi, reflect(wo)) {
+        if wo.z <= 0.0 || !on_delta_lobe(wi, reflect(wo), tol) {
             return None;
         }
         let f_o = fresnel_dielectric(wo.z, self.eta).r;

@@ -114,12 +114,13 @@ impl ThinDielectric {
     /// The Dirac coefficient and lobe probability [`sample`](Self::sample) returns for the
     /// reflection (`wi` = mirror of `wo`) or the pass-through (`wi` = −`wo`, the `NULL` lobe)
     /// (see [`Bsdf::eval_delta`](super::Bsdf::eval_delta)).
-    pub fn eval_delta(
+    pub fn eval_delta_within(
         &self,
         wo: Vec3,
         wi: Vec3,
         uv: Vec2,
         _mode: TransportMode,
+        tol: f32,
     ) -> Option<(Rgb, f32, LobeFlags)> {
         let cos_o = wo.z.abs();
         if cos_o == 0.0 {
@@ -127,10 +128,10 @@ impl ThinDielectric {
         }
         let r = self.reflectance(cos_o);
         let t = 1.0 - r;
-        if r > 0.0 && on_delta_lobe(wi, reflect(wo)) {
+        if r > 0.0 && on_delta_lobe(wi, reflect(wo), tol) {
             let f = self.specular_reflectance.eval(uv) * (r / cos_o);
             Some((f, r, LobeFlags::DELTA_REFLECTION))
-        } else if t > 0.0 && on_delta_lobe(wi, -wo) {
+        } else if t > 0.0 && on_delta_lobe(wi, -wo, tol) {
             let f = self.specular_transmittance.eval(uv) * (t / cos_o);
             Some((f, t, LobeFlags::NULL))
         } else {

@@ -72,11 +72,12 @@ pub fn eval_delta(
     wi: Vec3,
     uv: Vec2,
     mode: TransportMode,
+    tol: f32,
 ) -> Option<(Rgb, f32, LobeFlags)> {
     if wo.z < 0.0 {
-        back.eval_delta(flip(wo), flip(wi), uv, mode)
+        back.eval_delta_within(flip(wo), flip(wi), uv, mode, tol)
     } else {
-        front.eval_delta(wo, wi, uv, mode)
+        front.eval_delta_within(wo, wi, uv, mode, tol)
     }
 }
 

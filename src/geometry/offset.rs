@@ -44,6 +44,53 @@ pub fn spawn_origin(p: Vec3, ng: Vec3, d: Vec3) -> Vec3 {
     offset_ray_origin(p, if d.dot(ng) >= 0.0 { ng } else { -ng })
 }
 
+/// Magnitude of the offset [`offset_ray_origin`] applies at `p` (an upper bound over normal
+/// directions, in scene units).
+#[inline]
+pub fn offset_scale(p: Vec3) -> f32 {
+    let m = p.abs().max_element();
+    if m < ORIGIN {
+        FLOAT_SCALE
+    } else {
+        // 256 ULPs of the largest coordinate (an ULP is at most 2^-23 of the magnitude).
+        INT_SCALE * m * f32::EPSILON
+    }
+}
+
+/// Puts a point found by a ray from an offset origin back on the exact line from `from` along
+/// unit `d`: a surface hit at `hit` (geometric normal `ng`) moves within its tangent plane to
+/// where the line meets it; a point with `ng = 0` (a medium vertex) moves to its foot on the
+/// line. Path densities are recomputed from vertex positions, and the direction between the
+/// positions of a Dirac vertex and its successor must match the sampled lobe to
+/// `DELTA_LOBE_TOLERANCE`; the ray's origin offset (≈ 256 ULPs) turns that direction by more
+/// on segments shorter than ~10⁴ offsets. The point is moved only when the move is at most a
+/// few offsets (`slack` of them: one per ray that led there); otherwise (a grazing hit, where
+/// the plane crossing lies far away) `hit` is returned unchanged.
+#[inline]
+pub fn onto_line(from: Vec3, d: Vec3, hit: Vec3, ng: Vec3, slack: f32) -> Vec3 {
+    // The move is computed as a small vector and added to `hit` (not as `from + d·t`, whose
+    // rounding is an ULP of `from`'s coordinates, which can exceed the whole offset at a hit
+    // with small coordinates and put it behind its surface). On a surface the move's normal
+    // component is removed, so the point stays on the hit's plane to an ULP of `hit`.
+    let r = hit - from;
+    let mv = if ng == Vec3::ZERO {
+        d * r.dot(d) - r
+    } else {
+        let t = r.dot(ng) / d.dot(ng);
+        if !(t > 0.0 && t.is_finite()) {
+            return hit;
+        }
+        let m = d * t - r;
+        m - ng * m.dot(ng)
+    };
+    let limit = 4.0 * slack * (offset_scale(from) + offset_scale(hit));
+    if mv.length_squared() <= limit * limit {
+        hit + mv
+    } else {
+        hit
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,6 +106,64 @@ mod tests {
             assert!((r - p).dot(n) < 0.0, "scale {scale}");
             // The offset stays tiny relative to the coordinates.
             assert!((q - p).length() <= 1e-3 * scale.max(1.0));
+            // `offset_scale` bounds the move.
+            assert!(
+                (q - p).length() <= offset_scale(p) * 1.0001,
+                "scale {scale}"
+            );
         }
+    }
+
+    #[test]
+    fn onto_line_puts_offset_ray_hits_on_the_exact_line() {
+        // A Dirac vertex at `from` on the plane z = 0 sends a ray along `d` from an offset
+        // origin; the ray meets the plane x = 5 (normal −x) off the exact line.
+        for scale in [1e-2f32, 1.0, 1e3] {
+            let from = Vec3::new(0.3, -0.2, 0.0) * scale;
+            let d = Vec3::new(1.0, 0.2, 0.4).normalize();
+            let o = spawn_origin(from, Vec3::Z, d);
+            let ng = Vec3::new(-1.0, 0.0, 0.0);
+            let plane_x = from.x + 0.05 * scale;
+            let t = (plane_x - o.x) / d.x;
+            let hit = o + d * t;
+            let dir_hit = (hit - from).normalize();
+            let q = onto_line(from, d, hit, ng, 1.0);
+            let dir_q = (q - from).normalize();
+            assert!((dir_q - d).length() < (dir_hit - d).length().max(1e-6) * 0.1 + 2e-6);
+            // Still on the plane (within rounding of the coordinates).
+            assert!((q.x - plane_x).abs() <= 4.0 * plane_x.abs() * f32::EPSILON + 1e-7);
+            // A medium point moves to its foot on the line.
+            let m = o + d * (0.5 * t);
+            let qm = onto_line(from, d, m, Vec3::ZERO, 1.0);
+            assert!(((qm - from).normalize() - d).length() < 2e-6);
+        }
+    }
+
+    #[test]
+    fn onto_line_keeps_hits_near_the_origin_on_their_surface() {
+        // A vertex far from the origin (coordinates ~ 500) and a hit on the plane x = 0: the
+        // moved point must not fall behind the plane by more than an ULP of its own
+        // coordinates, which is far below the ray offset there (1/65536).
+        let from = Vec3::new(233.576, 548.3, 319.2486);
+        let ng = Vec3::X;
+        for k in 0..200 {
+            let target = Vec3::new(0.0, 100.0 + 2.0 * k as f32, 50.0 + 1.3 * k as f32);
+            let d = (target - from).normalize();
+            let o = spawn_origin(from, -Vec3::Y, d);
+            let t = -o.x / d.x;
+            let hit = Vec3::new(0.0, o.y + d.y * t, o.z + d.z * t);
+            let q = onto_line(from, d, hit, ng, 1.0);
+            assert!(q.x.abs() <= 1e-30, "k {k}: {q:?}");
+            assert!(spawn_origin(q, ng, ng).x > 0.0);
+        }
+    }
+
+    #[test]
+    fn onto_line_leaves_grazing_hits_alone() {
+        // Nearly parallel to the hit plane the crossing of the exact line is far from the hit.
+        let from = Vec3::ZERO;
+        let d = Vec3::new(1.0, 0.0, 1e-6).normalize();
+        let hit = Vec3::new(1.0, 0.0, 0.01);
+        assert_eq!(onto_line(from, d, hit, Vec3::Z, 1.0), hit);
     }
 }

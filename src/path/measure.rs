@@ -12,7 +12,10 @@
 //!   shading-normal factor |wi·n_s|/|wi·n_g|, with geometric cosines in G; this equals the
 //!   path tracer's and the bidirectional estimators' products (Veach §5.3).
 //! * A Dirac vertex contributes the coefficients of its Dirac: `Bsdf::eval_delta` gives f and
-//!   the lobe probability, which take the place of f_s and the solid-angle density.
+//!   the lobe probability, which take the place of f_s and the solid-angle density. Its lobe
+//!   is recognised in directions from positions to within [`Vertex::dirac_tolerance`] (ray
+//!   offsets and rounding), and a lobe sampled from the light side is converted to f_j's
+//!   measure by its Jacobian ([`PathDensities::light_in_path_measure`]).
 //! * Transmittance and free-flight factors come from [`super::segment::connect`]: exact in
 //!   homogeneous media; a ratio-tracking estimate (and a surrogate density) in heterogeneous
 //!   ones, where these functions are therefore not deterministic references.
@@ -29,18 +32,64 @@ use glam::DVec3;
 /// Densities of every vertex of a path from both ends, in path order (x_0 = light end).
 #[derive(Clone, Debug)]
 pub struct PathDensities {
-    /// a_k: density of x_k generated from the light side (a_0: the light-origin density).
+    /// a_k: density of x_k generated from the light side (a_0: the light-origin density), as
+    /// the light subpath's walk stores it (a Dirac lobe by its probability).
     pub from_light: Vec<f32>,
     /// b_k: density of x_k generated from the camera side (b_{n−1}: the lens density).
     pub from_camera: Vec<f32>,
+    /// J_k: for x_k generated from the light side through a Dirac vertex x_{k−1}, the ratio
+    /// |dω_l/dω_c| of that vertex's lobe (1 elsewhere); see [`PathDensities::light_in_path_measure`].
+    pub light_jacobian: Vec<f32>,
 }
 
 impl PathDensities {
-    /// p_{s,t} for t = n − s: Π_{k<s} a_k · Π_{k≥s} b_k, in f64 (long paths underflow f32).
+    /// a_k·J_k: the light-side density of x_k in the measure of f_j. A Dirac lobe's
+    /// probability is a density with respect to a Dirac in the direction it samples: the
+    /// light side samples the camera-side direction ω_c, while f_j (radiance mode, see
+    /// [`contribution`]) holds the Dirac in the light-side direction ω_l. The two differ by
+    /// |dω_l/dω_c| of the lobe's map (1 for a mirror; η_c²|cos θ_c| / (η_l²|cos θ_l|) for a
+    /// refraction about the shading normal, the étendue of Snell's law), which is the ratio
+    /// f_rad(ω_c, ω_l) / f_imp(ω_l, ω_c) of the lobe's coefficients in the two modes. Without
+    /// it, techniques that sample a refraction from the light side would be given a density in
+    /// another measure than f_j's, and p_{s,t} of different techniques could not be added
+    /// (BDPT's MIS weights do not care: any weights that sum to one will do).
+    #[inline]
+    pub fn light_in_path_measure(&self, k: usize) -> f64 {
+        self.from_light[k] as f64 * self.light_jacobian[k] as f64
+    }
+
+    /// p_{s,t} for t = n − s: Π_{k<s} a_k J_k · Π_{k≥s} b_k in the measure of f_j, in f64
+    /// (long paths underflow f32).
     pub fn technique(&self, s: usize) -> f64 {
-        let a: f64 = self.from_light[..s].iter().map(|&x| x as f64).product();
+        let a: f64 = (0..s).map(|k| self.light_in_path_measure(k)).product();
         let b: f64 = self.from_camera[s..].iter().map(|&x| x as f64).product();
         a * b
+    }
+}
+
+/// |dω_l/dω_c| of the Dirac lobe at `v` between its light-side neighbour `light_side` and
+/// camera-side neighbour `camera_side` (see [`PathDensities::light_in_path_measure`]): the
+/// ratio of the radiance-mode coefficient f(ω_c → ω_l) to the importance-mode f(ω_l → ω_c).
+/// 1 where either is zero (the path's f or density is zero then anyway).
+fn dirac_jacobian(scene: &Scene, v: &Vertex, light_side: &Vertex, camera_side: &Vertex) -> f32 {
+    let (Some(wc), Some(wl)) = (v.direction_to(camera_side), v.direction_to(light_side)) else {
+        return 1.0;
+    };
+    let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
+    let (wc_l, wl_l) = (v.frame.to_local(wc), v.frame.to_local(wl));
+    let tol = v.dirac_tolerance(Some(light_side), camera_side);
+    let rad = bsdf.eval_delta_within(wc_l, wl_l, v.uv, TransportMode::Radiance, tol);
+    let imp = bsdf.eval_delta_within(wl_l, wc_l, v.uv, TransportMode::Importance, tol);
+    match (rad, imp) {
+        (Some((fr, _, _)), Some((fi, _, _))) => {
+            let (r, i) = (fr.x + fr.y + fr.z, fi.x + fi.y + fi.z);
+            if r > 0.0 && i > 0.0 && (r / i).is_finite() {
+                r / i
+            } else {
+                1.0
+            }
+        }
+        _ => 1.0,
     }
 }
 
@@ -94,7 +143,8 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
                 let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
                 let (wo_l, wi_l) = (v.frame.to_local(wo), v.frame.to_local(wi));
                 let fs = if v.delta {
-                    bsdf.eval_delta(wo_l, wi_l, v.uv, TransportMode::Radiance)
+                    let tol = v.dirac_tolerance(Some(light_side), camera_side);
+                    bsdf.eval_delta_within(wo_l, wi_l, v.uv, TransportMode::Radiance, tol)
                         .map_or(Rgb::ZERO, |(f, _, _)| f)
                 } else {
                     bsdf.eval(wo_l, wi_l, v.uv, TransportMode::Radiance)
@@ -127,10 +177,12 @@ pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> 
     let n = path.len();
     let mut a = vec![0.0f32; n];
     let mut b = vec![0.0f32; n];
+    let mut j = vec![1.0f32; n];
     if n < 2 {
         return PathDensities {
             from_light: a,
             from_camera: b,
+            light_jacobian: j,
         };
     }
     a[0] = path[0].pdf_light_origin(scene, &path[1]);
@@ -145,6 +197,9 @@ pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> 
                 &path[k],
                 TransportMode::Importance,
             );
+            if path[k - 1].delta && path[k - 1].kind == VertexKind::Surface {
+                j[k] = dirac_jacobian(scene, &path[k - 1], &path[k - 2], &path[k]);
+            }
             path[k - 1].convert_density(pdf, &path[k], fwd)
         };
     }
@@ -159,5 +214,6 @@ pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> 
     PathDensities {
         from_light: a,
         from_camera: b,
+        light_jacobian: j,
     }
 }

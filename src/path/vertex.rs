@@ -226,6 +226,33 @@ impl Vertex {
         }
     }
 
+    /// Angular tolerance (|w − w_lobe|, ≈ radians) for recognising this Dirac vertex's lobe in
+    /// the directions to its neighbours `a` and `b` computed from positions: the BSDF's own
+    /// [`crate::bsdfs::DELTA_LOBE_TOLERANCE`] plus how far positions can be off the sampled
+    /// line, over the distance. A ray leaves a surface from an origin offset by up to
+    /// `offset_scale` (`geometry::offset`), so the point it finds at distance r is off the line
+    /// from the vertex by an angle of up to offset/r whatever the incidence (the walk puts
+    /// points back on the line where it can, `offset::onto_line`, but not at grazing hits);
+    /// and coordinates carry a few ULPs of rounding. Counted at both ends (the segment may have
+    /// been traced from either) and twice (one null crossing on the way).
+    pub fn dirac_tolerance(&self, a: Option<&Vertex>, b: &Vertex) -> f32 {
+        use crate::geometry::offset::offset_scale;
+        let precision = |p: Vec3| p.abs().max_element() * f32::EPSILON;
+        let term = |n: &Vertex| {
+            if n.infinite || self.infinite {
+                return 0.0;
+            }
+            let dist = (n.p - self.p).length();
+            if dist > 0.0 {
+                let off = 2.0 * (offset_scale(self.p) + offset_scale(n.p));
+                (off + 4.0 * (precision(self.p) + precision(n.p))) / dist
+            } else {
+                0.0
+            }
+        };
+        crate::bsdfs::DELTA_LOBE_TOLERANCE + a.map_or(0.0, term) + term(b)
+    }
+
     /// Converts a solid-angle density at this vertex of sampling the direction to `next` into
     /// the measure of `next`, with the segment's free-flight factor `seg`.
     #[inline]
@@ -268,7 +295,8 @@ impl Vertex {
                 let wo_l = self.frame.to_local(wp);
                 let wi_l = self.frame.to_local(wn);
                 if self.delta {
-                    bsdf.eval_delta(wo_l, wi_l, self.uv, mode)
+                    let tol = self.dirac_tolerance(prev, next);
+                    bsdf.eval_delta_within(wo_l, wi_l, self.uv, mode, tol)
                         .map_or(0.0, |(_, prob, _)| prob)
                 } else {
                     bsdf.pdf_solid_angle(wo_l, wi_l, self.uv, mode)

@@ -10,6 +10,11 @@
 //! density `pdf_rev`, both in the measure of the vertex (area, volume, or solid angle at
 //! infinity).
 //!
+//! Vertex positions are what densities are recomputed from (`path::measure`, MLT), so the walk
+//! keeps them consistent with what it sampled: each direction is sampled about the incoming
+//! direction from the positions (not the ray's, which left an offset origin), and the vertex
+//! after a Dirac vertex is put back on the exact line of the lobe (`offset::onto_line`).
+//!
 //! Random numbers come from a caller-supplied [`Sampler`]; a subpath draws only from the
 //! sampler it is given, so primary-sample MLT can hand each subpath its own stream.
 //!
@@ -17,7 +22,8 @@
 //! rule); its probabilities are not part of the MIS densities (as in pbrt and Mitsuba), which
 //! keeps the weights a partition of unity while the throughput stays unbiased.
 
-use crate::bsdfs::{LobeFlags, TransportMode};
+use crate::bsdfs::{BsdfSample, LobeFlags, TransportMode};
+use crate::geometry::offset::onto_line;
 use crate::geometry::Ray;
 use crate::integrators::path::tracer::PathCounters;
 use crate::media::MediumSample;
@@ -64,6 +70,21 @@ fn random_walk(
         // Sub-segment lengths are measured between vertex and crossing positions, exactly as
         // `segment::connect` measures them, so stored and recomputed densities agree.
         let mut seg_from = path.last().map_or(ray.o, |v| v.p);
+        // After a Dirac vertex the new vertex is put on the exact line from it along the
+        // sampled direction (`offset::onto_line`), whatever the offset origins of the rays
+        // that found it: densities are recomputed from positions, and the direction between
+        // the positions must be the lobe's. Elsewhere positions define the directions and
+        // vertices stay where the rays hit (a moved point can leave its triangle at an edge).
+        let (line_from, line_d) = (seg_from, ray.d);
+        let prev_vertex = *path.last().expect("a walk starts from an end vertex");
+        let align = path.last().is_some_and(|v| v.delta);
+        let place = |p: Vec3, ng: Vec3, crossings: u32| {
+            if align {
+                onto_line(line_from, line_d, p, ng, slack(crossings))
+            } else {
+                p
+            }
+        };
         // Follow the ray through null interfaces to the next real vertex.
         let (mut vertex, pre_sample) = loop {
             counters.rays += 1;
@@ -75,6 +96,7 @@ fn random_walk(
                     match med.sample_distance(&ray, t_surf, CHANNELS, sampler) {
                         MediumSample::Scatter { p, weight, .. } => {
                             beta *= weight;
+                            let p = place(p, Vec3::ZERO, crossings);
                             segs.parts.push((Some(m), (p - seg_from).length()));
                             let mut v = Vertex::new(VertexKind::Medium, p);
                             v.medium = Some(m);
@@ -107,7 +129,7 @@ fn random_walk(
             };
             let shape = &scene.shapes[si.shape as usize];
             let bsdf = &scene.bsdfs[shape.bsdf as usize];
-            let wo_local = si.frame.to_local(-ray.d);
+            let wo_local = si.frame.to_local(towards(&prev_vertex, si.p, ray.d));
             let mut pre = None;
             let mut crossing = bsdf.is_null();
             if !crossing && bsdf.null_lobe_probability(wo_local) > 0.0 {
@@ -136,7 +158,8 @@ fn random_walk(
                 ray = Scene::spawn_ray(&si, ray.d);
                 continue;
             }
-            let mut v = Vertex::new(VertexKind::Surface, si.p);
+            let p = place(si.p, si.ng, crossings);
+            let mut v = Vertex::new(VertexKind::Surface, p);
             v.ng = si.ng;
             v.frame = si.frame;
             v.uv = si.uv;
@@ -201,74 +224,137 @@ fn random_walk(
             rr_weight /= q;
         }
         // Sample the next direction.
-        let wo = -ray.d;
-        let (wi, pdf_fwd_dir, pdf_rev_dir, delta) = match v.kind {
-            VertexKind::Medium => {
-                let phase = scene.media[v.medium.unwrap_or(0) as usize].phase();
-                let ps = phase.sample(wo, sampler.next_2d());
-                if !(ps.pdf_solid_angle > 0.0) {
-                    return;
-                }
-                beta *= ps.weight;
-                (ps.wi, ps.pdf_solid_angle, 0.0, false)
-            }
-            _ => {
-                let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
-                let wo_l = v.frame.to_local(wo);
-                let bs = match pre_sample {
-                    Some(bs) => bs,
-                    None => {
-                        let u_lobe = sampler.next_1d();
-                        let u = sampler.next_2d();
-                        match bsdf.sample(wo_l, v.uv, u_lobe, u, mode) {
-                            Some(bs) => bs,
-                            None => return,
-                        }
-                    }
-                };
-                if !(bs.pdf > 0.0) {
-                    return;
-                }
-                let wi = v.frame.to_world(bs.wi);
-                let mut w = bs.f * (bs.wi.z.abs() / bs.pdf);
-                if mode == TransportMode::Importance {
-                    w *= v.shading_correction(wo, wi);
-                }
-                beta *= w;
-                let delta = bs.lobe.is_delta();
-                let pdf_rev = if delta {
-                    bsdf.eval_delta(bs.wi, wo_l, v.uv, rev_mode(mode))
-                        .map_or(bs.pdf, |(_, prob, _)| prob)
-                } else {
-                    0.0
-                };
-                (wi, bs.pdf, pdf_rev, delta)
-            }
+        let wo = towards(&path[path.len() - 2], v.p, ray.d);
+        let Some(sc) = scatter(scene, &v, wo, mode, pre_sample, sampler) else {
+            return;
         };
+        beta *= sc.weight;
         if beta == Rgb::ZERO {
             return;
         }
-        let n = path.len();
-        path[n - 1].delta = delta;
-        if delta {
-            // A Dirac vertex's reverse lobe probability, known now (for other vertices it is
-            // computed from positions once the next vertex exists).
-            let cur = path[n - 1];
-            let pr = cur.convert_density(pdf_rev_dir, &path[n - 2], cur.seg_rev);
-            path[n - 2].pdf_rev = pr;
-        }
-        if v.kind == VertexKind::Surface {
-            let shape = &scene.shapes[v.shape as usize];
-            if shape.is_medium_transition() {
-                medium = shape.target_medium(wi, v.ng);
-            }
-            let si_ng = v.ng;
-            ray = Ray::new(crate::geometry::offset::spawn_origin(v.p, si_ng, wi), wi);
-        } else {
-            ray = Ray::new(v.p, wi);
-        }
-        pdf_dir = pdf_fwd_dir;
+        record_scatter(&mut path[..], &sc);
+        (ray, medium) = leave(scene, &v, sc.wi);
+        pdf_dir = sc.pdf_fwd;
     }
+}
+
+/// A direction sampled at a surface or medium vertex.
+struct Scatter {
+    /// Unit world-space direction away from the vertex.
+    wi: Vec3,
+    /// Its density (sr⁻¹; for a Dirac lobe the lobe's probability).
+    pdf_fwd: f32,
+    /// For a Dirac lobe the probability of the reverse lobe choice (0 otherwise: reverse
+    /// densities of other vertices come from positions once the next vertex exists).
+    pdf_rev: f32,
+    /// Throughput factor f·|cos|/pdf (with the shading-normal correction in importance mode).
+    weight: Rgb,
+    delta: bool,
+}
+
+/// Samples the next direction at `v` (surface or medium vertex) for light or importance
+/// arriving from unit direction `wo`; `pre_sample` is a BSDF sample already drawn (a thin
+/// dielectric's lobe choice). None when sampling fails, and for a straight-through (null)
+/// lobe, which makes no scattering vertex.
+fn scatter(
+    scene: &Scene,
+    v: &Vertex,
+    wo: Vec3,
+    mode: TransportMode,
+    pre_sample: Option<BsdfSample>,
+    sampler: &mut impl Sampler,
+) -> Option<Scatter> {
+    match v.kind {
+        VertexKind::Medium => {
+            let phase = scene.media[v.medium.unwrap_or(0) as usize].phase();
+            let ps = phase.sample(wo, sampler.next_2d());
+            (ps.pdf_solid_angle > 0.0).then(|| Scatter {
+                wi: ps.wi,
+                pdf_fwd: ps.pdf_solid_angle,
+                pdf_rev: 0.0,
+                weight: Rgb::splat(ps.weight),
+                delta: false,
+            })
+        }
+        VertexKind::Surface => {
+            let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
+            let wo_l = v.frame.to_local(wo);
+            let bs = match pre_sample {
+                Some(bs) => bs,
+                None => {
+                    let u_lobe = sampler.next_1d();
+                    let u = sampler.next_2d();
+                    bsdf.sample(wo_l, v.uv, u_lobe, u, mode)?
+                }
+            };
+            if !(bs.pdf > 0.0) || bs.lobe == LobeFlags::NULL {
+                return None;
+            }
+            let wi = v.frame.to_world(bs.wi);
+            let mut weight = bs.f * (bs.wi.z.abs() / bs.pdf);
+            if mode == TransportMode::Importance {
+                weight *= v.shading_correction(wo, wi);
+            }
+            let delta = bs.lobe.is_delta();
+            let pdf_rev = if delta {
+                bsdf.eval_delta(bs.wi, wo_l, v.uv, rev_mode(mode))
+                    .map_or(bs.pdf, |(_, prob, _)| prob)
+            } else {
+                0.0
+            };
+            Some(Scatter {
+                wi,
+                pdf_fwd: bs.pdf,
+                pdf_rev,
+                weight,
+                delta,
+            })
+        }
+        _ => None,
+    }
+}
+
+/// Records the sampled lobe on the last vertex of `path`: its Dirac flag, and for a Dirac lobe
+/// the reverse density of the vertex before it (known now; for other vertices it is computed
+/// from positions once the next vertex exists).
+fn record_scatter(path: &mut [Vertex], sc: &Scatter) {
+    let n = path.len();
+    path[n - 1].delta = sc.delta;
+    if sc.delta && n >= 2 {
+        let cur = path[n - 1];
+        path[n - 2].pdf_rev = cur.convert_density(sc.pdf_rev, &path[n - 2], cur.seg_rev);
+    }
+}
+
+/// The ray leaving `v` along unit `wi` (from an offset origin on a surface) and the medium it
+/// travels in.
+fn leave(scene: &Scene, v: &Vertex, wi: Vec3) -> (Ray, Option<u32>) {
+    if v.kind == VertexKind::Surface {
+        (
+            Ray::new(crate::geometry::offset::spawn_origin(v.p, v.ng, wi), wi),
+            v.medium_towards(scene, wi),
+        )
+    } else {
+        (Ray::new(v.p, wi), v.medium)
+    }
+}
+
+/// Unit direction from a vertex at `p` back to `prev`, from the positions (a Dirac lobe is
+/// recognised from positions when densities are recomputed, so it must be sampled about the
+/// same direction); `-ray_d` if the positions coincide.
+#[inline]
+fn towards(prev: &Vertex, p: Vec3, ray_d: Vec3) -> Vec3 {
+    if prev.infinite {
+        return -prev.ng;
+    }
+    (prev.p - p).try_normalize().unwrap_or(-ray_d)
+}
+
+/// How many ray-origin offsets a vertex found after `crossings` null interfaces may be off the
+/// exact line (one per ray, and the first ray's).
+#[inline]
+fn slack(crossings: u32) -> f32 {
+    (crossings + 2) as f32
 }
 
 /// The opposite transport mode (densities of the reverse direction belong to the other end).
@@ -461,54 +547,19 @@ pub fn extend_subpath(
     let Some(wo) = v.direction_to(&prev) else {
         return;
     };
-    let (wi, pdf_dir, beta, delta) = match v.kind {
-        VertexKind::Medium => {
-            let phase = scene.media[v.medium.unwrap_or(0) as usize].phase();
-            let ps = phase.sample(wo, sampler.next_2d());
-            if !(ps.pdf_solid_angle > 0.0) {
-                return;
-            }
-            (ps.wi, ps.pdf_solid_angle, Rgb::splat(ps.weight), false)
-        }
-        VertexKind::Surface => {
-            let bsdf = &scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize];
-            let wo_l = v.frame.to_local(wo);
-            let u_lobe = sampler.next_1d();
-            let u = sampler.next_2d();
-            let Some(bs) = bsdf.sample(wo_l, v.uv, u_lobe, u, mode) else {
-                return;
-            };
-            // A straight-through (null) lobe makes no scattering vertex here: the walk that
-            // produced this vertex would not have stopped at it.
-            if !(bs.pdf > 0.0) || bs.lobe == LobeFlags::NULL {
-                return;
-            }
-            let wi = v.frame.to_world(bs.wi);
-            let mut w = bs.f * (bs.wi.z.abs() / bs.pdf);
-            if mode == TransportMode::Importance {
-                w *= v.shading_correction(wo, wi);
-            }
-            (wi, bs.pdf, w, bs.lobe.is_delta())
-        }
-        _ => return,
+    let Some(sc) = scatter(scene, &v, wo, mode, None, sampler) else {
+        return;
     };
-    if beta == Rgb::ZERO {
+    if sc.weight == Rgb::ZERO {
         return;
     }
-    path[n - 1].delta = delta;
-    let (ray, medium) = if v.kind == VertexKind::Surface {
-        (
-            Ray::new(crate::geometry::offset::spawn_origin(v.p, v.ng, wi), wi),
-            v.medium_towards(scene, wi),
-        )
-    } else {
-        (Ray::new(v.p, wi), v.medium)
-    };
+    record_scatter(&mut path[..], &sc);
+    let (ray, medium) = leave(scene, &v, sc.wi);
     random_walk(
         scene,
         ray,
-        beta,
-        pdf_dir,
+        sc.weight,
+        sc.pdf_fwd,
         medium,
         mode,
         limits,

@@ -64,6 +64,19 @@ fn offset_bound(path: &[Vertex]) -> f32 {
     bound
 }
 
+/// One line per vertex (kind, position, geometric normal, Dirac flag), for failure messages.
+fn describe(path: &[Vertex]) -> String {
+    path.iter()
+        .enumerate()
+        .map(|(k, v)| {
+            format!(
+                "  x{k}: {:?} p {:?} ng {:?} delta {}\n",
+                v.kind, v.p, v.ng, v.delta
+            )
+        })
+        .collect()
+}
+
 /// Compares a technique's stored values with the recomputed ones. `path` runs from the light
 /// end to the camera (connection vertices as used, their `delta` cleared), `mis` holds the
 /// stored densities in the same order, `l` the technique's unweighted contribution and
@@ -80,21 +93,12 @@ pub fn check_technique(
         return Ok(());
     }
     let n = path.len();
-    // Directions between Dirac vertices' neighbours are known from positions only up to the
-    // ray-origin offsets (Wächter–Binder: a few hundred ULPs of the coordinates), which can
-    // exceed the angular tolerance of `Bsdf::eval_delta`: densities next to a Dirac vertex are
-    // checked where the lobe is recognised, and contributions only on paths without Dirac
-    // vertices.
-    let delta_at = |k: usize| path[k].delta;
-    let has_delta = (0..n).any(delta_at);
+    // The walk puts the vertex after a Dirac vertex on the exact line of the sampled lobe
+    // (`geometry::offset::onto_line`), so every density, also next to Dirac vertices, must be
+    // recognised by the recomputation from positions.
     let mut rng = IndependentSampler::new(0);
     let d = densities(scene, path, &mut rng);
     for k in 0..n - 1 {
-        let near_delta_l = k > 0 && delta_at(k - 1);
-        let near_delta_c = k + 1 < n && delta_at(k + 1);
-        if near_delta_l && d.from_light[k] == 0.0 || near_delta_c && d.from_camera[k] == 0.0 {
-            continue;
-        }
         if !close(d.from_light[k], mis[k].from_light, REL_TOL) && k > 0 {
             return Err(format!(
                 "s={s} t={}: vertex {k} density from the light side: stored {} recomputed {}",
@@ -113,15 +117,13 @@ pub fn check_technique(
         }
         if !close(d.from_camera[k], mis[k].from_camera, REL_TOL) {
             return Err(format!(
-                "s={s} t={}: vertex {k} density from the camera side: stored {} recomputed {}",
+                "s={s} t={}: vertex {k} density from the camera side: stored {} recomputed {}\n{}",
                 n - s,
                 mis[k].from_camera,
-                d.from_camera[k]
+                d.from_camera[k],
+                describe(path)
             ));
         }
-    }
-    if has_delta {
-        return Ok(());
     }
     let f = contribution(scene, path, &mut rng);
     let p = d.technique(s);
@@ -130,11 +132,12 @@ pub fn check_technique(
     for c in 0..3 {
         if !close(l[c], expect[c] as f32, tol) {
             return Err(format!(
-                "s={s} t={}: contribution channel {c}: stored {} recomputed f/p {} (f {}, p {p})",
+                "s={s} t={}: contribution channel {c}: stored {} recomputed f/p {} (f {}, p {p})\n{}",
                 n - s,
                 l[c],
                 expect[c],
-                f[c]
+                f[c],
+                describe(path)
             ));
         }
     }

@@ -13,10 +13,13 @@
 //! p_L(y) = P(k) · 1/(k + 1) · Σ_{s possible for y} p_{s,t}(y),
 //!
 //! with p_{s,t} from [`crate::path::measure::densities`] and "possible" as
-//! [`crate::mutations::subpaths::split_possible`] (no connection at a Dirac vertex). A sample
-//! whose own technique's recomputed density is 0 (a Dirac configuration failing `eval_delta`'s
-//! tolerance when recomputed from positions) is discarded, which keeps the sampler's density
-//! equal to this formula (each technique contributes iff its recomputed term is > 0).
+//! [`crate::mutations::subpaths::split_possible`] (no connection at a Dirac vertex), each in
+//! the measure of f_j (a Dirac lobe sampled from the light side converted by its Jacobian,
+//! `PathDensities::light_in_path_measure`). A sample whose own technique's recomputed density
+//! is 0 (a Dirac lobe not recognised from positions: the walk keeps positions on the lobe's
+//! line and the tolerance covers ray offsets, so only a grazing configuration beyond both) is
+//! discarded, which keeps the sampler's density equal to this formula (each technique
+//! contributes iff its recomputed term is > 0).
 
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::chain::MltTarget;
@@ -117,9 +120,9 @@ impl LargeStep {
         if !split_possible(scene, &vertices, s.checked_sub(1)) {
             return None;
         }
-        // The density is recomputed from positions; a Dirac configuration may fail
-        // `eval_delta`'s alignment tolerance there (term 0). Such samples are not made, so the
-        // sampler's density is exactly the formula of [`LargeStep::pdf`].
+        // The density is recomputed from positions; a Dirac lobe not recognised there (term 0,
+        // see the module header) makes the sample impossible, so the sampler's density is
+        // exactly the formula of [`LargeStep::pdf`].
         let d = densities(scene, &vertices, &mut IndependentSampler::new(0));
         if !(d.technique(s) > 0.0) {
             return None;
