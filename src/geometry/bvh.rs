@@ -182,15 +182,20 @@ impl Accel {
             let start = ordered.len() as u32;
             for chunk in order[first as usize..(first + count) as usize].chunks(4) {
                 let mut tris = [None; 4];
+                let mut others = 0;
                 for (lane, &i) in chunk.iter().enumerate() {
                     let p = prims[i as usize].prim;
                     if p.kind == Kind::Triangle {
                         tris[lane] = Some((p.p0, p.p1, p.p2));
+                    } else {
+                        others |= 1 << lane;
                     }
                     ordered.push(p);
                 }
                 ordered.resize(ordered.len() + 4 - chunk.len(), pad);
-                blocks.push(Tri4::new(tris));
+                let mut blk = Tri4::new(tris);
+                blk.others = others;
+                blocks.push(blk);
             }
             (start, ordered.len() as u32 - start)
         });
@@ -265,8 +270,8 @@ impl Accel {
     ) -> Option<usize> {
         let blk = &self.blocks[b];
         let h = blk.intersect(wr4, ray.tmin, *tmax);
-        // Lanes to look at: SIMD hits, retests, and non-triangle records.
-        let mut todo = h.hit | h.retest | (!blk.mask & 0xf);
+        // Lanes to look at: SIMD hits, retests, and analytic shapes (padding never hits).
+        let mut todo = h.hit | h.retest | blk.others;
         let mut best = None;
         while todo != 0 {
             let lane = todo.trailing_zeros() as usize;
@@ -281,9 +286,6 @@ impl Accel {
                 }
             } else {
                 let p = &self.prims[4 * b + lane];
-                if p.kind == Kind::Empty {
-                    continue;
-                }
                 if let Some((t, bb)) = self.intersect_prim(p, wr, ray, *tmax) {
                     *tmax = t;
                     *bary = bb;
@@ -295,7 +297,56 @@ impl Accel {
     }
 
     /// Closest hit with `t ∈ (tmin, tmax)`.
+    #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if super::isa::avx2() {
+            // SAFETY: the CPU supports the features `intersect_avx2` is compiled for.
+            return unsafe { self.intersect_avx2(ray) };
+        }
+        self.intersect_portable(ray)
+    }
+
+    /// True if anything blocks the ray within `(tmin, tmax)`. Leaves are visited in no
+    /// particular order ([`Bvh4::traverse_any`]): the answer does not depend on it.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if super::isa::avx2() {
+            // SAFETY: as in `intersect`.
+            return unsafe { self.occluded_avx2(ray) };
+        }
+        self.occluded_portable(ray)
+    }
+
+    /// [`intersect`](Self::intersect) compiled for AVX2 (VEX-encoded SSE: same operations, same
+    /// results, fewer register moves). No FMA: every rounding stays that of the portable code.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1")]
+    unsafe fn intersect_avx2(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_impl(ray)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1")]
+    unsafe fn occluded_avx2(&self, ray: &Ray) -> bool {
+        self.occluded_impl(ray)
+    }
+
+    /// [`intersect`](Self::intersect) for the baseline target (SSE2 on x86-64).
+    #[doc(hidden)]
+    pub fn intersect_portable(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_impl(ray)
+    }
+
+    /// [`occluded`](Self::occluded) for the baseline target.
+    #[doc(hidden)]
+    pub fn occluded_portable(&self, ray: &Ray) -> bool {
+        self.occluded_impl(ray)
+    }
+
+    #[inline(always)]
+    fn intersect_impl(&self, ray: &Ray) -> Option<Hit> {
         let wr = WatertightRay::new(ray);
         let wr4 = WatertightRay4::new(&wr);
         let slab = SlabRay::new(ray.o, ray.d);
@@ -324,33 +375,33 @@ impl Accel {
         })
     }
 
-    /// True if anything blocks the ray within `(tmin, tmax)`.
-    pub fn occluded(&self, ray: &Ray) -> bool {
+    #[inline(always)]
+    fn occluded_impl(&self, ray: &Ray) -> bool {
         let wr = WatertightRay::new(ray);
         let wr4 = WatertightRay4::new(&wr);
         let slab = SlabRay::new(ray.o, ray.d);
         let mut hit = false;
         self.bvh
-            .traverse(&slab, ray.tmin, ray.tmax, |first, count| {
+            .traverse_any(&slab, ray.tmin, ray.tmax, |first, count| {
                 for b in first / 4..(first + count) / 4 {
                     let blk = &self.blocks[b as usize];
                     let h = blk.intersect(&wr4, ray.tmin, ray.tmax);
                     if h.hit != 0 {
                         hit = true;
-                        return None;
+                        return false;
                     }
-                    let mut todo = h.retest | (!blk.mask & 0xf);
+                    let mut todo = h.retest | blk.others;
                     while todo != 0 {
                         let lane = todo.trailing_zeros() as usize;
                         todo &= todo - 1;
                         let p = &self.prims[4 * b as usize + lane];
                         if self.intersect_prim(p, &wr, ray, ray.tmax).is_some() {
                             hit = true;
-                            return None;
+                            return false;
                         }
                     }
                 }
-                Some(ray.tmax)
+                true
             });
         hit
     }

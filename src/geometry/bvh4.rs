@@ -192,17 +192,39 @@ impl Bvh4 {
         leaf: impl FnMut(u32, u32) -> Option<f32>,
     ) {
         if 3 * (self.depth as usize) < STACK {
-            self.traverse_impl::<false>(ray, tmin, tmax, leaf)
+            self.traverse_impl::<false, true>(ray, tmin, tmax, leaf)
         } else {
-            self.traverse_impl::<true>(ray, tmin, tmax, leaf)
+            self.traverse_impl::<true, true>(ray, tmin, tmax, leaf)
+        }
+    }
+
+    /// Visits the leaves a ray may hit within `(tmin, tmax)` in no particular order, for
+    /// any-hit queries: `leaf(first, count)` returns false to stop. The set of leaves visited
+    /// when none stops is that of [`traverse`](Self::traverse) with a fixed `tmax` (each
+    /// node's test depends only on the ray and the interval), so a boolean any-hit answer
+    /// cannot depend on the order; skipping the near-to-far sort saves work per node.
+    #[inline(always)]
+    pub fn traverse_any(
+        &self,
+        ray: &SlabRay,
+        tmin: f32,
+        tmax: f32,
+        mut leaf: impl FnMut(u32, u32) -> bool,
+    ) {
+        let f = |first, count| leaf(first, count).then_some(tmax);
+        if 3 * (self.depth as usize) < STACK {
+            self.traverse_impl::<false, false>(ray, tmin, tmax, f)
+        } else {
+            self.traverse_impl::<true, false>(ray, tmin, tmax, f)
         }
     }
 
     /// [`traverse`](Self::traverse); `SPILL = false` only for trees whose pending entries fit
     /// the fixed stack (then the spill vector is never touched; the fixed stack's indexing is
-    /// still bounds-checked).
+    /// still bounds-checked). `ORDERED = false` pushes hit children unsorted
+    /// ([`traverse_any`](Self::traverse_any)).
     #[inline(always)]
-    fn traverse_impl<const SPILL: bool>(
+    fn traverse_impl<const SPILL: bool, const ORDERED: bool>(
         &self,
         ray: &SlabRay,
         tmin: f32,
@@ -220,15 +242,18 @@ impl Bvh4 {
         // Uninitialised: zeroing 3 KB per ray would cost more than the traversal of a small
         // scene. Only entries below `sp` are ever read, and each was written before.
         let mut stack = [MaybeUninit::<(u32, u32, f32)>::uninit(); STACK];
-        let mut sp = 1usize;
-        stack[0].write((0, 0, tmin));
+        let mut sp = 0usize;
+        // The entry to visit next. After a node test it holds the nearest hit child instead
+        // of pushing it and popping it straight back: the visiting order is unchanged.
+        let mut next = Some((0u32, 0u32, tmin));
         let vtmin = Vec4::splat(tmin);
         // Entries beyond the fixed stack (pathologically deep trees) spill here, keeping LIFO
         // order: while it is non-empty, pushes and pops use it. No allocation unless needed.
         let mut spill: Vec<(u32, u32, f32)> = Vec::new();
         loop {
-            let spilled = if SPILL { spill.pop() } else { None };
-            let (first, count, t_enter) = if let Some(e) = spilled {
+            let (first, count, t_enter) = if let Some(e) = next.take() {
+                e
+            } else if let Some(e) = if SPILL { spill.pop() } else { None } {
                 e
             } else if sp > 0 {
                 sp -= 1;
@@ -264,31 +289,37 @@ impl Bvh4 {
             if hit == 0 {
                 continue;
             }
-            // Push hit children far to near so the nearest is popped first.
             let tn = t_near.to_array();
             let mut order = [0usize; 4];
             let mut k = 0;
             for slot in 0..4 {
                 if hit & (1 << slot) != 0 && n.count[slot] != EMPTY {
-                    // insertion sort by descending t_near
                     let mut j = k;
-                    while j > 0 && tn[order[j - 1]] < tn[slot] {
-                        order[j] = order[j - 1];
-                        j -= 1;
+                    if ORDERED {
+                        // Insertion sort by descending t_near: pushed far to near, so the
+                        // nearest is visited first.
+                        while j > 0 && tn[order[j - 1]] < tn[slot] {
+                            order[j] = order[j - 1];
+                            j -= 1;
+                        }
                     }
                     order[j] = slot;
                     k += 1;
                 }
             }
-            for &slot in &order[..k] {
-                let entry = (n.first[slot], n.count[slot], tn[slot]);
+            if k == 0 {
+                continue;
+            }
+            let entry = |slot: usize| (n.first[slot], n.count[slot], tn[slot]);
+            for &slot in &order[..k - 1] {
                 if !SPILL || (sp < STACK && spill.is_empty()) {
-                    stack[sp].write(entry);
+                    stack[sp].write(entry(slot));
                     sp += 1;
                 } else {
-                    spill.push(entry);
+                    spill.push(entry(slot));
                 }
             }
+            next = Some(entry(order[k - 1]));
         }
     }
 }

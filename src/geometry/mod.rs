@@ -8,6 +8,7 @@
 pub mod bvh;
 pub mod bvh4;
 pub mod disk;
+pub mod isa;
 pub mod mesh;
 pub mod meshio;
 pub mod offset;

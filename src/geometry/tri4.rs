@@ -19,23 +19,28 @@ pub struct Tri4 {
     p: [[Vec4; 3]; 3],
     /// Bit `i` set: lane `i` holds a triangle.
     pub mask: u32,
+    /// Bit `i` set: lane `i` holds a record the caller tests itself (an analytic shape); lanes
+    /// in neither mask are padding. Zero as built by [`Tri4::new`].
+    pub others: u32,
 }
 
-/// The per-ray constants of the watertight test, splatted across four lanes.
+/// The per-ray constants of the watertight test, splatted across four lanes: the origin's
+/// coordinates and the shear (Sx, Sy, Sz), both in the permuted axis order (kx, ky, kz).
 #[derive(Clone, Copy, Debug)]
 pub struct WatertightRay4 {
     o: [Vec4; 3],
-    m: [[Vec4; 3]; 3],
+    s: [Vec4; 3],
+    k: [usize; 3],
 }
 
 impl WatertightRay4 {
     #[inline]
     pub fn new(wr: &WatertightRay) -> Self {
-        let s = |v: Vec3| [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)];
-        let (mx, my, mz) = wr.rows();
+        let o = wr.o.to_array();
         WatertightRay4 {
-            o: s(wr.o),
-            m: [s(mx), s(my), s(mz)],
+            o: wr.k.map(|k| Vec4::splat(o[k])),
+            s: wr.s.map(Vec4::splat),
+            k: wr.k,
         }
     }
 }
@@ -66,29 +71,31 @@ impl Tri4 {
                 mask |= 1 << lane;
             }
         }
-        Tri4 { p, mask }
+        Tri4 { p, mask, others: 0 }
     }
 
     /// Tests the four triangles for a hit with `t ∈ (tmin, tmax)`.
     #[inline(always)]
     pub fn intersect(&self, r: &WatertightRay4, tmin: f32, tmax: f32) -> Hits4 {
-        // Vertex coordinates relative to the origin, then sheared: row k of the shear applied
-        // to vertex v. Each row has one exact ±1 (or Sz) and one zero, so the sums below round
-        // exactly as the scalar dot products do.
+        // Vertex coordinates relative to the origin in the permuted axes, then sheared:
+        // x' = q[kx] − Sx q[kz], y' = q[ky] − Sy q[kz], z' = Sz q[kz]. The scalar test forms
+        // the same values as dot products with rows holding one 1, one −S (or Sz) and zeros;
+        // the products with 1 and 0 are exact and adding the zeros changes at most the sign
+        // of an exact zero, which no decision below depends on (a zero edge function is
+        // retested by the scalar routine, a zero t is rejected), so hit lanes agree bit for
+        // bit with the scalar test.
+        let [kx, ky, kz] = r.k;
         let rel = |v: usize| {
-            [
-                self.p[v][0] - r.o[0],
-                self.p[v][1] - r.o[1],
-                self.p[v][2] - r.o[2],
-            ]
+            let qz = self.p[v][kz] - r.o[2];
+            (
+                (self.p[v][kx] - r.o[0]) - r.s[0] * qz,
+                (self.p[v][ky] - r.o[1]) - r.s[1] * qz,
+                qz,
+            )
         };
-        let shear = |q: &[Vec4; 3], row: usize| {
-            r.m[row][0] * q[0] + r.m[row][1] * q[1] + r.m[row][2] * q[2]
-        };
-        let (qa, qb, qc) = (rel(0), rel(1), rel(2));
-        let (ax, ay) = (shear(&qa, 0), shear(&qa, 1));
-        let (bx, by) = (shear(&qb, 0), shear(&qb, 1));
-        let (cx, cy) = (shear(&qc, 0), shear(&qc, 1));
+        let (ax, ay, qaz) = rel(0);
+        let (bx, by, qbz) = rel(1);
+        let (cx, cy, qcz) = rel(2);
         let u = cx * by - cy * bx;
         let v = ax * cy - ay * cx;
         let w = bx * ay - by * ax;
@@ -101,9 +108,20 @@ impl Tri4 {
         let det = u + v + w;
         let finite = det.abs().cmplt(Vec4::INFINITY);
         let mut ok: BVec4A = !(neg & pos) & det.cmpne(zero) & finite;
-        let az = shear(&qa, 2);
-        let bz = shear(&qb, 2);
-        let cz = shear(&qc, 2);
+        // Most tested triangles are missed by the ray: stop before the z row and the
+        // division. (`t` is read only in `hit` lanes, so its value here does not matter.)
+        if ok.bitmask() & lanes & !retest == 0 {
+            return Hits4 {
+                hit: 0,
+                retest,
+                t: zero,
+                b1: zero,
+                b2: zero,
+            };
+        }
+        let az = r.s[2] * qaz;
+        let bz = r.s[2] * qbz;
+        let cz = r.s[2] * qcz;
         let t_scaled = u * az + v * bz + w * cz;
         let inv_det = Vec4::ONE / det;
         let t = t_scaled * inv_det;

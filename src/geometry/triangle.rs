@@ -26,6 +26,10 @@ pub struct WatertightRay {
     mx: Vec3,
     my: Vec3,
     mz: Vec3,
+    /// The permutation (kx, ky, kz) and shear (Sx, Sy, Sz) behind the rows: row x has 1 at kx
+    /// and −Sx at kz, row y has 1 at ky and −Sy at kz, row z has Sz at kz; all else 0.
+    pub k: [usize; 3],
+    pub s: [f32; 3],
 }
 
 impl WatertightRay {
@@ -55,6 +59,12 @@ impl WatertightRay {
             _ => (Vec3::X, Vec3::Y, Vec3::Z),
         };
         let (ex, ey) = if d[kz] < 0.0 { (ey, ex) } else { (ex, ey) };
+        let (kx, ky) = match kz {
+            0 => (1, 2),
+            1 => (2, 0),
+            _ => (0, 1),
+        };
+        let (kx, ky) = if d[kz] < 0.0 { (ky, kx) } else { (kx, ky) };
         let dz = ray.d.dot(ez);
         let inv = 1.0 / dz;
         let (sx, sy) = (ray.d.dot(ex) * inv, ray.d.dot(ey) * inv);
@@ -68,15 +78,9 @@ impl WatertightRay {
             mx,
             my,
             mz,
+            k: [kx, ky, kz],
+            s: [sx, sy, inv],
         }
-    }
-}
-
-impl WatertightRay {
-    /// The three rows of the permutation-and-shear transform (sheared x, y and z).
-    #[inline]
-    pub fn rows(&self) -> (Vec3, Vec3, Vec3) {
-        (self.mx, self.my, self.mz)
     }
 }
 
