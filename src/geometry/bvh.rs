@@ -255,6 +255,21 @@ impl Accel {
         }
     }
 
+    /// The exact test of one record (no plane-distance early-out), for brute-force checks.
+    #[cfg(test)]
+    fn intersect_prim_exact(
+        &self,
+        p: &Prim,
+        wr: &WatertightRay,
+        ray: &Ray,
+        tmax: f32,
+    ) -> Option<(f32, Vec2)> {
+        match p.kind {
+            Kind::Triangle => intersect_triangle(wr, ray.tmin, tmax, p.p0, p.p1, p.p2),
+            _ => self.intersect_prim(p, wr, ray, tmax),
+        }
+    }
+
     /// Tests the four records of block `b` in record order, shrinking `tmax` on each hit.
     /// Triangles go through the SIMD test; lanes it cannot decide in single precision and
     /// the other kinds go through the scalar tests. Returns the lane of the closest hit.
@@ -372,6 +387,7 @@ impl Accel {
             shape: p.shape,
             index,
             bary,
+            ng: p.n,
         })
     }
 
@@ -404,5 +420,153 @@ impl Accel {
                 true
             });
         hit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::disk::Disk;
+    use super::super::mesh::Mesh;
+    use super::super::sphere::Sphere;
+    use super::*;
+    use glam::Mat4;
+    use rand::{RngExt, SeedableRng};
+
+    /// A triangle soup (random triangles of mixed sizes, some sharing vertices), spheres and
+    /// disks, so leaves mix kinds and hold padding.
+    fn scene(rng: &mut rand_pcg::Pcg32) -> Vec<Shape> {
+        let mut v3 = |s: f32| {
+            Vec3::new(rng.random(), rng.random(), rng.random()) * (2.0 * s) - Vec3::splat(s)
+        };
+        let mut positions = Vec::new();
+        let mut indices = Vec::new();
+        for i in 0..300u32 {
+            let c = v3(4.0);
+            let size = [0.05, 0.5, 2.0][i as usize % 3];
+            for _ in 0..3 {
+                positions.push(c + v3(size));
+            }
+            indices.push([3 * i, 3 * i + 1, 3 * i + 2]);
+            if i > 0 && i % 7 == 0 {
+                // Shares an edge with the previous triangle.
+                positions.push(c + v3(size));
+                let n = positions.len() as u32 - 1;
+                indices.push([3 * i - 3, 3 * i - 2, n]);
+            }
+        }
+        let shape = |geometry| Shape {
+            geometry,
+            bsdf: 0,
+            emitter: None,
+            interior: None,
+            exterior: None,
+        };
+        let mut shapes = vec![shape(Geometry::Mesh(Mesh::new(
+            positions,
+            None,
+            None,
+            indices,
+            Mat4::IDENTITY,
+            false,
+        )))];
+        for _ in 0..6 {
+            shapes.push(shape(Geometry::Sphere(Sphere {
+                center: v3(4.0),
+                radius: 0.3,
+                flip_normals: false,
+            })));
+        }
+        for _ in 0..3 {
+            let to_world = Mat4::from_translation(v3(4.0)) * Mat4::from_rotation_x(0.7);
+            shapes.push(shape(Geometry::Disk(Disk::new(to_world, false))));
+        }
+        shapes
+    }
+
+    fn rays(rng: &mut rand_pcg::Pcg32, n: usize) -> Vec<Ray> {
+        (0..n)
+            .map(|i| {
+                let o = Vec3::new(rng.random(), rng.random(), rng.random()) * 12.0 - 6.0;
+                let d = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
+                // Some axis-aligned directions (exact zeros in the slab and shear setup).
+                let d = match i % 5 {
+                    0 => Vec3::new(d.x, 0.0, 0.0),
+                    1 => Vec3::new(0.0, d.y, d.z),
+                    _ => d,
+                };
+                let mut r = Ray::new(o, d);
+                if i % 3 == 0 {
+                    r.tmax = 2.0;
+                }
+                r
+            })
+            .collect()
+    }
+
+    /// Brute force over every primitive record: the closest hit distance and whether any hit.
+    fn brute(a: &Accel, ray: &Ray) -> (Option<f32>, bool) {
+        let wr = WatertightRay::new(ray);
+        let mut best: Option<f32> = None;
+        for p in &a.prims {
+            let tmax = best.unwrap_or(ray.tmax);
+            if let Some((t, _)) = a.intersect_prim_exact(p, &wr, ray, tmax) {
+                best = Some(t);
+            }
+        }
+        (best, best.is_some())
+    }
+
+    /// The closest-hit traversal (near to far, nearest child kept out of the stack) finds the
+    /// brute-force closest distance bit for bit, and the unsorted any-hit traversal agrees with
+    /// brute force on every ray.
+    #[test]
+    fn traversals_equal_brute_force() {
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(5);
+        let a = Accel::build(&scene(&mut rng));
+        assert!(a.node_count() > 4, "tree too small to test traversal");
+        let mut hits = 0;
+        for ray in rays(&mut rng, 20_000) {
+            let (t, any) = brute(&a, &ray);
+            let h = a.intersect_portable(&ray);
+            assert_eq!(h.map(|h| h.t.to_bits()), t.map(f32::to_bits), "{ray:?}");
+            assert_eq!(a.occluded_portable(&ray), any, "{ray:?}");
+            hits += any as u32;
+        }
+        assert!(hits > 3000 && hits < 17_000, "{hits} hits");
+    }
+
+    /// The AVX2 build of the queries returns exactly what the portable build returns: every
+    /// field of the hit bit for bit, and the same occlusion answer.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_build_equals_portable_build() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("bmi1")) {
+            println!("skipping: this CPU has no AVX2");
+            return;
+        }
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(6);
+        let a = Accel::build(&scene(&mut rng));
+        let key = |h: Option<Hit>| {
+            h.map(|h| {
+                (
+                    h.t.to_bits(),
+                    h.shape,
+                    h.index,
+                    h.bary.to_array().map(f32::to_bits),
+                    h.ng.to_array().map(f32::to_bits),
+                )
+            })
+        };
+        let mut hits = 0;
+        for ray in rays(&mut rng, 20_000) {
+            let p = a.intersect_portable(&ray);
+            // SAFETY: AVX2 and BMI1 were detected above.
+            let v = unsafe { a.intersect_avx2(&ray) };
+            assert_eq!(key(p), key(v), "{ray:?}");
+            let occ = a.occluded_portable(&ray);
+            assert_eq!(occ, unsafe { a.occluded_avx2(&ray) }, "{ray:?}");
+            hits += p.is_some() as u32;
+        }
+        assert!(hits > 3000, "{hits} hits");
     }
 }

@@ -88,15 +88,28 @@ impl Mesh {
 
     /// Differential geometry at barycentrics (b1, b2) of triangle `tri`.
     pub fn interaction(&self, tri: usize, bary: Vec2) -> (Vec3, Vec3, Frame, Vec2) {
+        let (p, ng, ns, uv) = self.geometry(tri, bary, Vec3::ZERO);
+        (p, ng, Frame::from_normal(ns), uv)
+    }
+
+    /// Position, geometric normal, shading normal and uv at barycentrics (b1, b2) of triangle
+    /// `tri`. `face_n` is the triangle's unit face normal if the caller has it (the BVH
+    /// stores it: [`super::Hit::ng`]) or zero; either way the result is the same.
+    #[inline]
+    pub fn geometry(&self, tri: usize, bary: Vec2, face_n: Vec3) -> (Vec3, Vec3, Vec3, Vec2) {
         let [i0, i1, i2] = self.indices[tri];
         let (a, b, c) = self.vertices(tri);
         let b0 = 1.0 - bary.x - bary.y;
         let p = a * b0 + b * bary.x + c * bary.y;
-        let cr = (b - a).cross(c - a);
-        let mut ng = if cr.length_squared() > 0.0 {
-            cr.normalize()
+        let mut ng = if face_n != Vec3::ZERO {
+            face_n
         } else {
-            Vec3::Z
+            let cr = (b - a).cross(c - a);
+            if cr.length_squared() > 0.0 {
+                cr.normalize()
+            } else {
+                Vec3::Z
+            }
         };
         let mut ns = match &self.normals {
             Some(n) => {
@@ -117,7 +130,7 @@ impl Mesh {
             Some(t) => t[i0 as usize] * b0 + t[i1 as usize] * bary.x + t[i2 as usize] * bary.y,
             None => bary,
         };
-        (p, ng, Frame::from_normal(ns), uv)
+        (p, ng, ns, uv)
     }
 
     /// Samples a point uniformly by area. Returns (triangle, barycentrics); the density is

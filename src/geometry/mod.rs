@@ -55,6 +55,10 @@ pub struct Hit {
     pub shape: u32,
     pub index: u32,
     pub bary: Vec2,
+    /// A triangle's unit face normal (p1 − p0) × (p2 − p0) / |…| before `flip_normals`, as the
+    /// BVH stores it; zero for other shapes and for triangles too small to normalise (the
+    /// interaction then computes it itself, with the same result).
+    pub ng: Vec3,
 }
 
 /// A point on a surface with its local differential geometry.

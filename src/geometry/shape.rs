@@ -3,6 +3,7 @@
 //! uniform-by-area point sampling (density `1/area` in the area measure).
 
 use super::{disk::Disk, mesh::Mesh, sphere::Sphere, Hit, Ray, SurfaceInteraction};
+use crate::math::frame::Frame;
 use glam::{Vec2, Vec3};
 
 /// The geometric part of a shape.
@@ -71,7 +72,10 @@ impl Shape {
     /// this shape.
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let (p, ng, frame, uv) = match &self.geometry {
-            Geometry::Mesh(m) => m.interaction(hit.index as usize, hit.bary),
+            Geometry::Mesh(m) => {
+                let (p, ng, ns, uv) = m.geometry(hit.index as usize, hit.bary, hit.ng);
+                (p, ng, Frame::from_normal(ns), uv)
+            }
             Geometry::Sphere(s) => s.interaction(ray.at(hit.t)),
             Geometry::Disk(d) => d.interaction(ray.at(hit.t)),
         };
@@ -91,11 +95,12 @@ impl Shape {
         match &self.geometry {
             Geometry::Mesh(m) => {
                 let (tri, b) = m.sample_area(u1, u);
-                let (p, ng, frame, uv) = m.interaction(tri, b);
+                // No shading frame needed: only its normal is returned.
+                let (p, ng, ns, uv) = m.geometry(tri, b, Vec3::ZERO);
                 AreaSample {
                     p,
                     ng,
-                    ns: frame.n,
+                    ns,
                     uv,
                     pdf_area,
                 }

@@ -19,25 +19,23 @@ pub struct WatertightRay {
     pub o: Vec3,
     /// Largest |coordinate| of the origin.
     pub o_mag: f32,
-    /// The permutation and shear folded into three row vectors: the sheared coordinates of a
-    /// vertex v (relative to the origin) are (mx·v, my·v, mz·v) = (v[kx] − Sx v[kz],
-    /// v[ky] − Sy v[kz], Sz v[kz]). Each row has one ±1 (or Sz) and one −S entry, so the products
-    /// are the paper's, and a shared vertex transforms identically in every triangle.
-    mx: Vec3,
-    my: Vec3,
-    mz: Vec3,
-    /// The permutation (kx, ky, kz) and shear (Sx, Sy, Sz) behind the rows: row x has 1 at kx
-    /// and −Sx at kz, row y has 1 at ky and −Sy at kz, row z has Sz at kz; all else 0.
+    /// The permutation (kx, ky, kz): kz is the axis of the largest |d| component, kx and ky
+    /// follow it cyclically, swapped when that component is negative (to keep the winding).
     pub k: [usize; 3],
+    /// The shear (Sx, Sy, Sz) = (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]): the sheared coordinates
+    /// of a vertex v relative to the origin are (v[kx] − Sx v[kz], v[ky] − Sy v[kz], Sz v[kz]),
+    /// so a shared vertex transforms identically in every triangle.
     pub s: [f32; 3],
 }
 
 impl WatertightRay {
-    #[inline]
+    #[inline(always)]
     pub fn new(ray: &Ray) -> Self {
         let d = ray.d.to_array();
         let ad = ray.d.abs().to_array();
-        let mut kz = if ad[0] > ad[1] {
+        // Selects rather than branches where the compiler can: the dominant axis is random
+        // from one ray to the next, so branches on it are mispredicted.
+        let kz = if ad[0] > ad[1] {
             if ad[0] > ad[2] {
                 0
             } else {
@@ -48,39 +46,31 @@ impl WatertightRay {
         } else {
             2
         };
-        if !(ad[kz] > 0.0) {
-            kz = 2;
-        }
-        // Unit vectors of the permuted axes: x and y follow z cyclically; swap x and y when
-        // the dominant component is negative, to keep the winding.
-        let (ex, ey, ez) = match kz {
-            0 => (Vec3::Y, Vec3::Z, Vec3::X),
-            1 => (Vec3::Z, Vec3::X, Vec3::Y),
-            _ => (Vec3::X, Vec3::Y, Vec3::Z),
-        };
-        let (ex, ey) = if d[kz] < 0.0 { (ey, ex) } else { (ex, ey) };
-        let (kx, ky) = match kz {
-            0 => (1, 2),
-            1 => (2, 0),
-            _ => (0, 1),
-        };
-        let (kx, ky) = if d[kz] < 0.0 { (ky, kx) } else { (kx, ky) };
-        let dz = ray.d.dot(ez);
-        let inv = 1.0 / dz;
-        let (sx, sy) = (ray.d.dot(ex) * inv, ray.d.dot(ey) * inv);
-        // Each row has exact entries (1, −S, 0), so the products equal the paper's.
-        let mx = ex - ez * sx;
-        let my = ey - ez * sy;
-        let mz = ez * inv;
+        let kz = if ad[kz] > 0.0 { kz } else { 2 };
+        const NEXT: [usize; 3] = [1, 2, 0];
+        let (kx, ky) = (NEXT[kz], NEXT[NEXT[kz]]);
+        let neg = d[kz] < 0.0;
+        let (kx, ky) = (if neg { ky } else { kx }, if neg { kx } else { ky });
+        let inv = 1.0 / d[kz];
         WatertightRay {
             o: ray.o,
             o_mag: ray.o.abs().max_element(),
-            mx,
-            my,
-            mz,
             k: [kx, ky, kz],
-            s: [sx, sy, inv],
+            s: [d[kx] * inv, d[ky] * inv, inv],
         }
+    }
+
+    /// The sheared coordinates (x', y', z') of point `p` relative to the origin.
+    #[inline(always)]
+    fn shear(&self, p: Vec3) -> (f32, f32, f32) {
+        let q = (p - self.o).to_array();
+        let [kx, ky, kz] = self.k;
+        let qz = q[kz];
+        (
+            q[kx] - self.s[0] * qz,
+            q[ky] - self.s[1] * qz,
+            self.s[2] * qz,
+        )
     }
 }
 
@@ -95,12 +85,9 @@ pub fn intersect_triangle(
     p1: Vec3,
     p2: Vec3,
 ) -> Option<(f32, Vec2)> {
-    let a = p0 - wr.o;
-    let b = p1 - wr.o;
-    let c = p2 - wr.o;
-    let (ax, ay) = (wr.mx.dot(a), wr.my.dot(a));
-    let (bx, by) = (wr.mx.dot(b), wr.my.dot(b));
-    let (cx, cy) = (wr.mx.dot(c), wr.my.dot(c));
+    let (ax, ay, az) = wr.shear(p0);
+    let (bx, by, bz) = wr.shear(p1);
+    let (cx, cy, cz) = wr.shear(p2);
     let mut u = cx * by - cy * bx;
     let mut v = ax * cy - ay * cx;
     let mut w = bx * ay - by * ax;
@@ -116,9 +103,6 @@ pub fn intersect_triangle(
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    let az = wr.mz.dot(a);
-    let bz = wr.mz.dot(b);
-    let cz = wr.mz.dot(c);
     let t_scaled = u * az + v * bz + w * cz;
     let inv_det = 1.0 / det;
     let t = t_scaled * inv_det;
