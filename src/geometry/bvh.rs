@@ -362,9 +362,10 @@ impl Accel {
 
     #[inline(always)]
     fn intersect_impl(&self, ray: &Ray) -> Option<Hit> {
-        let wr = WatertightRay::new(ray);
+        let inv = SlabRay::inverse(ray.d);
+        let wr = WatertightRay::with_inverse(ray, inv.to_array());
         let wr4 = WatertightRay4::new(&wr);
-        let slab = SlabRay::new(ray.o, ray.d);
+        let slab = SlabRay::with_inverse(ray.o, inv);
         let mut best: Option<(u32, f32, Vec2)> = None;
         let mut tmax = ray.tmax;
         self.bvh
@@ -393,9 +394,10 @@ impl Accel {
 
     #[inline(always)]
     fn occluded_impl(&self, ray: &Ray) -> bool {
-        let wr = WatertightRay::new(ray);
+        let inv = SlabRay::inverse(ray.d);
+        let wr = WatertightRay::with_inverse(ray, inv.to_array());
         let wr4 = WatertightRay4::new(&wr);
-        let slab = SlabRay::new(ray.o, ray.d);
+        let slab = SlabRay::with_inverse(ray.o, inv);
         let mut hit = false;
         self.bvh
             .traverse_any(&slab, ray.tmin, ray.tmax, |first, count| {

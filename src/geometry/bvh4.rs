@@ -77,7 +77,19 @@ pub struct SlabRay {
 impl SlabRay {
     #[inline]
     pub fn new(o: Vec3, d: Vec3) -> SlabRay {
-        let inv = Vec3::ONE / d;
+        Self::with_inverse(o, Self::inverse(d))
+    }
+
+    /// 1/d per component, in one 4-wide division (the same bits as three scalar ones).
+    #[inline(always)]
+    pub fn inverse(d: Vec3) -> Vec3 {
+        let inv = Vec4::ONE / Vec4::new(d.x, d.y, d.z, 1.0);
+        Vec3::new(inv.x, inv.y, inv.z)
+    }
+
+    /// A slab ray from origin `o` and reciprocal direction `inv` (see [`inverse`](Self::inverse)).
+    #[inline(always)]
+    pub fn with_inverse(o: Vec3, inv: Vec3) -> SlabRay {
         SlabRay {
             ox: Vec4::splat(o.x),
             oy: Vec4::splat(o.y),

@@ -70,6 +70,7 @@ impl Shape {
 
     /// Full differential geometry for a hit found along `ray` on
     /// this shape.
+    #[inline]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let (p, ng, frame, uv) = match &self.geometry {
             Geometry::Mesh(m) => {

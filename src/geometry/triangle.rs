@@ -31,6 +31,13 @@ pub struct WatertightRay {
 impl WatertightRay {
     #[inline(always)]
     pub fn new(ray: &Ray) -> Self {
+        Self::with_inverse(ray, (Vec3::ONE / ray.d).to_array())
+    }
+
+    /// [`new`](Self::new) given the reciprocal direction `inv_d` = 1/d per component (the
+    /// slab test computes it too), which gives the same bits as dividing here.
+    #[inline(always)]
+    pub fn with_inverse(ray: &Ray, inv_d: [f32; 3]) -> Self {
         let d = ray.d.to_array();
         let ad = ray.d.abs().to_array();
         // Selects rather than branches where the compiler can: the dominant axis is random
@@ -51,7 +58,7 @@ impl WatertightRay {
         let (kx, ky) = (NEXT[kz], NEXT[NEXT[kz]]);
         let neg = d[kz] < 0.0;
         let (kx, ky) = (if neg { ky } else { kx }, if neg { kx } else { ky });
-        let inv = 1.0 / d[kz];
+        let inv = inv_d[kz];
         WatertightRay {
             o: ray.o,
             o_mag: ray.o.abs().max_element(),
