@@ -297,30 +297,34 @@ impl Bvh4 {
             let vtmax = Vec4::splat(tmax);
             let t_near = tx0.min(tx1).max(ty0.min(ty1).max(tz0.min(tz1).max(vtmin)));
             let t_far = tx0.max(tx1).min(ty0.max(ty1).min(tz0.max(tz1).min(vtmax))) * EXIT_WIDEN;
-            let hit = t_near.cmple(t_far).bitmask();
+            // Empty slots pass the slab test (their inverted boxes do not constrain): mask them
+            // without branches.
+            let filled = (n.count[0] != EMPTY) as u32
+                | ((n.count[1] != EMPTY) as u32) << 1
+                | ((n.count[2] != EMPTY) as u32) << 2
+                | ((n.count[3] != EMPTY) as u32) << 3;
+            let mut hit = t_near.cmple(t_far).bitmask() & filled;
             if hit == 0 {
                 continue;
             }
             let tn = t_near.to_array();
             let mut order = [0usize; 4];
             let mut k = 0;
-            for slot in 0..4 {
-                if hit & (1 << slot) != 0 && n.count[slot] != EMPTY {
-                    let mut j = k;
-                    if ORDERED {
-                        // Insertion sort by descending t_near: pushed far to near, so the
-                        // nearest is visited first.
-                        while j > 0 && tn[order[j - 1]] < tn[slot] {
-                            order[j] = order[j - 1];
-                            j -= 1;
-                        }
+            // Hit slots in ascending order, as a loop over all four would meet them.
+            while hit != 0 {
+                let slot = hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                let mut j = k;
+                if ORDERED {
+                    // Insertion sort by descending t_near: pushed far to near, so the
+                    // nearest is visited first.
+                    while j > 0 && tn[order[j - 1]] < tn[slot] {
+                        order[j] = order[j - 1];
+                        j -= 1;
                     }
-                    order[j] = slot;
-                    k += 1;
                 }
-            }
-            if k == 0 {
-                continue;
+                order[j] = slot;
+                k += 1;
             }
             let entry = |slot: usize| (n.first[slot], n.count[slot], tn[slot]);
             for &slot in &order[..k - 1] {
