@@ -5,8 +5,12 @@
 //! analytic sphere and disk tests. Leaf bounds are padded by a few ULPs of their coordinates,
 //! so rays fired from inside closed meshes stay in.
 //!
-//! Closest-hit queries shrink the interval as hits are found; shadow rays stop at the first
-//! hit.
+//! Closest-hit queries visit leaves near to far and shrink the interval as hits are found;
+//! shadow rays visit them in node order (their boolean answer cannot depend on the order) and
+//! stop at the first hit. Both are compiled twice, for the baseline target and for AVX2
+//! ([`super::isa`] picks one at run time; the results are bit-identical, as tested below).
+//! A hit carries the triangle's face normal from its record, so the interaction does not
+//! recompute it.
 
 use super::bvh4::{Bvh4, SlabRay};
 use super::shape::{Geometry, Shape};

@@ -6,7 +6,9 @@
 //!
 //! Robustness: the slab test is made conservative by widening the exit distance by 1 + 2γ₃
 //! (pbrt-v3 §3.9.2); NaN from 0·∞ (a ray lying in a slab plane) is ordered away so it never
-//! culls; leaf boxes are padded by the caller. Traversal visits children near to far.
+//! culls; leaf boxes are padded by the caller. Closest-hit traversal visits children near to
+//! far (the nearest hit child is visited next without a trip through the stack); any-hit
+//! traversal pushes them unsorted.
 
 use glam::{Vec3, Vec4};
 use obvhs::bvh2::Bvh2;
