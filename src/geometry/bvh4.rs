@@ -6,7 +6,9 @@
 //!
 //! Robustness: the slab test is made conservative by widening the exit distance by 1 + 2γ₃
 //! (pbrt-v3 §3.9.2); NaN from 0·∞ (a ray lying in a slab plane) is ordered away so it never
-//! culls; leaf boxes are padded by the caller. Traversal visits children near to far.
+//! culls; leaf boxes are padded by the caller. Closest-hit traversal visits children near to
+//! far (the nearest hit child is visited next without a trip through the stack); any-hit
+//! traversal pushes them unsorted.
 
 use glam::{Vec3, Vec4};
 use obvhs::bvh2::Bvh2;
@@ -77,7 +79,19 @@ pub struct SlabRay {
 impl SlabRay {
     #[inline]
     pub fn new(o: Vec3, d: Vec3) -> SlabRay {
-        let inv = Vec3::ONE / d;
+        Self::with_inverse(o, Self::inverse(d))
+    }
+
+    /// 1/d per component, in one 4-wide division (the same bits as three scalar ones).
+    #[inline(always)]
+    pub fn inverse(d: Vec3) -> Vec3 {
+        let inv = Vec4::ONE / Vec4::new(d.x, d.y, d.z, 1.0);
+        Vec3::new(inv.x, inv.y, inv.z)
+    }
+
+    /// A slab ray from origin `o` and reciprocal direction `inv` (see [`inverse`](Self::inverse)).
+    #[inline(always)]
+    pub fn with_inverse(o: Vec3, inv: Vec3) -> SlabRay {
         SlabRay {
             ox: Vec4::splat(o.x),
             oy: Vec4::splat(o.y),
@@ -192,17 +206,39 @@ impl Bvh4 {
         leaf: impl FnMut(u32, u32) -> Option<f32>,
     ) {
         if 3 * (self.depth as usize) < STACK {
-            self.traverse_impl::<false>(ray, tmin, tmax, leaf)
+            self.traverse_impl::<false, true>(ray, tmin, tmax, leaf)
         } else {
-            self.traverse_impl::<true>(ray, tmin, tmax, leaf)
+            self.traverse_impl::<true, true>(ray, tmin, tmax, leaf)
+        }
+    }
+
+    /// Visits the leaves a ray may hit within `(tmin, tmax)` in no particular order, for
+    /// any-hit queries: `leaf(first, count)` returns false to stop. The set of leaves visited
+    /// when none stops is that of [`traverse`](Self::traverse) with a fixed `tmax` (each
+    /// node's test depends only on the ray and the interval), so a boolean any-hit answer
+    /// cannot depend on the order; skipping the near-to-far sort saves work per node.
+    #[inline(always)]
+    pub fn traverse_any(
+        &self,
+        ray: &SlabRay,
+        tmin: f32,
+        tmax: f32,
+        mut leaf: impl FnMut(u32, u32) -> bool,
+    ) {
+        let f = |first, count| leaf(first, count).then_some(tmax);
+        if 3 * (self.depth as usize) < STACK {
+            self.traverse_impl::<false, false>(ray, tmin, tmax, f)
+        } else {
+            self.traverse_impl::<true, false>(ray, tmin, tmax, f)
         }
     }
 
     /// [`traverse`](Self::traverse); `SPILL = false` only for trees whose pending entries fit
     /// the fixed stack (then the spill vector is never touched; the fixed stack's indexing is
-    /// still bounds-checked).
+    /// still bounds-checked). `ORDERED = false` pushes hit children unsorted
+    /// ([`traverse_any`](Self::traverse_any)).
     #[inline(always)]
-    fn traverse_impl<const SPILL: bool>(
+    fn traverse_impl<const SPILL: bool, const ORDERED: bool>(
         &self,
         ray: &SlabRay,
         tmin: f32,
@@ -220,15 +256,18 @@ impl Bvh4 {
         // Uninitialised: zeroing 3 KB per ray would cost more than the traversal of a small
         // scene. Only entries below `sp` are ever read, and each was written before.
         let mut stack = [MaybeUninit::<(u32, u32, f32)>::uninit(); STACK];
-        let mut sp = 1usize;
-        stack[0].write((0, 0, tmin));
+        let mut sp = 0usize;
+        // The entry to visit next. After a node test it holds the nearest hit child instead
+        // of pushing it and popping it straight back: the visiting order is unchanged.
+        let mut next = Some((0u32, 0u32, tmin));
         let vtmin = Vec4::splat(tmin);
         // Entries beyond the fixed stack (pathologically deep trees) spill here, keeping LIFO
         // order: while it is non-empty, pushes and pops use it. No allocation unless needed.
         let mut spill: Vec<(u32, u32, f32)> = Vec::new();
         loop {
-            let spilled = if SPILL { spill.pop() } else { None };
-            let (first, count, t_enter) = if let Some(e) = spilled {
+            let (first, count, t_enter) = if let Some(e) = next.take() {
+                e
+            } else if let Some(e) = if SPILL { spill.pop() } else { None } {
                 e
             } else if sp > 0 {
                 sp -= 1;
@@ -260,35 +299,45 @@ impl Bvh4 {
             let vtmax = Vec4::splat(tmax);
             let t_near = tx0.min(tx1).max(ty0.min(ty1).max(tz0.min(tz1).max(vtmin)));
             let t_far = tx0.max(tx1).min(ty0.max(ty1).min(tz0.max(tz1).min(vtmax))) * EXIT_WIDEN;
-            let hit = t_near.cmple(t_far).bitmask();
+            // Empty slots pass the slab test (their inverted boxes do not constrain): mask them
+            // without branches.
+            let filled = (n.count[0] != EMPTY) as u32
+                | ((n.count[1] != EMPTY) as u32) << 1
+                | ((n.count[2] != EMPTY) as u32) << 2
+                | ((n.count[3] != EMPTY) as u32) << 3;
+            let mut hit = t_near.cmple(t_far).bitmask() & filled;
             if hit == 0 {
                 continue;
             }
-            // Push hit children far to near so the nearest is popped first.
             let tn = t_near.to_array();
             let mut order = [0usize; 4];
             let mut k = 0;
-            for slot in 0..4 {
-                if hit & (1 << slot) != 0 && n.count[slot] != EMPTY {
-                    // insertion sort by descending t_near
-                    let mut j = k;
+            // Hit slots in ascending order, as a loop over all four would meet them.
+            while hit != 0 {
+                let slot = hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                let mut j = k;
+                if ORDERED {
+                    // Insertion sort by descending t_near: pushed far to near, so the
+                    // nearest is visited first.
                     while j > 0 && tn[order[j - 1]] < tn[slot] {
                         order[j] = order[j - 1];
                         j -= 1;
                     }
-                    order[j] = slot;
-                    k += 1;
                 }
+                order[j] = slot;
+                k += 1;
             }
-            for &slot in &order[..k] {
-                let entry = (n.first[slot], n.count[slot], tn[slot]);
+            let entry = |slot: usize| (n.first[slot], n.count[slot], tn[slot]);
+            for &slot in &order[..k - 1] {
                 if !SPILL || (sp < STACK && spill.is_empty()) {
-                    stack[sp].write(entry);
+                    stack[sp].write(entry(slot));
                     sp += 1;
                 } else {
-                    spill.push(entry);
+                    spill.push(entry(slot));
                 }
             }
+            next = Some(entry(order[k - 1]));
         }
     }
 }
