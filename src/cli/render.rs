@@ -15,8 +15,7 @@ use pathspace::film::Film;
 use pathspace::integrators::bdpt::settings::BdptSettings;
 use pathspace::integrators::bdpt::techniques::{render_techniques, technique_list};
 use pathspace::integrators::markov::{
-    can_continue, check_continuable, render_mlt_resumable, MltCheckpoint, MltContinuation,
-    MltProgress, MltSnapshot,
+    render_mlt_resumable, MltCheckpoint, MltContinuation, MltProgress, MltSnapshot,
 };
 use pathspace::integrators::Integrator;
 use pathspace::math::Rgb;
@@ -319,16 +318,6 @@ pub fn render_job(
         integrator.name(),
         scene.film.crop,
     )?;
-    if let Integrator::Mlt(settings) = &integrator {
-        // Before any state file is read or written: refused, never ignored.
-        check_continuable(
-            settings,
-            args.resume.is_some(),
-            shard.is_some(),
-            args.checkpoint_every.is_some(),
-        )
-        .map_err(|e| e.to_string())?;
-    }
     let shard_pair = shard.unwrap_or((0, 1));
     let resumed = match &args.resume {
         Some(path) => {
@@ -567,8 +556,7 @@ pub fn render_job(
             let cont = MltContinuation {
                 resume,
                 shard,
-                // Without saved chains there is no checkpoint (asking for one was refused).
-                on_checkpoint: can_continue(settings).then_some(&mut on_checkpoint as _),
+                on_checkpoint: Some(&mut on_checkpoint),
             };
             let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
                 .map_err(|e| {
@@ -708,11 +696,6 @@ pub fn render_job(
                 "checkpoint: {} (continue with --resume {})",
                 writer.path.display(),
                 writer.path.display()
-            );
-        } else if matches!(&integrator, Integrator::Mlt(s) if !can_continue(s)) {
-            eprintln!(
-                "no checkpoint written: checkpoints are not supported for {} yet",
-                integrator.name()
             );
         }
     } else {

@@ -44,8 +44,9 @@ pub fn derive_seed(seed: u64, a: u64, b: u64) -> u64 {
     mix64(mix64(mix64(seed) ^ a) ^ b.wrapping_mul(0xD6E8_FEB8_6659_FD93))
 }
 
-/// Independent uniform samples from PCG32 (Mitsuba's `independent` sampler).
-#[derive(Clone, Debug)]
+/// Independent uniform samples from PCG32 (Mitsuba's `independent` sampler). Serialisable
+/// (the generator's state and increment as integers) for path-space MLT checkpoints.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct IndependentSampler {
     rng: Pcg32,
 }

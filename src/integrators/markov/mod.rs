@@ -20,8 +20,8 @@
 //! groups and every 256 mutations, keeping what the chains have splatted (`partial`).
 //!
 //! Checkpoints, resume and shards ([`continuation`]) work for every family whose chains can
-//! be saved ([`ChainFamily::saver`]: `pssmlt` and `mmlt`); they are refused for the others
-//! (`mlt` for now) with [`MltError::NotContinuable`].
+//! be saved ([`ChainFamily::saver`]: `pssmlt`, `mmlt` and `mlt`); a family without a saver
+//! would have them refused with [`MltError::NotContinuable`].
 
 pub mod bootstrap;
 pub mod chain;
@@ -75,7 +75,7 @@ pub enum MltError {
         name: &'static str,
         b: f64,
     },
-    #[error("{location}: integrator '{name}': {what} not supported for {name} yet (its chains cannot be saved); use pssmlt or mmlt, or render without it")]
+    #[error("{location}: integrator '{name}': {what} not supported for {name} (its chains cannot be saved); render without it")]
     NotContinuable {
         location: Location,
         name: &'static str,
@@ -296,30 +296,6 @@ impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
     }
     fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
         Some(&SerdeChains)
-    }
-}
-
-/// Whether renders with `settings` can be checkpointed, resumed and sharded: whether their
-/// family has a [`ChainSaver`] (the driver checks again through [`ChainFamily::saver`]).
-pub fn can_continue(settings: &MltSettings) -> bool {
-    !matches!(settings.kind, MltKind::PathSpace(_))
-}
-
-/// Refuses resume, shards or checkpoints (as asked) for settings that cannot have them, with
-/// the driver's error; lets a caller refuse before it reads or writes any state file.
-pub fn check_continuable(
-    settings: &MltSettings,
-    resume: bool,
-    shard: bool,
-    checkpoints: bool,
-) -> Result<(), MltError> {
-    match continuation::needs_saved_chains(resume, shard, checkpoints) {
-        Some(what) if !can_continue(settings) => Err(MltError::NotContinuable {
-            location: settings.location.clone(),
-            name: settings.name(),
-            what,
-        }),
-        _ => Ok(()),
     }
 }
 

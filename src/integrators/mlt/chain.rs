@@ -24,15 +24,16 @@ use crate::mutations::{ChainSampler, MltPath, Mutation, MutationContext};
 use crate::path::walk::WalkScratch;
 use crate::samplers::Sampler;
 
-/// The chain's state with its cached figures.
+/// The chain's state with its cached figures (saved whole by [`super::saved`]).
+#[derive(Clone)]
 pub struct State {
     pub path: MltPath,
     /// f* (0 for an invalid start: the first valid proposal is then accepted).
     pub f_star: f64,
     /// The state's splat divided by f* (unit luminance); empty when f* = 0.
-    splats: Vec<Splat>,
+    pub(super) splats: Vec<Splat>,
     /// p_L(path), computed when a large step first needs it.
-    p_large: Option<f64>,
+    pub(super) p_large: Option<f64>,
 }
 
 impl State {
@@ -78,7 +79,9 @@ impl State {
     }
 }
 
-/// A path-space chain.
+/// A path-space chain. Cloned for a cancelled round's checkpoint and saved bit for bit by
+/// [`super::saved`].
+#[derive(Clone)]
 pub struct PathChain {
     pub state: State,
     pub sampler: ChainSampler,

@@ -11,6 +11,8 @@
 //!   random length and technique; b = E[f*/p_L].
 //! * The chain ([`chain`]) selects among the mutations built by [`build_mutations`], the one
 //!   place where mutations are registered and switched on or off for a scene.
+//! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
+//!   as for `pssmlt` and `mmlt`.
 //!
 //! Parameters ([`crate::integrators::pssmlt::settings::MltSettings::from_spec_path_space`]):
 //! `max_depth` (−1), `luminance_samples` (100 000), `p_large`
@@ -21,10 +23,13 @@
 
 pub mod chain;
 pub mod large_step;
+pub mod saved;
 
 use crate::analysis::effects::{surfaces_of, MediaEffects};
 use crate::integrators::markov::chain::{ChainStats, SplatSink};
-use crate::integrators::markov::{ChainFamily, MltStats, MutationStats, MutationSwitch};
+use crate::integrators::markov::{
+    ChainFamily, ChainSaver, MltStats, MutationStats, MutationSwitch,
+};
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
 use crate::mutations::bidirectional::BidirectionalMutation;
@@ -223,6 +228,9 @@ impl<'a> ChainFamily for PathFamily<'a> {
     }
     fn class(_: &PathChain) -> u32 {
         0
+    }
+    fn saver(&self) -> Option<&dyn ChainSaver<PathChain>> {
+        Some(self)
     }
     fn report(&self, chains: &[PathChain], stats: &mut MltStats) {
         let mut per: Vec<MutationStats> = self
