@@ -6,7 +6,7 @@
 //! | bytes | content |
 //! |---|---|
 //! | 8 | magic `PSSTATE\0` |
-//! | 4 | format version ([`VERSION`]) |
+//! | 4 | format version ([`VERSION`]; versions [`OLDEST_VERSION`]..=[`VERSION`] are read) |
 //! | 8 | header length H |
 //! | H | header: JSON of [`Header`] (kind, settings hash, shard, estimator state) |
 //! | 4 + 4 | film width, height |
@@ -17,6 +17,12 @@
 //! The film is stored as raw f64 sums, never through EXR, so a resumed render continues from
 //! exactly the numbers it stopped with. The estimator's state is a closed set
 //! ([`EstimatorState`]): the pixel driver's next sample index, or an MLT driver's chains.
+//!
+//! Versions. 1: pixel, `pssmlt` and `mmlt` states. 2 (this build): also path-space `mlt`
+//! chains (`integrators::mlt::saved`, floats as bit patterns). The byte layout is the same, so
+//! a version-1 file is read as before; a file of a later version (or version 0) is refused
+//! with both numbers named, and a build that reads only version 1 refuses a version-2 file
+//! rather than misreading an `mlt` state.
 //!
 //! Writes go to `<path>.tmp-<pid>`, are flushed to disk, then renamed over `path`: a process
 //! killed during a write leaves the previous file intact. For testing that, the environment
@@ -35,8 +41,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"PSSTATE\0";
-/// Format version; a file of another version is refused.
-pub const VERSION: u32 = 1;
+/// Format version written (see the module documentation).
+pub const VERSION: u32 = 2;
+/// Oldest format version read; versions outside `OLDEST_VERSION..=VERSION` are refused.
+pub const OLDEST_VERSION: u32 = 1;
 
 /// Errors reading or writing a checkpoint or partial film.
 #[derive(Debug, thiserror::Error)]
@@ -45,11 +53,12 @@ pub enum CheckpointError {
     Io { path: String, message: String },
     #[error("{path}: not a pathspace checkpoint or partial film (bad magic)")]
     BadMagic { path: String },
-    #[error("{path}: format version {found}, this build reads version {expected}")]
+    #[error("{path}: format version {found}, this build reads versions {oldest} to {newest} (written by another pathspace build?)")]
     Version {
         path: String,
         found: u32,
-        expected: u32,
+        oldest: u32,
+        newest: u32,
     },
     #[error("{path}: damaged or truncated (at byte {offset}: {message})")]
     Damaged {
@@ -269,11 +278,12 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<StateFile, CheckpointError> {
         path,
     };
     let version = r.u32()?;
-    if version != VERSION {
+    if !(OLDEST_VERSION..=VERSION).contains(&version) {
         return Err(CheckpointError::Version {
             path: path.display().to_string(),
             found: version,
-            expected: VERSION,
+            oldest: OLDEST_VERSION,
+            newest: VERSION,
         });
     }
     if bytes.len() < 8 + 4 + 8 + 8 {
@@ -441,6 +451,73 @@ mod tests {
             let mut b = bytes.clone();
             b[i] ^= 0x10;
             assert!(decode(&b, Path::new("x")).is_err(), "byte {i}");
+        }
+    }
+
+    /// `bytes` with its format version replaced by `v` and the checksum made valid again.
+    fn with_version(bytes: &[u8], v: u32) -> Vec<u8> {
+        let mut b = bytes[..bytes.len() - 8].to_vec();
+        b[8..12].copy_from_slice(&v.to_le_bytes());
+        let mut h = Fnv64::default();
+        h.update(&b);
+        b.extend_from_slice(&h.finish().to_le_bytes());
+        b
+    }
+
+    /// A version-1 file (same layout, written by the previous build) is read with the same
+    /// film and header; versions 0 and 3 are the typed `Version` error naming what is read.
+    #[test]
+    fn older_versions_are_read_and_unknown_ones_refused() {
+        let bytes = encode(&sample());
+        assert_eq!(
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]),
+            2
+        );
+        let old = decode(&with_version(&bytes, 1), Path::new("x")).unwrap();
+        assert_eq!(old.film.sum, sample().film.sum);
+        assert_eq!(old.header.seed, 7);
+        for v in [0, VERSION + 1] {
+            match decode(&with_version(&bytes, v), Path::new("x")) {
+                Err(
+                    e @ CheckpointError::Version {
+                        found,
+                        oldest: 1,
+                        newest: 2,
+                        ..
+                    },
+                ) => {
+                    assert_eq!(found, v);
+                    assert!(e.to_string().contains("reads versions 1 to 2"), "{e}");
+                }
+                other => panic!("version {v}: {:?}", other.map(|f| f.header)),
+            }
+        }
+    }
+
+    /// The estimator state travels as JSON in the header: f64 values go through it bit for
+    /// bit. These two are values serde_json's default (not `float_roundtrip`) parser reads one
+    /// ulp off; a resumed MLT render scales by b and compares f*, so one ulp changes bytes.
+    #[test]
+    fn header_json_keeps_every_f64_bit() {
+        let vals = [
+            0.47585014163422357f64,
+            98301.58813094409,
+            8.265938434229253e-35,
+            2.3466139586036047e-42,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            1.0f64.next_up(),
+        ];
+        let v = serde_json::to_value(vals).unwrap();
+        let mut f = sample();
+        f.header.estimator = EstimatorState::Pssmlt(v);
+        let g = decode(&encode(&f), Path::new("x")).unwrap();
+        let EstimatorState::Pssmlt(v) = g.header.estimator else {
+            panic!("estimator kind changed");
+        };
+        let back: Vec<f64> = serde_json::from_value(v).unwrap();
+        for (a, b) in vals.iter().zip(&back) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a:e} read back as {b:e}");
         }
     }
 

@@ -1,11 +1,14 @@
 //! Batch jobs that survive, end to end through the built binary: checkpoints and `--resume`
 //! (an interrupted and resumed render has the same EXR bytes as one that ran through, for
-//! `path`, `bdpt` and `pssmlt`), atomic checkpoint writes (a process killed half-way through a
-//! write leaves the previous checkpoint readable), shards rendered by separate processes and
-//! merged, refusal of mismatched checkpoints and shards, and `batch` with a failing job.
+//! `path`, `bdpt`, `pssmlt`, `mmlt` and path-space `mlt`), atomic checkpoint writes (a process
+//! killed half-way through a write leaves the previous checkpoint readable), shards rendered by
+//! separate processes and merged, refusal of mismatched checkpoints and shards, and `batch`
+//! with a failing job.
 //!
-//! Every render uses the shipped `scenes/cornell-glass.xml` at 32² (no `../shared` needed) with
-//! fixed seeds; the equalities are exact (bytes), so no tolerance is involved.
+//! Every render uses the shipped `scenes/cornell-glass.xml` (a glass sphere and a mirror block:
+//! `mlt`'s saved paths have Dirac vertices) or `scenes/cornell-fog.xml` (the same in fog:
+//! medium vertices) at 32² or 24² (no `../shared` needed) with fixed seeds; the equalities are
+//! exact (bytes), so no tolerance is involved.
 
 use pathspace::checkpoint::{self, EstimatorState, FileKind};
 use std::path::{Path, PathBuf};
@@ -18,11 +21,28 @@ fn scene() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.xml")
 }
 
+/// The test scene in homogeneous fog.
+fn fog() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-fog.xml")
+}
+
 /// `pathspace render` of the test scene with `extra` arguments, writing `out`.
 fn render(out: &Path, integrator: &str, spp: u32, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    render_scene(&scene(), out, integrator, spp, extra, env)
+}
+
+/// [`render`] of `scene`.
+fn render_scene(
+    scene: &Path,
+    out: &Path,
+    integrator: &str,
+    spp: u32,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> Output {
     let mut c = Command::new(BIN);
     c.arg("render")
-        .arg(scene())
+        .arg(scene)
         .arg("-o")
         .arg(out)
         .args(["-D", "res=32", "--quiet", "--integrator", integrator])
@@ -55,6 +75,14 @@ fn ckpt(out: &Path) -> PathBuf {
 /// (the same path as Ctrl-C: cancel flag, final checkpoint, image so far, exit 130), then
 /// resumed.
 fn resume_equals_through(integrator: &str) {
+    resume_equals_through_in(&scene(), integrator);
+}
+
+/// [`resume_equals_through`] on `scene`.
+fn resume_equals_through_in(scene: &Path, integrator: &str) {
+    let render = |out: &Path, integrator: &str, spp, extra: &[&str], env: &[(&str, &str)]| {
+        render_scene(scene, out, integrator, spp, extra, env)
+    };
     let dir = tempfile::tempdir().unwrap();
     let through = dir.path().join("through.exr");
     ok(&render(&through, integrator, 32, &[], &[]));
@@ -70,9 +98,17 @@ fn resume_equals_through(integrator: &str) {
     assert!(out.exists(), "the image so far is written");
     let c = checkpoint::read(&ckpt(&out)).unwrap();
     assert_eq!(c.header.kind, FileKind::Checkpoint);
-    if let EstimatorState::Pixel(p) = &c.header.estimator {
+    match &c.header.estimator {
         // 16 passes of 2 samples: 5 complete passes.
-        assert_eq!(p.next_sample, 10);
+        EstimatorState::Pixel(p) => assert_eq!(p.next_sample, 10),
+        // 5 complete rounds, every chain saved.
+        EstimatorState::Pssmlt(v) => {
+            assert_eq!(v["round"], 5, "{integrator}");
+            assert_eq!(
+                v["chains"].as_array().map(Vec::len),
+                v["n_chains"].as_u64().map(|n| n as usize)
+            );
+        }
     }
     assert_ne!(
         bytes(&out),
@@ -108,6 +144,16 @@ fn resume_equals_through_bdpt() {
 #[test]
 fn resume_equals_through_pssmlt() {
     resume_equals_through("pssmlt");
+}
+
+#[test]
+fn resume_equals_through_mlt() {
+    resume_equals_through("mlt");
+}
+
+#[test]
+fn resume_equals_through_mlt_in_fog() {
+    resume_equals_through_in(&fog(), "mlt");
 }
 
 /// SIGTERM in the middle of a pass or round (not at a boundary the hook chooses): the final
@@ -170,6 +216,13 @@ fn sigterm_then_resume_pssmlt() {
     sigterm_then_resume("pssmlt", 128);
 }
 
+/// Mid-round for `mlt`: the final checkpoint holds the copies of the chains made at the
+/// round's start.
+#[test]
+fn sigterm_then_resume_mlt() {
+    sigterm_then_resume("mlt", 128);
+}
+
 /// A process that dies half-way through its 3rd checkpoint write leaves the 2nd intact and
 /// readable (the half-written temporary is refused as damaged), and resuming from it gives the
 /// through render's bytes.
@@ -215,16 +268,21 @@ fn killed_during_a_checkpoint_write_leaves_the_previous_one() {
 
 /// Four shards as four processes, merged: the same bytes as one render of everything.
 fn shards_merge_to_through(integrator: &str) {
+    shards_merge_to_through_in(&scene(), integrator);
+}
+
+/// [`shards_merge_to_through`] on `scene`.
+fn shards_merge_to_through_in(scene: &Path, integrator: &str) {
     let dir = tempfile::tempdir().unwrap();
     let through = dir.path().join("through.exr");
-    ok(&render(&through, integrator, 32, &[], &[]));
+    ok(&render_scene(scene, &through, integrator, 32, &[], &[]));
     let parts = dir.path().join("parts");
     std::fs::create_dir(&parts).unwrap();
     let children: Vec<_> = (0..4)
         .map(|i| {
             Command::new(BIN)
                 .arg("render")
-                .arg(scene())
+                .arg(scene)
                 .arg("-o")
                 .arg(parts.join(format!("shard-{i}.exr")))
                 .args(["-D", "res=32", "--quiet", "--integrator", integrator])
@@ -267,6 +325,16 @@ fn shards_merge_to_through_bdpt() {
 #[test]
 fn shards_merge_to_through_pssmlt() {
     shards_merge_to_through("pssmlt");
+}
+
+#[test]
+fn shards_merge_to_through_mlt() {
+    shards_merge_to_through("mlt");
+}
+
+#[test]
+fn shards_merge_to_through_mlt_in_fog() {
+    shards_merge_to_through_in(&fog(), "mlt");
 }
 
 fn stderr(o: &Output) -> String {
@@ -494,39 +562,60 @@ fn shards_merge_to_through_mmlt() {
     shards_merge_to_through("mmlt");
 }
 
-/// Path-space `mlt` cannot save its chains yet: `--resume`, `--shard` and
-/// `--checkpoint-every` are refused (exit 2, the typed error's message) before any state file
-/// is read or written, and a plain `mlt` render still runs and leaves no checkpoint.
+/// An `mlt` checkpoint is refused (exit 2, naming the difference) by a render with another
+/// define, seed, budget or integrator, and a `pssmlt` checkpoint by an `mlt` render; the
+/// refused renders write no image. The unchanged settings resume it.
 #[test]
-fn mlt_refuses_resume_shards_and_checkpoints() {
+fn mlt_checkpoint_with_changed_settings_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("m.exr");
-    // The checkpoint named need not exist: the refusal comes first.
-    let missing = dir.path().join("none.ckpt");
-    for (what, extra) in [
-        ("--resume", vec!["--resume", missing.to_str().unwrap()]),
-        ("--shard", vec!["--shard", "0/2"]),
-        ("--checkpoint-every", vec!["--checkpoint-every", "0"]),
+    let o = render(
+        &out,
+        "mlt",
+        32,
+        &[],
+        &[("PATHSPACE_TEST_CANCEL_AFTER_PASSES", "2")],
+    );
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let p_out = dir.path().join("p.exr");
+    let o = render(
+        &p_out,
+        "pssmlt",
+        32,
+        &[],
+        &[("PATHSPACE_TEST_CANCEL_AFTER_PASSES", "2")],
+    );
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let (m, p) = (ckpt(&out), ckpt(&p_out));
+    let (m, p) = (m.to_str().unwrap(), p.to_str().unwrap());
+    let other = dir.path().join("other.exr");
+    for (what, integrator, spp, extra) in [
+        (
+            "define",
+            "mlt",
+            32,
+            vec!["-D", "max_depth=3", "--resume", m],
+        ),
+        ("seed", "mlt", 32, vec!["--seed", "1", "--resume", m]),
+        ("budget", "mlt", 16, vec!["--resume", m]),
+        ("integrator", "pssmlt", 32, vec!["--resume", m]),
+        ("a pssmlt checkpoint", "mlt", 32, vec!["--resume", p]),
     ] {
-        let o = render(&out, "mlt", 2, &extra, &[]);
+        let o = render(&other, integrator, spp, &extra, &[]);
         assert_eq!(o.status.code(), Some(2), "{what}: {}", stderr(&o));
-        let e = stderr(&o);
         assert!(
-            e.contains(what) && e.contains("not supported for mlt yet"),
-            "{what}: {e}"
+            stderr(&o).contains("different settings") && stderr(&o).contains("refusing"),
+            "{what}: {}",
+            stderr(&o)
         );
-        assert!(!out.exists(), "{what}: no image");
-        assert!(!ckpt(&out).exists(), "{what}: no checkpoint");
-        assert!(!checkpoint::beside(&out, ".part").exists(), "{what}");
+        assert!(!other.exists(), "{what}: no image");
     }
-    ok(&render(&out, "mlt", 2, &[], &[]));
-    assert!(out.exists());
-    assert!(!ckpt(&out).exists());
+    ok(&render(&out, "mlt", 32, &["--resume", m], &[]));
 }
 
 mod driver {
     //! The generic driver's continuation through the library, without the CLI.
-    use super::scene;
+    use super::{fog, scene};
     use pathspace::film::Film;
     use pathspace::integrators::markov::{
         render_mlt_resumable, MltCheckpoint, MltContinuation, MltError, MltRun, MltSnapshot,
@@ -536,11 +625,18 @@ mod driver {
     use pathspace::render::{Budget, RenderOptions};
     use pathspace::scene::builder::{load_scene, LoadOptions};
     use pathspace::scene::Scene;
+    use std::path::Path;
     use std::sync::atomic::{AtomicBool, Ordering};
 
     fn setup(name: &str) -> (Scene, MltSettings) {
+        setup_in(&scene(), name)
+    }
+
+    /// `name` on `path` at 24², with 4000 bootstrap samples (and 8 chains for `mlt`, so that
+    /// its saved states are many).
+    fn setup_in(path: &Path, name: &str) -> (Scene, MltSettings) {
         let scene = load_scene(
-            &scene(),
+            path,
             &LoadOptions {
                 defines: vec![("res".into(), "24".into())],
                 ..Default::default()
@@ -550,6 +646,9 @@ mod driver {
         let mut params = scene.integrator.params.clone();
         params.retain(|k, _| k == "max_depth");
         params.insert("luminance_samples".into(), "4000".into());
+        if name == "mlt" {
+            params.insert("chains".into(), "8".into());
+        }
         let spec = IntegratorSpec {
             name: name.into(),
             params,
@@ -586,20 +685,30 @@ mod driver {
     /// of round 5 passed through JSON and resumed: the film's sums have the bits of a render
     /// that ran through, and so do the statistics' counts.
     fn resumed_equals_through(name: &str) {
-        let (scene, s) = setup(name);
+        resumed_equals_through_at(&scene(), name, &|s| s.round == 5);
+    }
+
+    /// [`resumed_equals_through`] on `path`, stopped after the first round whose full
+    /// snapshot satisfies `stop` (before the last round); returns that snapshot.
+    fn resumed_equals_through_at(
+        path: &Path,
+        name: &str,
+        stop: &(dyn Fn(&MltSnapshot) -> bool + Sync),
+    ) -> MltSnapshot {
+        let (scene, s) = setup_in(path, name);
         let never = AtomicBool::new(false);
         let through = go(&scene, &s, MltContinuation::default(), &never).unwrap();
         let cancel = AtomicBool::new(false);
         let mut kept: Option<(String, Vec<[f64; 3]>)> = None;
         let mut rounds = 0;
         let mut observe = |acc: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
-            if !last {
+            if !last && kept.is_none() {
                 rounds += 1;
                 assert_eq!(cp.state().round, rounds);
                 assert!(cp.state().chains.is_empty(), "chains only when asked");
-                if rounds == 5 {
-                    let snap = cp.snapshot().unwrap();
-                    assert_eq!(snap.chains.len() as u64, snap.n_chains);
+                let snap = cp.snapshot().unwrap();
+                assert_eq!(snap.chains.len() as u64, snap.n_chains);
+                if rounds < 16 && stop(&snap) {
                     kept = Some((serde_json::to_string(&snap).unwrap(), acc.to_vec()));
                     cancel.store(true, Ordering::SeqCst);
                 }
@@ -616,14 +725,13 @@ mod driver {
         )
         .unwrap();
         assert!(stopped.stats.partial);
-        let (json, acc) = kept.expect("a checkpoint at round 5");
+        let (json, acc) = kept.expect("a round that satisfies `stop`");
         let snap: MltSnapshot = serde_json::from_str(&json).unwrap();
-        assert_eq!(snap.round, 5);
         let resumed = go(
             &scene,
             &s,
             MltContinuation {
-                resume: Some((snap, acc)),
+                resume: Some((snap.clone(), acc)),
                 ..Default::default()
             },
             &never,
@@ -637,6 +745,38 @@ mod driver {
         assert_eq!(resumed.stats.mutations, through.stats.mutations);
         assert_eq!(resumed.stats.rays, through.stats.rays);
         assert_eq!(resumed.stats.acceptance, through.stats.acceptance);
+        assert_eq!(
+            resumed.stats.mutations_detail,
+            through.stats.mutations_detail
+        );
+        snap
+    }
+
+    /// Whether a saved `mlt` chain's current path has a vertex satisfying `pred`.
+    fn any_vertex(snap: &MltSnapshot, pred: &dyn Fn(&serde_json::Value) -> bool) -> bool {
+        snap.chains.iter().any(|c| {
+            c["vertices"]
+                .as_array()
+                .is_some_and(|vs| vs.iter().any(pred))
+        })
+    }
+
+    /// `mlt` on cornell-glass, stopped at the first round where a chain sits on a path
+    /// through a Dirac (glass or mirror) vertex, resumes to the through render's bits.
+    #[test]
+    fn resumed_equals_through_mlt_with_dirac_vertices() {
+        let dirac = |v: &serde_json::Value| v["kind"] == "surface" && v["delta"] == true;
+        let snap = resumed_equals_through_at(&scene(), "mlt", &|s| any_vertex(s, &dirac));
+        assert!(any_vertex(&snap, &dirac));
+    }
+
+    /// `mlt` on cornell-fog, stopped at the first round where a chain's path has a medium
+    /// vertex, resumes to the through render's bits.
+    #[test]
+    fn resumed_equals_through_mlt_with_medium_vertices() {
+        let medium = |v: &serde_json::Value| v["kind"] == "medium";
+        let snap = resumed_equals_through_at(&fog(), "mlt", &|s| any_vertex(s, &medium));
+        assert!(any_vertex(&snap, &medium));
     }
 
     #[test]
@@ -699,35 +839,126 @@ mod driver {
         }
     }
 
-    /// The driver itself (not only the CLI) refuses resume, shards and checkpoint observers
-    /// for path-space `mlt`, whose chains cannot be saved yet.
+    /// Damaged `mlt` chains are the typed `BadSnapshot` error naming the chain, checked
+    /// before any code indexes with them: a shape, emitter or medium index outside the scene,
+    /// the camera first, a path longer than `max_depth` allows, a medium vertex without a
+    /// medium, another chain layout, counters of other mutations, a field too many.
     #[test]
-    fn driver_refuses_continuation_for_mlt() {
-        let (scene, s) = setup("mlt");
+    fn damaged_mlt_chains_are_refused() {
+        let (scene, s) = setup_in(&fog(), "mlt");
         let never = AtomicBool::new(false);
-        let mut observe = |_: &[[f64; 3]], _: &MltCheckpoint, _: bool| {};
-        let conts = [
-            MltContinuation {
-                resume: Some((MltSnapshot::default(), Vec::new())),
-                ..Default::default()
-            },
-            MltContinuation {
-                shard: Some((0, 2)),
-                ..Default::default()
-            },
+        let mut kept: Option<(MltSnapshot, Vec<[f64; 3]>)> = None;
+        let mut observe = |acc: &[[f64; 3]], cp: &MltCheckpoint, last: bool| {
+            let snap = cp.snapshot().unwrap();
+            // A round where chain 0 has a path with a surface and a medium vertex.
+            let kinds: Vec<String> = snap.chains[0]["vertices"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v["kind"].as_str().unwrap().to_string())
+                .collect();
+            if !last
+                && kept.is_none()
+                && kinds.iter().any(|k| k == "surface")
+                && kinds.iter().any(|k| k == "medium")
+            {
+                kept = Some((snap, acc.to_vec()));
+            }
+        };
+        go(
+            &scene,
+            &s,
             MltContinuation {
                 on_checkpoint: Some(&mut observe),
                 ..Default::default()
             },
+            &never,
+        )
+        .unwrap();
+        let (snap, acc) = kept.expect("chain 0 on a path with surface and medium vertices");
+        let vertex_of = |kind: &str| {
+            snap.chains[0]["vertices"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .position(|v| v["kind"] == kind)
+                .unwrap()
+        };
+        let (surface, medium) = (vertex_of("surface"), vertex_of("medium"));
+        type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+        let edits: Vec<(&str, Edit)> = vec![
+            (
+                "shape out of range",
+                Box::new(move |c| c["vertices"][surface]["shape"] = 1000.into()),
+            ),
+            (
+                "emitter out of range",
+                Box::new(|c| c["vertices"][0]["emitter"] = 1000.into()),
+            ),
+            (
+                "medium out of range",
+                Box::new(move |c| c["vertices"][medium]["medium"] = 7.into()),
+            ),
+            (
+                "medium vertex without a medium",
+                Box::new(move |c| c["vertices"][medium]["medium"] = serde_json::Value::Null),
+            ),
+            (
+                "camera first",
+                Box::new(|c| c["vertices"][0]["kind"] = "camera".into()),
+            ),
+            (
+                "path too long",
+                Box::new(|c| {
+                    let v = c["vertices"][1].clone();
+                    let vs = c["vertices"].as_array_mut().unwrap();
+                    for _ in 0..20 {
+                        vs.insert(1, v.clone());
+                    }
+                }),
+            ),
+            (
+                "another layout",
+                Box::new(|c| c["format"] = "mlt-path-chain-0".into()),
+            ),
+            (
+                "other counters",
+                Box::new(|c| c["per_mutation"][1]["name"] = "no_such_mutation".into()),
+            ),
+            (
+                "a field too many",
+                Box::new(|c| c["vertices"][0]["extra"] = 1.into()),
+            ),
         ];
-        for cont in conts {
-            let r = go(&scene, &s, cont, &never);
+        for (what, edit) in edits {
+            let mut bad = snap.clone();
+            edit(&mut bad.chains[0]);
+            let r = go(
+                &scene,
+                &s,
+                MltContinuation {
+                    resume: Some((bad, acc.clone())),
+                    ..Default::default()
+                },
+                &never,
+            );
             match r {
-                Err(e @ MltError::NotContinuable { .. }) => {
-                    assert!(e.to_string().contains("not supported for mlt yet"), "{e}")
+                Err(e @ MltError::BadSnapshot { .. }) => {
+                    assert!(e.to_string().contains("chain 0"), "{what}: {e}")
                 }
-                other => panic!("{:?}", other.err()),
+                other => panic!("{what}: {:?}", other.err()),
             }
         }
+        // The unedited snapshot resumes.
+        go(
+            &scene,
+            &s,
+            MltContinuation {
+                resume: Some((snap, acc)),
+                ..Default::default()
+            },
+            &never,
+        )
+        .unwrap();
     }
 }
