@@ -105,8 +105,8 @@ pub struct PixelState {
 pub enum EstimatorState {
     Pixel(PixelState),
     /// The Markov-chain driver's state (bootstrap constant, chains, statistics) as it
-    /// serialises it (`integrators::markov::MltSnapshot`): `pssmlt`/`mmlt`, and path-space
-    /// `mlt` once its chains can be saved (the name stays for the file format).
+    /// serialises it (`integrators::markov::MltSnapshot`): `pssmlt`, `mmlt` and path-space
+    /// `mlt` (format version 2 on; the name stays for the file format).
     Pssmlt(serde_json::Value),
 }
 

@@ -6,10 +6,10 @@
 //!
 //! Generic over the chain family: a family whose chains serialise hands the driver a
 //! [`ChainSaver`] (through [`super::ChainFamily::saver`]; [`SerdeChains`] for chains that are
-//! `Clone` + serde), and a restored chain continues bit for bit, so with `--spp` a resumed
-//! render gives the same bytes as one that ran through. A family without a saver (path-space
-//! `mlt` for now) has checkpoints, resume and shards refused with
-//! [`super::MltError::NotContinuable`], never ignored.
+//! `Clone` + serde; path-space `mlt` saves its paths itself, `integrators::mlt::saved`), and a
+//! restored chain continues bit for bit, so with `--spp` a resumed render gives the same bytes
+//! as one that ran through. A family without a saver (none today) would have checkpoints,
+//! resume and shards refused with [`super::MltError::NotContinuable`], never ignored.
 //!
 //! Shards split the C chains of the whole render: shard (i, n) runs chains ⌊i·C/n⌋..⌊(i+1)·C/n⌋
 //! after the same bootstrap (b is fixed once, so the shards' splat sums add up and scale alike).
