@@ -76,7 +76,8 @@ impl MltPath {
     }
 
     /// Recomputes `f` and `raster` from the vertices. Returns false (and sets f = 0) when the
-    /// path is not a light-to-camera path, lands off the film, or f is zero or not finite.
+    /// path is not a light-to-camera path, lands off the film, or f is zero; true with a NaN,
+    /// infinite or negative f, which the caller must check ([`crate::replay::is_valid`]).
     pub fn evaluate(&mut self, scene: &Scene, sampler: &mut impl Sampler) -> bool {
         self.f = Rgb::ZERO;
         let n = self.vertices.len();
@@ -93,9 +94,12 @@ impl MltPath {
         self.raster = raster;
         let f = contribution(scene, &self.vertices, sampler);
         let f = Rgb::new(f.x as f32, f.y as f32, f.z as f32);
-        if !f.is_finite() || f.min_element() < 0.0 || f == Rgb::ZERO {
+        if f == Rgb::ZERO {
             return false;
         }
+        // A NaN, infinite or negative f is kept: the chain quarantines such a proposal
+        // (counted, recorded for `pathspace replay`, never accepted or splatted) instead of
+        // taking it for a failed build.
         self.f = f;
         true
     }

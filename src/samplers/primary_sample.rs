@@ -144,6 +144,36 @@ impl PrimarySampleStream {
         }
     }
 
+    /// The values the current iteration has read so far, in read order (every one of them
+    /// was set in this iteration). Taken after an evaluation and before `accept`/`reject`,
+    /// this is the proposal's primary sample as the estimator saw it: a stream built from
+    /// it with [`PrimarySampleStream::from_values`] replays the evaluation exactly.
+    pub fn read_values(&self) -> Vec<f32> {
+        self.coords[..self.cursor.min(self.coords.len())]
+            .iter()
+            .map(|c| c.value)
+            .collect()
+    }
+
+    /// A stream that returns `values` in order (as coordinates set in the current
+    /// iteration) and fresh uniforms from `seed` after them: the replay of a recorded
+    /// proposal ([`PrimarySampleStream::read_values`]).
+    pub fn from_values(values: &[f32], seed: u64, kernel: SmallStep) -> Self {
+        let mut s = PrimarySampleStream::new(seed, kernel);
+        s.coords = values
+            .iter()
+            .map(|&value| Coord { value, modified: 0 })
+            .collect();
+        s.large = false;
+        s.len_before = s.coords.len();
+        s
+    }
+
+    /// Coordinates read in the current iteration so far.
+    pub fn reads(&self) -> usize {
+        self.cursor
+    }
+
     /// Number of coordinates created so far.
     pub fn len(&self) -> usize {
         self.coords.len()
@@ -292,6 +322,20 @@ impl PrimarySample {
     pub fn state(&self) -> Vec<StreamState> {
         self.streams.iter().map(|s| s.state()).collect()
     }
+
+    /// Every stream's [`PrimarySampleStream::read_values`].
+    pub fn read_values(&self) -> [Vec<f32>; STREAMS] {
+        std::array::from_fn(|k| self.streams[k].read_values())
+    }
+
+    /// The primary sample that replays recorded values ([`PrimarySampleStream::from_values`]).
+    pub fn from_values(values: &[Vec<f32>; STREAMS], kernel: SmallStep) -> Self {
+        PrimarySample {
+            streams: std::array::from_fn(|k| {
+                PrimarySampleStream::from_values(&values[k], k as u64, kernel)
+            }),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -396,6 +440,36 @@ mod tests {
             let chi2: f64 = hist.iter().map(|&o| (o as f64 - e).powi(2) / e).sum();
             let p = crate::math::chi2::chi2_survival(chi2, cells - 1);
             assert!(p > 1e-3, "{kernel:?}: chi2 = {chi2}, p = {p}");
+        }
+    }
+
+    /// The values a proposal read, taken before its rejection, replay it: a stream built
+    /// from them returns the same bits in the same order (small and large steps, stale and
+    /// new coordinates), and fresh numbers only after them.
+    #[test]
+    fn read_values_replay_the_proposal() {
+        let mut s = PrimarySampleStream::new(3, SmallStep::default());
+        read(&mut s, 6);
+        s.accept();
+        for (it, (large, n)) in [(false, 4), (true, 9), (false, 12), (false, 2)]
+            .into_iter()
+            .enumerate()
+        {
+            s.start_iteration(large);
+            let vals = read(&mut s, n);
+            let recorded = s.read_values();
+            assert_eq!(recorded.len(), n, "iteration {it}");
+            assert_eq!(recorded.len(), s.reads());
+            let mut r = PrimarySampleStream::from_values(&recorded, 11, SmallStep::default());
+            assert_eq!(read(&mut r, n), vals, "iteration {it}");
+            // Past the record: a fresh uniform, not a recorded value.
+            let extra = r.next_1d();
+            assert!((0.0..1.0).contains(&extra));
+            if it % 2 == 0 {
+                s.reject();
+            } else {
+                s.accept();
+            }
         }
     }
 }

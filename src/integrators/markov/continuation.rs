@@ -49,6 +49,12 @@ pub struct MltSnapshot {
     /// The chains of `chain_range` in index order as their family's [`ChainSaver`] wrote them
     /// (empty in a finished shard's partial film and in [`MltCheckpoint::state`]).
     pub chains: Vec<serde_json::Value>,
+    /// The stuck-chain monitors of those chains, in index order (missing in older files).
+    #[serde(default)]
+    pub monitors: Vec<super::monitor::ChainMonitor>,
+    /// The quarantined proposals kept so far.
+    #[serde(default)]
+    pub invalid_records: Vec<super::quarantine::MltInvalidRecord>,
 }
 
 impl MltSnapshot {

@@ -19,6 +19,12 @@
 //! count) and rounds run until the budget is spent. Ctrl-C (the `cancel` flag) stops between
 //! groups and every 256 mutations, keeping what the chains have splatted (`partial`).
 //!
+//! Monitoring ([`monitor`]): every chain's runs of consecutive rejections are tracked, and a
+//! chain rejecting more than N = `stuck_rejections` proposals in a row is reported with its
+//! state (never force-accepted). Quarantine ([`quarantine`]): a proposal with a NaN, infinite
+//! or negative contribution is rejected and not splatted, counted, and the first few are
+//! recorded with what replays them (`pathspace replay`).
+//!
 //! Checkpoints, resume and shards ([`continuation`]) work for every family whose chains can
 //! be saved ([`ChainFamily::saver`]: `pssmlt` and `mmlt`); they are refused for the others
 //! (`mlt` for now) with [`MltError::NotContinuable`].
@@ -26,6 +32,8 @@
 pub mod bootstrap;
 pub mod chain;
 pub mod continuation;
+pub mod monitor;
+pub mod quarantine;
 
 use crate::film::filter::Filter;
 use crate::film::Film;
@@ -45,6 +53,8 @@ pub use continuation::{
     MltRun, MltSnapshot, SerdeChains,
 };
 use glam::Vec2;
+use monitor::{streak_report, ChainMonitor, ChainStateSummary, RejectionStreak, SplatSummary};
+use quarantine::{bits, FaultyTarget, InvalidProposal, MltInvalidRecord, MAX_RECORDS};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -121,8 +131,23 @@ pub struct MltStats {
     pub acceptance_large: f64,
     pub acceptance_small: f64,
     pub per_length: Vec<LengthStats>,
-    /// Proposals rejected because their contribution was NaN, infinite or negative.
+    /// Proposals rejected because their contribution was NaN, infinite or negative (for
+    /// `mlt` also because T or the acceptance ratio was).
     pub non_finite_proposals: u64,
+    /// The first [`quarantine::MAX_RECORDS`] proposals quarantined for an invalid
+    /// contribution (by iteration, then chain), with what replays them.
+    pub invalid_proposals: Vec<MltInvalidRecord>,
+    /// N: a chain rejecting more than N consecutive proposals is reported as stuck.
+    pub stuck_rejections: u64,
+    /// Chains with a rejection streak over N, and the number of such streaks.
+    pub stuck_chains: u64,
+    pub stuck_streaks: u64,
+    /// The first [`monitor::MAX_STUCK_LISTED`] streaks over N (by chain, then iteration),
+    /// each with the state the chain was stuck in.
+    pub stuck: Vec<RejectionStreak>,
+    /// The longest rejection streak of each of the [`monitor::TOP_STREAKS`] chains with the
+    /// longest ones (longest first; ties by chain index).
+    pub longest_rejection_streaks: Vec<RejectionStreak>,
     /// Per-mutation figures (path-space `mlt`; empty for the primary-sample integrators).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub mutations_detail: Vec<MutationStats>,
@@ -236,6 +261,17 @@ pub trait ChainFamily: Sync {
     fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
         let _ = (chains, stats);
     }
+    /// A summary of the chain's current state, for stuck-chain reports.
+    fn describe(&self, chain: &Self::Chain) -> ChainStateSummary {
+        let _ = chain;
+        ChainStateSummary::None
+    }
+    /// The proposal the chain quarantined in its last step (an invalid contribution), taken
+    /// from it. Called by the driver after a step that counted a non-finite proposal.
+    fn take_invalid(chain: &mut Self::Chain) -> Option<InvalidProposal> {
+        let _ = chain;
+        None
+    }
     /// How chains are saved for checkpoints, resume and shards; `None` (the default): they
     /// cannot be, and the driver refuses those ([`MltError::NotContinuable`]).
     fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
@@ -245,17 +281,33 @@ pub trait ChainFamily: Sync {
 
 /// The primary-sample chains of `pssmlt` and `mmlt` over the target `T`.
 pub struct PrimarySampleFamily<'a, T: MltTarget> {
-    pub target: &'a T,
+    /// The target with the fault-injection hook (off unless testing).
+    pub target: FaultyTarget<'a, T>,
     pub kernel: SmallStep,
     pub p_large: f64,
 }
 
-impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
-    type Target = T;
+impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
+    /// The family over `target`; `fault` is the fault-injection threshold
+    /// ([`crate::replay::fault_from_env`]).
+    pub fn new(target: &'a T, settings: &MltSettings, fault: Option<f32>) -> Self {
+        PrimarySampleFamily {
+            target: FaultyTarget {
+                inner: target,
+                fault,
+            },
+            kernel: settings.kernel,
+            p_large: settings.p_large,
+        }
+    }
+}
+
+impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
+    type Target = FaultyTarget<'a, T>;
     type Chain = crate::integrators::pssmlt::chain::Chain;
     type Scratch = T::Scratch;
-    fn target(&self) -> &T {
-        self.target
+    fn target(&self) -> &FaultyTarget<'a, T> {
+        &self.target
     }
     fn start(
         &self,
@@ -268,7 +320,7 @@ impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
         let (streams, rng) = chain_seeds(seed, c);
         let mut scratch = T::Scratch::default();
         crate::integrators::pssmlt::chain::Chain::new(
-            self.target,
+            &self.target,
             class,
             start_seeds,
             streams,
@@ -286,7 +338,7 @@ impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
         counters: &mut PathCounters,
         sink: &mut S,
     ) {
-        chain.step(self.target, scratch, counters, sink);
+        chain.step(&self.target, scratch, counters, sink);
     }
     fn stats(chain: &Self::Chain) -> &ChainStats {
         &chain.stats
@@ -296,6 +348,35 @@ impl<T: MltTarget> ChainFamily for PrimarySampleFamily<'_, T> {
     }
     fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
         Some(&SerdeChains)
+    }
+    fn describe(&self, chain: &Self::Chain) -> ChainStateSummary {
+        let streams = chain.primary_sample().state();
+        let first = |k: usize| -> Vec<f32> {
+            streams[k]
+                .coords
+                .iter()
+                .take(monitor::MAX_SUMMARY_COORDS)
+                .map(|&(b, _)| f32::from_bits(b))
+                .collect()
+        };
+        ChainStateSummary::PrimarySample {
+            class: self.target.class_label(chain.class),
+            f_star: chain.f_current(),
+            dimensions: std::array::from_fn(|k| streams[k].coords.len()),
+            first: [first(0), first(1), first(2)],
+            splats: chain
+                .current()
+                .iter()
+                .take(monitor::MAX_SUMMARY_VERTICES)
+                .map(|s| SplatSummary {
+                    raster: s.raster.to_array(),
+                    value: s.value.to_array(),
+                })
+                .collect(),
+        }
+    }
+    fn take_invalid(chain: &mut Self::Chain) -> Option<InvalidProposal> {
+        chain.invalid.take()
     }
 }
 
@@ -360,17 +441,14 @@ pub fn render_mlt_resumable(
         .or_else(|_| rayon::ThreadPoolBuilder::new().build())
         .expect("rayon pool with default settings");
     let threads = pool.current_num_threads();
+    let fault = crate::replay::fault_from_env();
     let mut r = pool.install(|| match settings.kind {
         MltKind::Pssmlt {
             bidirectional: true,
         } => run(
             scene,
             settings,
-            &PrimarySampleFamily {
-                target: &targets::BdptTarget::new(scene, settings),
-                kernel: settings.kernel,
-                p_large: settings.p_large,
-            },
+            &PrimarySampleFamily::new(&targets::BdptTarget::new(scene, settings), settings, fault),
             opts,
             &mut cont,
             cancel,
@@ -381,11 +459,11 @@ pub fn render_mlt_resumable(
         } => run(
             scene,
             settings,
-            &PrimarySampleFamily {
-                target: &targets::VolPathTarget::new(scene, settings),
-                kernel: settings.kernel,
-                p_large: settings.p_large,
-            },
+            &PrimarySampleFamily::new(
+                &targets::VolPathTarget::new(scene, settings),
+                settings,
+                fault,
+            ),
             opts,
             &mut cont,
             cancel,
@@ -394,7 +472,7 @@ pub fn render_mlt_resumable(
         MltKind::PathSpace(_) => run(
             scene,
             settings,
-            &crate::integrators::mlt::PathFamily::new(scene, settings),
+            &crate::integrators::mlt::PathFamily::new(scene, settings).with_fault(fault),
             opts,
             &mut cont,
             cancel,
@@ -403,11 +481,7 @@ pub fn render_mlt_resumable(
         MltKind::Mmlt => run(
             scene,
             settings,
-            &PrimarySampleFamily {
-                target: &targets::MmltTarget::new(scene, settings),
-                kernel: settings.kernel,
-                p_large: settings.p_large,
-            },
+            &PrimarySampleFamily::new(&targets::MmltTarget::new(scene, settings), settings, fault),
             opts,
             &mut cont,
             cancel,
@@ -467,9 +541,10 @@ pub fn run<F: ChainFamily>(
         (Some(r), Some(saver)) => Some((r, saver)),
         _ => None,
     };
-    let (mut snap, mut chains, mut acc, offset) = match resume {
+    let (mut snap, mut chains, mut monitors, mut acc, offset) = match resume {
         Some(((mut snap, acc), saver)) => {
             let saved = std::mem::take(&mut snap.chains);
+            let saved_monitors = std::mem::take(&mut snap.monitors);
             let (lo, hi) = snap.chain_range;
             if hi < lo || hi > snap.n_chains || saved.len() as u64 != hi - lo {
                 return Err(bad(format!(
@@ -500,8 +575,14 @@ pub fn run<F: ChainFamily>(
                         .map_err(|e| bad(format!("chain {}: {e}", lo + k as u64)))
                 })
                 .collect::<Result<Vec<F::Chain>, MltError>>()?;
+            // A checkpoint without monitors (an older file) restarts them, start unknown.
+            let monitors = if saved_monitors.len() == chains.len() {
+                saved_monitors
+            } else {
+                (lo..hi).map(|c| ChainMonitor::new(c, None)).collect()
+            };
             let offset = snap.seconds;
-            (snap, chains, acc, offset)
+            (snap, chains, monitors, acc, offset)
         }
         None => {
             let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
@@ -520,6 +601,7 @@ pub fn run<F: ChainFamily>(
                 .shard
                 .map_or((0, n_chains), |s| shard_chains(n_chains, s));
             let mut counters = boot.counters;
+            let mut monitors = Vec::new();
             let chains: Vec<F::Chain> = (chain_range.0..chain_range.1)
                 .into_par_iter()
                 .map(|c| {
@@ -534,11 +616,12 @@ pub fn run<F: ChainFamily>(
                         bootstrap_seeds(opts.seed, index),
                         &mut pc,
                     );
-                    (chain, pc)
+                    (chain, pc, ChainMonitor::new(c, Some((class, index))))
                 })
                 .collect::<Vec<_>>()
                 .into_iter()
-                .map(|(chain, pc)| {
+                .map(|(chain, pc, monitor)| {
+                    monitors.push(monitor);
                     counters.rays += pc.rays;
                     counters.shadow_rays += pc.shadow_rays;
                     chain
@@ -560,16 +643,21 @@ pub fn run<F: ChainFamily>(
                 rays: counters.rays,
                 shadow_rays: counters.shadow_rays,
                 chains: Vec::new(),
+                monitors: Vec::new(),
+                invalid_records: Vec::new(),
             };
             (
                 snap,
                 chains,
+                monitors,
                 vec![[0.0f64; 3]; w as usize * h as usize],
                 0.0,
             )
         }
     };
     let (n_chains, planned, boot_seconds) = (snap.n_chains, snap.planned, snap.bootstrap_seconds);
+    let threshold = settings.stuck_rejections;
+    let mut invalid_records = std::mem::take(&mut snap.invalid_records);
     let lo = snap.chain_range.0;
     let mut films: Vec<Film> = (0..GROUP.min(chains.len()))
         .map(|_| Film::new(w, h))
@@ -627,36 +715,64 @@ pub fn run<F: ChainFamily>(
                 acc.clone(),
                 snap.rays,
                 snap.shadow_rays,
+                monitors.clone(),
+                invalid_records.clone(),
             )),
             _ => None,
         };
-        for (g, group) in chains.chunks_mut(GROUP).enumerate() {
+        for (g, (group, group_monitors)) in chains
+            .chunks_mut(GROUP)
+            .zip(monitors.chunks_mut(GROUP))
+            .enumerate()
+        {
             if cancel.load(Ordering::Relaxed) {
                 partial = true;
                 break;
             }
             let first = lo + (g * GROUP) as u64;
-            let results: Vec<PathCounters> = group
+            let results: Vec<(PathCounters, Vec<MltInvalidRecord>)> = group
                 .par_iter_mut()
+                .zip(group_monitors.par_iter_mut())
                 .zip(films.par_iter_mut())
                 .enumerate()
-                .map(|(i, (chain, film))| {
+                .map(|(i, ((chain, monitor), film))| {
                     for s in film.splat.iter_mut() {
                         *s = [0.0; 3];
                     }
                     let mut sink = FilmSink { film, filter, crop };
                     let mut scratch = F::Scratch::default();
                     let mut pc = PathCounters::default();
+                    let mut records = Vec::new();
                     for k in 0..steps(first + i as u64) {
                         if k % 256 == 0 && cancel.load(Ordering::Relaxed) {
                             break;
                         }
+                        let before = *F::stats(chain);
                         family.step(chain, &mut scratch, &mut pc, &mut sink);
+                        let after = *F::stats(chain);
+                        let iteration = before.mutations();
+                        let accepted = after.small_accepted + after.large_accepted
+                            > before.small_accepted + before.large_accepted;
+                        monitor.observe(iteration, accepted, threshold, || family.describe(chain));
+                        if after.non_finite > before.non_finite {
+                            if let Some(p) = F::take_invalid(chain) {
+                                if records.len() < MAX_RECORDS {
+                                    records.push(MltInvalidRecord {
+                                        chain: monitor.chain,
+                                        iteration,
+                                        start: monitor.start,
+                                        value_bits: bits(p.value),
+                                        state: p.state,
+                                    });
+                                }
+                            }
+                        }
                     }
-                    pc
+                    (pc, records)
                 })
                 .collect();
-            for (film, pc) in films.iter().zip(&results) {
+            for (film, (pc, records)) in films.iter().zip(results) {
+                invalid_records.extend(records);
                 snap.rays += pc.rays;
                 snap.shadow_rays += pc.shadow_rays;
                 for (a, s) in acc.iter_mut().zip(&film.splat) {
@@ -666,6 +782,10 @@ pub fn run<F: ChainFamily>(
                 }
             }
         }
+        // The first records over all chains, by (iteration, chain): each chain's first ones
+        // of every round are kept, so the global first ones are never dropped.
+        invalid_records.sort_by_key(|r| (r.iteration, r.chain));
+        invalid_records.truncate(MAX_RECORDS);
         total_stats = ChainStats::default();
         for c in &chains {
             total_stats.merge(F::stats(c));
@@ -682,10 +802,15 @@ pub fn run<F: ChainFamily>(
         });
         if partial || cancel.load(Ordering::Relaxed) {
             partial = true;
-            if let (Some(f), Some(saver), Some((chains0, acc0, rays0, shadow0))) =
-                (cont.on_checkpoint.as_mut(), saver, saved)
+            if let (
+                Some(f),
+                Some(saver),
+                Some((chains0, acc0, rays0, shadow0, monitors0, invalid0)),
+            ) = (cont.on_checkpoint.as_mut(), saver, saved)
             {
                 let mut s = snap.clone();
+                s.monitors = monitors0;
+                s.invalid_records = invalid0;
                 s.mutations = chains0.iter().map(|c| F::stats(c).mutations()).sum();
                 s.seconds = elapsed_now();
                 s.rays = rays0;
@@ -707,6 +832,8 @@ pub fn run<F: ChainFamily>(
         if let (Some(f), Some(saver)) = (cont.on_checkpoint.as_mut(), saver) {
             let mut s = snap.clone();
             s.seconds = elapsed_now();
+            s.monitors = monitors.clone();
+            s.invalid_records = invalid_records.clone();
             let chains_json = || save_all(saver, &chains);
             f(
                 &acc,
@@ -743,6 +870,7 @@ pub fn run<F: ChainFamily>(
         MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
     };
     let chain_seconds = (seconds - boot_seconds).max(1e-9);
+    let streaks = streak_report(&monitors, threshold);
     let mut stats = MltStats {
         integrator: settings.name().to_string(),
         b: snap.b,
@@ -764,6 +892,12 @@ pub fn run<F: ChainFamily>(
         acceptance_small: ratio(total_stats.small_accepted, total_stats.small_proposed),
         per_length,
         non_finite_proposals: total_stats.non_finite,
+        invalid_proposals: invalid_records.clone(),
+        stuck_rejections: threshold,
+        stuck_chains: streaks.stuck_chains,
+        stuck_streaks: streaks.stuck_streaks,
+        stuck: streaks.stuck,
+        longest_rejection_streaks: streaks.longest_rejection_streaks,
         rays: snap.rays,
         shadow_rays: snap.shadow_rays,
         partial,
@@ -772,6 +906,9 @@ pub fn run<F: ChainFamily>(
         threads: 0,
     };
     family.report(&chains, &mut stats);
+    // The final state carries the monitors and records (a shard's partial film).
+    snap.monitors = monitors;
+    snap.invalid_records = invalid_records;
     Ok(MltRun {
         film,
         stats,

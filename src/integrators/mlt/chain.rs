@@ -8,7 +8,10 @@
 //! f* = luminance of W·H·f (zero off the crop window). Every step splats both states by
 //! expected value ([`crate::integrators::markov::chain::splat_expected`]). A proposal with T or
 //! f zero, negative or not finite is rejected and counted per mutation
-//! ([`crate::integrators::markov::MutationStats`]).
+//! ([`crate::integrators::markov::MutationStats`]); one whose contribution f is NaN,
+//! infinite or negative (or hit by the fault-injection hook, `Kernel::fault`) is also kept in
+//! `PathChain::invalid` for the driver's quarantine records
+//! ([`crate::integrators::markov::quarantine`]).
 //!
 //! Behind the `verify` feature every accepted proposal is re-evaluated from scratch
 //! (f_j from [`crate::path::measure::contribution`], T recomputed) and the vertices outside the
@@ -17,6 +20,7 @@
 use super::large_step::{state_value, LargeStep};
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::chain::{splat_expected, ChainStats, SplatSink};
+use crate::integrators::markov::quarantine::{path_fault, path_proposal, InvalidProposal};
 use crate::integrators::markov::MutationStats;
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::luminance;
@@ -51,6 +55,9 @@ impl State {
                 None,
             ),
         };
+        // An invalid contribution (a negative channel may still have positive luminance)
+        // is no state to be in.
+        let value = value.filter(|&v| crate::replay::is_valid(v));
         let f_star = value.map_or(0.0, |v| luminance(v) as f64);
         let f_star = if f_star.is_finite() && f_star > 0.0 {
             f_star
@@ -85,6 +92,8 @@ pub struct PathChain {
     pub stats: ChainStats,
     /// Index 0: the large step; then the enabled mutations in registry order.
     pub per_mutation: Vec<MutationStats>,
+    /// The last proposal quarantined for an invalid contribution, until the driver takes it.
+    pub invalid: Option<InvalidProposal>,
 }
 
 /// What the chain runs: the context, the large step and the enabled mutations with weights.
@@ -93,6 +102,8 @@ pub struct Kernel<'a> {
     pub large: LargeStep,
     pub p_large: f64,
     pub mutations: &'a [(Box<dyn Mutation>, f32)],
+    /// Fault-injection threshold ([`crate::integrators::markov::quarantine::path_fault`]).
+    pub fault: Option<f32>,
 }
 
 /// w_i·s_i(x) of every mutation (non-finite or negative values count as 0) and their sum:
@@ -173,6 +184,19 @@ impl Kernel<'_> {
         )
     }
 
+    /// The quarantine of proposal `y` made by `mutation`: applies the fault hook, and if f is
+    /// NaN, infinite or negative keeps the proposal in `chain.invalid` and returns true.
+    fn quarantine(&self, chain: &mut PathChain, y: &mut MltPath, mutation: &str) -> bool {
+        if path_fault(self.fault, y.raster) {
+            y.f = crate::math::Rgb::splat(f32::NAN);
+        }
+        let bad = !crate::replay::is_valid(y.f);
+        if bad {
+            chain.invalid = Some(path_proposal(mutation, y));
+        }
+        bad
+    }
+
     /// One step of `chain`.
     pub fn step<S: SplatSink>(
         &self,
@@ -189,7 +213,8 @@ impl Kernel<'_> {
                 .sample(self.ctx.scene, &mut chain.sampler, counters, &mut scratch)
             {
                 None => (0, Outcome::Failed, None),
-                Some(y) => {
+                Some(mut y) => {
+                    let bad = self.quarantine(chain, &mut y, "large_step");
                     let mut s_y = State::new(&self.ctx, Some(y));
                     let t_xy = self.large.pdf(self.ctx.scene, &s_y.path);
                     s_y.p_large = Some(t_xy);
@@ -200,7 +225,10 @@ impl Kernel<'_> {
                     } else {
                         0.0
                     };
-                    let o = classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                    let o = match bad {
+                        true => Outcome::NonFinite,
+                        false => classify(chain.state.f_star, s_y.f_star, t_xy, t_yx),
+                    };
                     (0, o, Some(s_y))
                 }
             }
@@ -216,7 +244,8 @@ impl Kernel<'_> {
                 let (m, _) = &self.mutations[i];
                 match m.propose(&self.ctx, &chain.state.path, &mut chain.sampler) {
                     None => (i + 1, Outcome::Failed, None),
-                    Some((y, rec)) => {
+                    Some((mut y, rec)) => {
+                        let bad = self.quarantine(chain, &mut y, m.name());
                         let rev = m.reverse_record(&chain.state.path, &y, &rec);
                         let t_xy = q_x[i] / total_x
                             * m.pdf_transition(&self.ctx, &chain.state.path, &y, &rec);
@@ -230,7 +259,10 @@ impl Kernel<'_> {
                         #[cfg(feature = "verify")]
                         verify_proposal(&self.ctx, &chain.state.path, &y, &rec);
                         let s_y = State::new(&self.ctx, Some(y));
-                        let o = classify(chain.state.f_star, s_y.f_star, t_xy, t_yx);
+                        let o = match bad {
+                            true => Outcome::NonFinite,
+                            false => classify(chain.state.f_star, s_y.f_star, t_xy, t_yx),
+                        };
                         (i + 1, o, Some(s_y))
                     }
                 }

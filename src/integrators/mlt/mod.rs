@@ -24,6 +24,8 @@ pub mod large_step;
 
 use crate::analysis::effects::{surfaces_of, MediaEffects};
 use crate::integrators::markov::chain::{ChainStats, SplatSink};
+use crate::integrators::markov::monitor::{ChainStateSummary, MAX_SUMMARY_VERTICES};
+use crate::integrators::markov::quarantine::{vertex_summary, InvalidProposal};
 use crate::integrators::markov::{ChainFamily, MltStats, MutationStats, MutationSwitch};
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
@@ -116,6 +118,8 @@ pub struct PathFamily<'a> {
     pub p_large: f64,
     pub mutations: WeightedMutations,
     pub switches: Vec<MutationSwitch>,
+    /// Fault-injection threshold for tests of the quarantine (None: off).
+    pub fault: Option<f32>,
 }
 
 impl<'a> PathFamily<'a> {
@@ -139,7 +143,15 @@ impl<'a> PathFamily<'a> {
             p_large: settings.p_large,
             mutations,
             switches,
+            fault: None,
         }
+    }
+
+    /// The family with the fault-injection hook `fault`
+    /// ([`crate::integrators::markov::quarantine::path_fault`]).
+    pub fn with_fault(mut self, fault: Option<f32>) -> Self {
+        self.fault = fault;
+        self
     }
 
     pub fn context(&self) -> MutationContext<'_> {
@@ -155,6 +167,7 @@ impl<'a> PathFamily<'a> {
             large: self.target.large,
             p_large: self.p_large,
             mutations: &self.mutations,
+            fault: self.fault,
         }
     }
 
@@ -183,7 +196,18 @@ impl<'a> PathFamily<'a> {
                     ..Default::default()
                 })
                 .collect(),
+            invalid: None,
         }
+    }
+
+    /// The kernel's step on `chain` (for replays and tests: what the driver runs).
+    pub fn step_chain<S: SplatSink>(
+        &self,
+        chain: &mut PathChain,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    ) {
+        self.kernel().step(chain, counters, sink);
     }
 }
 
@@ -223,6 +247,24 @@ impl<'a> ChainFamily for PathFamily<'a> {
     }
     fn class(_: &PathChain) -> u32 {
         0
+    }
+    fn describe(&self, chain: &PathChain) -> ChainStateSummary {
+        let p = &chain.state.path;
+        ChainStateSummary::Path {
+            f_star: chain.state.f_star,
+            segments: p.segments(),
+            raster: p.raster.to_array(),
+            f: p.f.to_array(),
+            vertices: p
+                .vertices
+                .iter()
+                .take(MAX_SUMMARY_VERTICES)
+                .map(vertex_summary)
+                .collect(),
+        }
+    }
+    fn take_invalid(chain: &mut PathChain) -> Option<InvalidProposal> {
+        chain.invalid.take()
     }
     fn report(&self, chains: &[PathChain], stats: &mut MltStats) {
         let mut per: Vec<MutationStats> = self

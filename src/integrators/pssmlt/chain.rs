@@ -3,8 +3,9 @@
 //! probability `p_large`) or a small step, accepts with a = min(1, f*(y)/f*(x)) where f* is
 //! the luminance of the sample's contribution, and splats BOTH states by expected value:
 //! the current one with weight (1 − a)/f*(x), the proposal with a/f*(y) (Veach's "use of
-//! expected values"). A proposal whose contribution is NaN, infinite or negative is counted and
-//! rejected (a = 0).
+//! expected values"). A proposal whose contribution is NaN, infinite or negative is counted,
+//! rejected (a = 0, so nothing of it is splatted) and kept in `invalid` with its primary
+//! sample for the driver's quarantine records ([`crate::integrators::markov::quarantine`]).
 //!
 //! The chain knows nothing of rendering: an [`MltTarget`] evaluates a primary sample into film
 //! splats, and a [`SplatSink`] receives the weighted splats; the toy tests drive the same code
@@ -14,6 +15,7 @@ use crate::integrators::bdpt::tracer::Splat;
 pub use crate::integrators::markov::chain::{
     evaluate, ratio, scalar_contribution, splat_expected, ChainStats, MltTarget, SplatSink,
 };
+use crate::integrators::markov::quarantine::{primary_sample_proposal, InvalidProposal};
 use crate::integrators::path::tracer::PathCounters;
 use crate::samplers::primary_sample::{PrimarySample, SmallStep, STREAMS};
 use rand::{Rng, SeedableRng};
@@ -32,6 +34,9 @@ pub struct Chain {
     f_current: f64,
     proposal: Vec<Splat>,
     pub stats: ChainStats,
+    /// The last proposal quarantined (invalid contribution), until the driver takes it.
+    #[serde(skip)]
+    pub invalid: Option<InvalidProposal>,
 }
 
 impl Chain {
@@ -69,6 +74,7 @@ impl Chain {
             f_current,
             proposal: Vec::new(),
             stats: ChainStats::default(),
+            invalid: None,
         }
     }
 
@@ -80,6 +86,11 @@ impl Chain {
     /// The current primary sample.
     pub fn primary_sample(&self) -> &PrimarySample {
         &self.ps
+    }
+
+    /// f* of the current state (0 for an invalid start).
+    pub fn f_current(&self) -> f64 {
+        self.f_current
     }
 
     fn uniform(&mut self) -> f64 {
@@ -112,6 +123,13 @@ impl Chain {
             Some(f) => f,
             None => {
                 self.stats.non_finite += 1;
+                // Recorded before the rejection restores the primary sample.
+                self.invalid = Some(primary_sample_proposal(
+                    self.class,
+                    large,
+                    &self.ps,
+                    &self.proposal,
+                ));
                 self.proposal.clear();
                 0.0
             }

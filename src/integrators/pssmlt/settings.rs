@@ -15,6 +15,10 @@
 //! - `chains` (default from the budget: one chain per 4096 mutations, 1 to 256 chains).
 //! - `sigma` (default: none): when given, small steps are Gaussian of this width instead of
 //!   Kelemen's exponential kernel (s1 = 1/1024, s2 = 1/64).
+//! - `stuck_rejections` (pathspace's own, default
+//!   [`crate::integrators::markov::monitor::DEFAULT_STUCK_REJECTIONS`] = 10 000; also for
+//!   `mlt`): a chain rejecting more than this many consecutive proposals is reported as stuck
+//!   in the statistics (never force-accepted).
 
 use crate::integrators::bdpt::settings::BdptSettings;
 use crate::integrators::path::settings::depth_from_mitsuba;
@@ -72,8 +76,27 @@ pub struct MltSettings {
     /// Number of chains; None = from the budget ([`MltSettings::chains_for`]).
     pub chains: Option<u32>,
     pub kernel: SmallStep,
+    /// N of the stuck-chain report: a chain rejecting more than N consecutive proposals is
+    /// listed as stuck ([`crate::integrators::markov::monitor`]).
+    pub stuck_rejections: u64,
     /// Where the integrator was declared (for errors found while rendering).
     pub location: Location,
+}
+
+/// The `stuck_rejections` parameter (≥ 1).
+fn stuck_rejections(spec: &IntegratorSpec) -> Result<u64, LoadError> {
+    let default = crate::integrators::markov::monitor::DEFAULT_STUCK_REJECTIONS as i64;
+    let n = spec_param(spec, "stuck_rejections", default)?;
+    if n < 1 {
+        return Err(LoadError::at(
+            &spec.location,
+            format!(
+                "integrator '{}': stuck_rejections must be ≥ 1, got {n}",
+                spec.name
+            ),
+        ));
+    }
+    Ok(n as u64)
 }
 
 /// Mutations per chain aimed at by the default chain count.
@@ -95,6 +118,7 @@ impl MltSettings {
             "two_stage",
             "chains",
             "sigma",
+            "stuck_rejections",
         ];
         if !mmlt {
             known.push("bidirectional");
@@ -168,6 +192,7 @@ impl MltSettings {
             luminance_samples: luminance_samples as u64,
             chains,
             kernel,
+            stuck_rejections: stuck_rejections(spec)?,
             location: spec.location.clone(),
         })
     }
@@ -183,7 +208,7 @@ impl MltSettings {
     /// Settings of path-space `mlt` (Mitsuba 0.6 `mlt`): `max_depth` (default −1 =
     /// unbounded), `luminance_samples` (100 000), `p_large` ([`MLT_P_LARGE`]), `chains`, and
     /// per mutation of [`PATH_MUTATION_NAMES`] a boolean (default true, as Mitsuba 0.6) and a
-    /// selection weight `<name>_weight` (default 1). There is no `rr_depth`: mutations and the
+    /// selection weight `<name>_weight` (default 1), and `stuck_rejections` (as `pssmlt`). There is no `rr_depth`: mutations and the
     /// large step sample subpaths of chosen lengths without Russian roulette.
     pub fn from_spec_path_space(spec: &IntegratorSpec) -> Result<Self, LoadError> {
         let name = &spec.name;
@@ -192,7 +217,13 @@ impl MltSettings {
             .iter()
             .map(|n| format!("{n}_weight"))
             .collect();
-        let mut known = vec!["max_depth", "p_large", "luminance_samples", "chains"];
+        let mut known = vec![
+            "max_depth",
+            "p_large",
+            "luminance_samples",
+            "chains",
+            "stuck_rejections",
+        ];
         known.extend(PATH_MUTATION_NAMES);
         known.extend(weight_names.iter().map(|s| s.as_str()));
         spec_check_known(spec, &known)?;
@@ -233,6 +264,7 @@ impl MltSettings {
             luminance_samples: luminance_samples as u64,
             chains,
             kernel: SmallStep::default(),
+            stuck_rejections: stuck_rejections(spec)?,
             location: spec.location.clone(),
         })
     }
