@@ -14,6 +14,7 @@ use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
 use pathspace::integrators::bdpt::settings::BdptSettings;
 use pathspace::integrators::bdpt::techniques::{render_techniques, technique_list};
+use pathspace::integrators::markov::monitor::ChainStateSummary;
 use pathspace::integrators::markov::{
     can_continue, check_continuable, render_mlt_resumable, MltCheckpoint, MltContinuation,
     MltProgress, MltSnapshot,
@@ -615,6 +616,7 @@ pub fn render_job(
                         d.name, d.proposals, d.acceptance, d.failed, d.zero_t, d.negative_t, d.non_finite, d.zero_f
                     );
                 }
+                print_streaks(&m);
             }
             (film, RenderStats::of_mlt(m, area))
         }
@@ -744,8 +746,13 @@ pub fn render_job(
             write_techniques(&scene, settings, spp, &opts, dir, args.quiet)?;
         }
     }
-    if !stats.invalid_records.is_empty() {
-        // The quarantined samples with what it takes to re-run them (`pathspace replay`).
+    let mlt_records = stats
+        .mlt
+        .as_ref()
+        .map_or(&[][..], |m| &m.invalid_proposals[..]);
+    if !stats.invalid_records.is_empty() || !mlt_records.is_empty() {
+        // The quarantined samples with what it takes to re-run them (`pathspace replay`):
+        // pixel samples in `records`, MLT proposals in `mlt_records`.
         let replay = output.with_extension("replay.json");
         let json = serde_json::json!({
             "scene": std::fs::canonicalize(&args.scene).unwrap_or(args.scene.clone()).display().to_string(),
@@ -754,13 +761,14 @@ pub fn render_job(
             "seed": args.seed,
             "invalid_samples": stats.invalid_samples,
             "records": stats.invalid_records,
+            "mlt_records": mlt_records,
         });
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(&replay, text).map_err(|e| format!("{}: {e}", replay.display()))?;
         eprintln!(
             "{} non-finite or negative estimates were dropped; the first {} are in {} (pathspace replay {})",
             stats.invalid_samples,
-            stats.invalid_records.len(),
+            stats.invalid_records.len() + mlt_records.len(),
             replay.display(),
             replay.display()
         );
@@ -853,6 +861,64 @@ fn write_techniques(
         );
     }
     Ok(())
+}
+
+/// The stuck-chain report of an MLT render (see `markov::monitor`).
+fn print_streaks(m: &pathspace::integrators::markov::MltStats) {
+    if let Some(l) = m.longest_rejection_streaks.first() {
+        eprintln!(
+            "  longest rejection streak: chain {}, {} rejections (iterations {}..={}{})",
+            l.chain,
+            l.length,
+            l.first_iteration,
+            l.last_iteration,
+            if l.ongoing { ", ongoing" } else { "" }
+        );
+    }
+    if m.stuck_streaks == 0 {
+        return;
+    }
+    eprintln!(
+        "  stuck chains: {} chain(s) rejected more than {} proposals in a row ({} streaks; not force-accepted)",
+        m.stuck_chains, m.stuck_rejections, m.stuck_streaks
+    );
+    for s in &m.stuck {
+        let state = match &s.state {
+            Some(ChainStateSummary::Path {
+                f_star,
+                segments,
+                raster,
+                vertices,
+                ..
+            }) => format!(
+                "path of {segments} segments ({}) at film ({:.2}, {:.2}), f* = {f_star:.4e}",
+                vertices
+                    .iter()
+                    .map(|v| v.kind.as_str())
+                    .collect::<Vec<_>>()
+                    .join("-"),
+                raster[0],
+                raster[1]
+            ),
+            Some(ChainStateSummary::PrimarySample {
+                class,
+                f_star,
+                dimensions,
+                ..
+            }) => format!(
+                "primary sample of class {class}, {dimensions:?} coordinates, f* = {f_star:.4e}"
+            ),
+            Some(ChainStateSummary::None) | None => "state not summarised".into(),
+        };
+        eprintln!(
+            "    chain {}: iterations {}..={} ({} rejections{}): {state}",
+            s.chain,
+            s.first_iteration,
+            s.last_iteration,
+            s.length,
+            if s.ongoing { ", ongoing" } else { "" }
+        );
+    }
 }
 
 fn print_summary(s: &RenderStats, output: &std::path::Path) {

@@ -241,6 +241,116 @@ pub fn replay_primary_sample<T: MltTarget>(
     }
 }
 
+/// A splat sink that discards everything (a replayed chain's earlier steps).
+struct Discard;
+
+impl super::chain::SplatSink for Discard {
+    fn add(&mut self, _: Vec2, _: Rgb) {}
+}
+
+/// What replaying a record produced.
+#[derive(Clone, Debug)]
+pub enum RecordReplay {
+    PrimarySample(PrimarySampleReplay),
+    /// The re-run chain's proposal at the recorded iteration: the quarantined proposal it
+    /// made there (None: that proposal was valid), and the chain's state before it.
+    Path {
+        proposal: Option<InvalidProposal>,
+        current: super::monitor::ChainStateSummary,
+    },
+}
+
+impl RecordReplay {
+    /// True if the replay reproduced the record bit for bit: the same invalid value (among
+    /// the splats of a primary sample; for a path, with the same vertices and film position).
+    pub fn reproduces(&self, rec: &MltInvalidRecord) -> bool {
+        match self {
+            RecordReplay::PrimarySample(r) => {
+                r.f_star.is_none() && r.splats.iter().any(|s| bits(s.value) == rec.value_bits)
+            }
+            RecordReplay::Path { proposal, .. } => proposal
+                .as_ref()
+                .is_some_and(|p| bits(p.value) == rec.value_bits && p.state == rec.state),
+        }
+    }
+}
+
+/// Re-runs record `rec` of a render of `scene` with `settings` and user seed `seed`, with the
+/// fault hook `fault` (see the module header). Errors name what does not fit.
+pub fn replay_record(
+    scene: &crate::scene::Scene,
+    settings: &crate::integrators::pssmlt::settings::MltSettings,
+    seed: u64,
+    rec: &MltInvalidRecord,
+    fault: Option<f32>,
+) -> Result<RecordReplay, String> {
+    use super::ChainFamily;
+    use crate::integrators::pssmlt::settings::MltKind;
+    use crate::integrators::pssmlt::targets::{BdptTarget, MmltTarget, VolPathTarget};
+    match (&rec.state, settings.kind) {
+        (ProposalState::PrimarySample { class, streams, .. }, kind) => {
+            let r = match kind {
+                MltKind::Pssmlt {
+                    bidirectional: true,
+                } => {
+                    replay_primary_sample(&BdptTarget::new(scene, settings), fault, *class, streams)
+                }
+                MltKind::Pssmlt {
+                    bidirectional: false,
+                } => replay_primary_sample(
+                    &VolPathTarget::new(scene, settings),
+                    fault,
+                    *class,
+                    streams,
+                ),
+                MltKind::Mmlt => {
+                    let target = MmltTarget::new(scene, settings);
+                    if *class >= target.classes() {
+                        return Err(format!(
+                            "chain class {class} outside the {} path lengths of mmlt",
+                            target.classes()
+                        ));
+                    }
+                    replay_primary_sample(&target, fault, *class, streams)
+                }
+                MltKind::PathSpace(_) => {
+                    return Err("a primary-sample record, but the integrator is mlt".into())
+                }
+            };
+            Ok(RecordReplay::PrimarySample(r))
+        }
+        (ProposalState::Path { .. }, MltKind::PathSpace(_)) => {
+            let Some((class, index)) = rec.start else {
+                return Err("the chain's starting bootstrap sample was not recorded".into());
+            };
+            let family =
+                crate::integrators::mlt::PathFamily::new(scene, settings).with_fault(fault);
+            let mut pc = PathCounters::default();
+            let mut chain = family.start(
+                seed,
+                rec.chain,
+                class,
+                super::bootstrap::bootstrap_seeds(seed, index),
+                &mut pc,
+            );
+            for _ in 0..rec.iteration {
+                family.step_chain(&mut chain, &mut pc, &mut Discard);
+            }
+            let current = family.describe(&chain);
+            chain.invalid = None;
+            family.step_chain(&mut chain, &mut pc, &mut Discard);
+            Ok(RecordReplay::Path {
+                proposal: chain.invalid.take(),
+                current,
+            })
+        }
+        (ProposalState::Path { .. }, _) => Err(format!(
+            "a path-space record, but the integrator is {}",
+            settings.name()
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
