@@ -397,7 +397,7 @@ mod tests {
     fn recorded_primary_samples_replay_bit_for_bit() {
         let mut ps = PrimarySample::new([1, 2, 3], Default::default());
         let (mut found, mut scratch, mut pc, mut out) = (0, (), PathCounters::default(), vec![]);
-        for it in 0..400u64 {
+        for it in 0..4000u64 {
             let large = it % 7 == 0;
             ps.start_iteration(large);
             let f = evaluate(&Touchy, 0, &mut ps, &mut scratch, &mut pc, &mut out);
