@@ -15,8 +15,9 @@
 //!
 //! Fault injection (tests of this machinery only), with `PATHSPACE_INJECT_FAULT=p` as for
 //! the pixel integrators ([`crate::replay`]): a primary sample whose first camera-stream
-//! number is below p evaluates to NaN ([`FaultyTarget`], the bootstrap included), and a
-//! path-space proposal whose film position has a fractional x below p gets f = NaN. Both
+//! number is below p evaluates to NaN ([`FaultyTarget`]: `pssmlt` and `mmlt`, their bootstrap
+//! included), and a path-space proposal (`mlt`, after the bootstrap) whose film position has
+//! a fractional x below p gets f = NaN. Both
 //! depend on the recorded state only, so a replay reproduces the fault iff the state is right.
 
 use super::chain::{evaluate, MltTarget};
