@@ -328,7 +328,7 @@ mod tests {
             x = x
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            let accepted = (x >> 33) % 2 == 0;
+            let accepted = x >> 63 == 0;
             m.observe(i, accepted, u64::MAX, || {
                 calls += 1;
                 ChainStateSummary::None
