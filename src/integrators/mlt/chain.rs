@@ -256,8 +256,11 @@ impl Kernel<'_> {
                         } else {
                             0.0
                         };
+                        // A quarantined proposal's f is not the path's (NaN, or injected).
                         #[cfg(feature = "verify")]
-                        verify_proposal(&self.ctx, &chain.state.path, &y, &rec);
+                        if !bad {
+                            verify_proposal(&self.ctx, &chain.state.path, &y, &rec);
+                        }
                         let s_y = State::new(&self.ctx, Some(y));
                         let o = match bad {
                             true => Outcome::NonFinite,
