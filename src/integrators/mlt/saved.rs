@@ -305,6 +305,7 @@ impl PathFamily<'_> {
             ));
         }
         Ok(PathChain {
+            invalid: None,
             state: State {
                 path: MltPath {
                     vertices,
