@@ -69,15 +69,15 @@ fn random_walk(
         let mut crossings = 0u32;
         // Sub-segment lengths are measured between vertex and crossing positions, exactly as
         // `segment::connect` measures them, so stored and recomputed densities agree.
-        let mut seg_from = path.last().map_or(ray.o, |v| v.p);
+        let prev = *path.last().expect("a walk starts from an end vertex");
+        let mut seg_from = prev.p;
         // After a Dirac vertex the new vertex is put on the exact line from it along the
         // sampled direction (`offset::onto_line`), whatever the offset origins of the rays
         // that found it: densities are recomputed from positions, and the direction between
         // the positions must be the lobe's. Elsewhere positions define the directions and
         // vertices stay where the rays hit (a moved point can leave its triangle at an edge).
         let (line_from, line_d) = (seg_from, ray.d);
-        let prev_vertex = *path.last().expect("a walk starts from an end vertex");
-        let align = path.last().is_some_and(|v| v.delta);
+        let align = prev.delta;
         let place = |p: Vec3, ng: Vec3, crossings: u32| {
             if align {
                 onto_line(line_from, line_d, p, ng, slack(crossings))
@@ -129,7 +129,7 @@ fn random_walk(
             };
             let shape = &scene.shapes[si.shape as usize];
             let bsdf = &scene.bsdfs[shape.bsdf as usize];
-            let wo_local = si.frame.to_local(towards(&prev_vertex, si.p, ray.d));
+            let wo_local = si.frame.to_local(towards(&prev, si.p, ray.d));
             let mut pre = None;
             let mut crossing = bsdf.is_null();
             if !crossing && bsdf.null_lobe_probability(wo_local) > 0.0 {
@@ -172,7 +172,6 @@ fn random_walk(
             return;
         };
         // Densities of the segment from the previous vertex.
-        let prev = *path.last().expect("a walk starts from an end vertex");
         let (fwd, rev) = free_flight_factors(
             scene,
             segs,
@@ -224,7 +223,7 @@ fn random_walk(
             rr_weight /= q;
         }
         // Sample the next direction.
-        let wo = towards(&path[path.len() - 2], v.p, ray.d);
+        let wo = towards(&prev, v.p, ray.d);
         let Some(sc) = scatter(scene, &v, wo, mode, pre_sample, sampler) else {
             return;
         };
