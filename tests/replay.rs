@@ -18,26 +18,7 @@ fn injected_faults_are_quarantined_and_replayed() {
     let stats = dir.join("stats.json");
     let scene = common::repo_path("scenes/cornell-glass.xml");
     for integrator in ["path", "bdpt"] {
-        let st = Command::new(BIN)
-            .args([
-                "render",
-                scene.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ])
-            .args(["--spp", "4", "-D", "res=32", "--quiet", "--seed", "5"])
-            .args([
-                "--integrator",
-                integrator,
-                "--stats",
-                stats.to_str().unwrap(),
-            ])
-            .env("PATHSPACE_INJECT_FAULT", "0.01")
-            .status()
-            .unwrap();
-        assert!(st.success(), "{integrator}: render failed");
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let s = render_with_faults(&scene, &out, &stats, integrator, "4", "res=32");
         let invalid = s["stats"]["invalid_samples"].as_u64().unwrap();
         // 32·32·4 samples, p = 0.01: about 41 faults (binomial, σ ≈ 6.4).
         assert!(
@@ -128,26 +109,7 @@ fn mlt_faults_are_quarantined_and_replayed() {
     for integrator in ["pssmlt", "mmlt", "mlt"] {
         let out = dir.join(format!("{integrator}.exr"));
         let stats = dir.join(format!("{integrator}.json"));
-        let st = Command::new(BIN)
-            .args([
-                "render",
-                scene.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ])
-            .args(["--spp", "8", "-D", "res=16", "--quiet", "--seed", "5"])
-            .args([
-                "--integrator",
-                integrator,
-                "--stats",
-                stats.to_str().unwrap(),
-            ])
-            .env("PATHSPACE_INJECT_FAULT", "0.01")
-            .status()
-            .unwrap();
-        assert!(st.success(), "{integrator}: render failed");
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let s = render_with_faults(&scene, &out, &stats, integrator, "8", "res=16");
         let invalid = s["stats"]["invalid_samples"].as_u64().unwrap();
         let listed = s["stats"]["mlt"]["invalid_proposals"].as_array().unwrap();
         // The faults hit only proposals reaching the film's left edge (the chains move
@@ -312,4 +274,35 @@ fn mlt_quarantine_records_are_thread_independent() {
             assert!(!clean.reproduces(r), "{name}: reproduced without the fault");
         }
     }
+}
+
+/// Renders `scene` with `integrator` (seed 5, `spp`, define `res`) under
+/// `PATHSPACE_INJECT_FAULT=0.01`, writing `out` and `stats`; returns the stats JSON.
+fn render_with_faults(
+    scene: &std::path::Path,
+    out: &std::path::Path,
+    stats: &std::path::Path,
+    integrator: &str,
+    spp: &str,
+    res: &str,
+) -> serde_json::Value {
+    let st = Command::new(BIN)
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .args(["--spp", spp, "-D", res, "--quiet", "--seed", "5"])
+        .args([
+            "--integrator",
+            integrator,
+            "--stats",
+            stats.to_str().unwrap(),
+        ])
+        .env("PATHSPACE_INJECT_FAULT", "0.01")
+        .status()
+        .unwrap();
+    assert!(st.success(), "{integrator}: render failed");
+    serde_json::from_str(&std::fs::read_to_string(stats).unwrap()).unwrap()
 }
