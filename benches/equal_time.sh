@@ -53,6 +53,8 @@ fi
 if [[ -z "$out" ]]; then
     out="$(mktemp -d)"
     trap 'rm -rf "$out"' EXIT
+else
+    mkdir -p "$out"
 fi
 
 echo "| scene | integrator | seconds | spp / mutations per pixel | relMSE | relMSE / volpath |"
