@@ -83,7 +83,7 @@ for s in $scenes; do
             for (k = 1; k <= n; k++) {
                 name = names[k]; split(row[name], r, ",")
                 rel = r[col["rel_mse_mean"]]
-                printf "| %s | %s | %.1f | %s | %.4g | %.3f |\n", scene, name, r[col["seconds"]], r[col["spp"]], rel, (base > 0 ? rel / base : 0)
+                printf "| %s | %s | %.1f | %s | %.4g | %.3g |\n", scene, name, r[col["seconds"]], r[col["spp"]], rel, (base > 0 ? rel / base : 0)
             }
         }' "$dir/results.csv"
 done
