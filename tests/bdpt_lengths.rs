@@ -12,7 +12,8 @@
 //! Which technique is expected to match (the test knows, from the scene, which paths a
 //! technique can build: it connects light vertex s − 1 with camera vertex t − 1, so neither may
 //! be a Dirac vertex, and s = 0 needs a light that can be hit):
-//! * **impossible** — s = 0 when every emitter is a delta light, and the techniques a case
+//! * **impossible** — s = 0 when every emitter is a delta light, (1, 1) (an emitter's point
+//!   connected to the lens) when no emitter is an area light, and the techniques a case
 //!   names (pinhole-mirror: t ≤ 2): the unweighted image must be exactly zero (no record at all,
 //!   or all pixels 0.0);
 //! * **complete** — every path of length L can be built: on scenes without Dirac surface lobes
@@ -91,6 +92,18 @@ fn classify(scene: &Scene, case: &Case, s: u32, t: u32) -> Class {
     let delta = e.emitters.delta();
     if (case.impossible)(s, t) || (s == 0 && delta == n) {
         return Class::Impossible;
+    }
+    // (1, 1) connects an area light's point to the lens: it needs an area light, and builds
+    // only part of the length-1 image when an environment is seen directly too (delta
+    // lights are seen by no technique).
+    if (s, t) == (1, 1) {
+        return if e.emitters.area == 0 {
+            Class::Impossible
+        } else if e.emitters.environment == 0 {
+            Class::Complete
+        } else {
+            Class::Partial
+        };
     }
     if s == 0 {
         return if delta == 0 {

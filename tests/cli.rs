@@ -175,9 +175,9 @@ fn mlt_integrators_write_their_statistics() {
 }
 
 /// `--techniques DIR` (bdpt): one unweighted and one MIS-weighted image per (s, t) with
-/// s + t − 1 ≤ max_depth (t ≥ 1, not (1, 1)), and the weighted images sum to the rendered image
+/// s + t − 1 ≤ max_depth (t ≥ 1, (1, 1) included), and the weighted images sum to the rendered image
 /// (same seed and spp). cornell-glass at 24², max_depth 5, 4 spp: a glass sphere, a mirror block
-/// and a small area light, so s = 0, s = 1, inner connections and light tracing all contribute.
+/// and a small area light, so s = 0, s = 1, inner connections, light tracing and (1, 1) all contribute.
 /// The sum differs from the image only by float rounding: every contribution is non-negative,
 /// each pixel sums ≤ 20 techniques, each rounded to f32 once in the tracer's running sum and once
 /// in its EXR, so |Σ − image| ≤ 2·20·2⁻²⁴·image ≈ 2.4·10⁻⁶·image; the test allows 10⁻⁵·image
@@ -218,9 +218,7 @@ fn techniques_writes_per_technique_images_that_sum_to_the_bdpt_image() {
     for len in 1..=5u32 {
         for s in 0..=len {
             let t = len + 1 - s;
-            if (s, t) != (1, 1) {
-                expected.push(format!("s{s}_t{t}"));
-            }
+            expected.push(format!("s{s}_t{t}"));
         }
     }
     let mut names: Vec<String> = std::fs::read_dir(&tdir)

@@ -134,6 +134,23 @@ impl Vertex {
         }
     }
 
+    /// True for a light-end vertex on a finite emitter that is not a delta light: an area
+    /// light's point (a light vertex) or an emitting surface hit by the camera subpath (s = 0).
+    /// Such a point can be connected to the lens (technique (1, 1)).
+    pub fn is_area_light(&self, scene: &Scene) -> bool {
+        if self.infinite {
+            return false;
+        }
+        match self.kind {
+            VertexKind::Light => self.emitter.is_some_and(|e| {
+                let em = &scene.emitters[e as usize];
+                !(em.is_delta_position() || em.is_delta_direction())
+            }),
+            VertexKind::Surface => self.emitter.is_some(),
+            _ => false,
+        }
+    }
+
     /// True for a light vertex whose emitter is a delta in position or direction.
     pub fn is_delta_light(&self, scene: &Scene) -> bool {
         self.kind == VertexKind::Light

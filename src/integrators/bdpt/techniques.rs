@@ -139,15 +139,16 @@ pub fn render_techniques(
 }
 
 /// The (s, t) techniques `bdpt` runs with `settings` up to path length `max_len` (segments):
-/// t ≥ 1, s + t ≥ 2, not (1, 1) (a light point seen by the lens is the s = 0 technique's job),
-/// t = 1 only with `light_image`; ordered by length, then s. Path length is s + t − 1 segments
+/// t ≥ 1, s + t ≥ 2, t = 1 only with `light_image` (which includes (1, 1), an area light's
+/// point connected to the lens; its image is zero in scenes whose emitters are all delta or
+/// infinite lights); ordered by length, then s. Path length is s + t − 1 segments
 /// (Mitsuba's `max_depth`, which counts segments; pbrt's `maxDepth` counts bounces, s + t − 2).
 pub fn technique_list(settings: &BdptSettings, max_len: u32) -> Vec<(u32, u32)> {
     let mut out = Vec::new();
     for len in 1..=max_len.min(settings.max_depth) {
         for s in 0..=len {
             let t = len + 1 - s;
-            if t == 1 && (s == 1 || !settings.light_image) {
+            if t == 1 && !settings.light_image {
                 continue;
             }
             out.push((s, t));

@@ -111,7 +111,7 @@ pub fn sample_bdpt(
     for t in 1..=n_cam {
         for s in 0..=s_max {
             let depth = s + t - 1;
-            if s + t < 2 || (s == 1 && t == 1) || depth as u64 > settings.max_depth as u64 {
+            if s + t < 2 || depth as u64 > settings.max_depth as u64 {
                 continue;
             }
             if t == 1 && !settings.light_image {
@@ -235,8 +235,10 @@ pub fn connect_bdpt(
         }
         l = pt.beta * pt.le(scene, &camera[t - 2]);
     } else if t == 1 {
-        let qs = light[s - 1];
-        if !qs.is_connectible(scene) || qs.kind == VertexKind::Light {
+        // (1, 1): the light subpath's emitter point seen by the lens (only an area emitter's:
+        // see `Techniques::area_light`).
+        let qs = *light.get(s - 1)?;
+        if !qs.is_connectible(scene) || (s == 1 && !qs.is_area_light(scene)) {
             return None;
         }
         let is = scene.camera.sample_wi(qs.p, sampler.next_2d())?;
@@ -249,7 +251,11 @@ pub fn connect_bdpt(
         if c.tr == Rgb::ZERO {
             return None;
         }
-        let f = qs.f(scene, &light[s - 2], &cam, TransportMode::Importance);
+        let f = if s == 1 {
+            qs.emission(scene, &cam)
+        } else {
+            qs.f(scene, &light[s - 2], &cam, TransportMode::Importance)
+        };
         l = qs.beta * f * (qs.cos_towards(is.wi) * is.we / is.pdf) * c.tr;
         raster = Some(is.raster);
         conn_fwd = c.fwd;
@@ -434,17 +440,18 @@ fn weight_of(
             }
         }
     }
-    let delta_light = match qs {
-        Some(q) if s == 1 => q.is_delta_light(scene),
-        _ if s == 0 => pt.is_delta_light(scene),
-        _ => light[0].is_delta_light(scene),
+    let light_end = match qs {
+        Some(q) if s == 1 => q,
+        _ if s == 0 => pt,
+        _ => &light[0],
     };
     mis_weight(
         mis,
         s,
         Techniques {
             light_image: settings.light_image,
-            delta_light,
+            delta_light: light_end.is_delta_light(scene),
+            area_light: light_end.is_area_light(scene),
         },
     )
 }

@@ -191,8 +191,7 @@ pub fn check_random_paths(
         );
         for t in 1..=scratch.camera.len() {
             for s in 0..=scratch.light.len() {
-                if s + t < 2 || (s == 1 && t == 1) || (s + t - 1) as u64 > settings.max_depth as u64
-                {
+                if s + t < 2 || (s + t - 1) as u64 > settings.max_depth as u64 {
                     continue;
                 }
                 let Some(c) = connect_bdpt(

@@ -235,10 +235,6 @@ impl MltTarget for MmltTarget<'_> {
         let s = ((conn.next_1d() * n_techniques as f32) as usize).min(k);
         let t = k + 1 - s;
         let pos = self.frame.position(cam.next_2d());
-        if s == 1 && t == 1 {
-            // No such technique (a light point seen by a pinhole is never sampled).
-            return;
-        }
         let ray = ray_at(self.scene, pos, cam);
         let no_rr = u32::MAX;
         camera_subpath(
