@@ -29,6 +29,7 @@ use crate::geometry::offset::{onto_line, spawn_origin};
 use crate::geometry::Ray;
 use crate::math::frame::Frame;
 use crate::media::Medium;
+use crate::path::measure::dirac_jacobian;
 use crate::path::segment::MAX_NULL_CROSSINGS;
 use crate::path::vertex::{Vertex, VertexKind};
 use crate::scene::Scene;
@@ -391,6 +392,14 @@ pub fn geometry_factor(from: &Vertex, to: &Vertex) -> f64 {
 /// The density factors of a retraced piece `to[first..=last]` (traced from `last + 1` towards
 /// the light, or from `first − 1` towards the camera): Π D/d² over its vertices, times the
 /// distance-perturbation density of each medium vertex against `from` (the source path).
+///
+/// Traced towards the camera, each Dirac vertex passes the light on through its lobe sampled
+/// from the light side: a density with respect to a Dirac in the camera-side direction, while
+/// f_j holds the Dirac in the light-side one. Each such vertex contributes its lobe's Jacobian
+/// |dω_l/dω_c| ([`crate::path::measure::dirac_jacobian`]; 1 for a mirror, the étendue ratio of
+/// Snell's law for a refraction), as the light side's densities do in
+/// [`crate::path::measure::PathDensities::light_in_path_measure`]. Without it the caustic
+/// perturbation through glass would accept by the wrong ratio (the Jacobians of x and y differ).
 pub fn retraced_density(
     scene: &Scene,
     from: &[Vertex],
@@ -404,6 +413,9 @@ pub fn retraced_density(
     for k in first..=last {
         let prev = if towards_camera { k - 1 } else { k + 1 };
         t *= geometry_factor(&to[prev], &to[k]);
+        if towards_camera && k > first && to[prev].delta && to[prev].kind == VertexKind::Surface {
+            t *= dirac_jacobian(scene, &to[prev], &to[prev - 1], &to[k]) as f64;
+        }
         if to[k].kind == VertexKind::Medium {
             let dy = (to[k].p - to[prev].p).length() as f64;
             let dx = (from[k].p - from[prev].p).length() as f64;

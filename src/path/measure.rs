@@ -71,7 +71,7 @@ impl PathDensities {
 /// camera-side neighbour `camera_side` (see [`PathDensities::light_in_path_measure`]): the
 /// ratio of the radiance-mode coefficient f(ω_c → ω_l) to the importance-mode f(ω_l → ω_c).
 /// 1 where either is zero (the path's f or density is zero then anyway).
-fn dirac_jacobian(scene: &Scene, v: &Vertex, light_side: &Vertex, camera_side: &Vertex) -> f32 {
+pub fn dirac_jacobian(scene: &Scene, v: &Vertex, light_side: &Vertex, camera_side: &Vertex) -> f32 {
     let (Some(wc), Some(wl)) = (v.direction_to(camera_side), v.direction_to(light_side)) else {
         return 1.0;
     };
