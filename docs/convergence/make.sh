@@ -21,8 +21,8 @@ BIN=${CARGO_TARGET_DIR:-target}/release/pathspace
 
 # scene | reference renderer | its spp | integrators compared
 SCENES=(
-  "cornell-glass|mitsuba|16384|path,volpath,bdpt,pssmlt,mmlt${MLT:+,mlt}"
-  "cornell-fog|pathspace|8192|volpath,volpathmis,bdpt,pssmlt,mmlt${MLT:+,mlt}"
+  "cornell-glass|mitsuba|16384|path,volpath,bdpt,pssmlt,mmlt,mlt"
+  "cornell-fog|pathspace|8192|volpath,volpathmis,bdpt,pssmlt,mmlt,mlt"
 )
 
 cargo build --release --bin pathspace
