@@ -361,3 +361,69 @@ fn bdpt_point_light_in_infinite_medium_matches_the_closed_form() {
         "mean {m} vs closed form {expected} (σ {sd})"
     );
 }
+
+/// Next-event estimation (s = 1 with `sample_direct`) runs on a fresh light sample, so it must
+/// also work when the light subpath is empty (its emitter sample failed; seen on cornell-fog
+/// under pssmlt, where the MIS table then indexed the empty light subpath and panicked): for
+/// camera subpaths of cornell-fog, s = 1 with an empty light subpath gives finite, non-negative
+/// contributions with weights in [0, 1], and some are non-zero.
+#[test]
+fn next_event_estimation_without_a_light_subpath() {
+    use pathspace::integrators::bdpt::techniques::camera_ray;
+    use pathspace::integrators::bdpt::tracer::{connect_bdpt, BdptScratch};
+    use pathspace::integrators::path::tracer::PathCounters;
+    use pathspace::path::walk::{camera_subpath, WalkLimits};
+    use pathspace::samplers::IndependentSampler;
+    let scene = load(
+        &common::repo_path("scenes/cornell-fog.xml"),
+        &[("res", "16")],
+    );
+    let settings = BdptSettings {
+        max_depth: 6,
+        ..BdptSettings::default()
+    };
+    assert!(settings.sample_direct);
+    let mut scratch = BdptScratch::default();
+    let mut pc = PathCounters::default();
+    let mut nonzero = 0;
+    for i in 0..4000u64 {
+        let mut cam = IndependentSampler::for_pixel(5, i, 0);
+        let mut conn = IndependentSampler::for_pixel_stream(5, i, 0, 2);
+        let ray = camera_ray(&scene, (i % 16) as u32, ((i / 16) % 16) as u32, &mut cam);
+        let limits = WalkLimits {
+            max_vertices: 6,
+            rr_depth: settings.rr_depth,
+        };
+        camera_subpath(
+            &scene,
+            ray,
+            limits,
+            &mut scratch.camera,
+            &mut cam,
+            &mut pc,
+            &mut scratch.walk,
+        );
+        for t in 2..=scratch.camera.len() {
+            let Some(c) = connect_bdpt(
+                &scene,
+                &settings,
+                &[],
+                &scratch.camera,
+                1,
+                t,
+                &mut conn,
+                &mut pc,
+                &mut scratch.segs,
+                &mut scratch.mis,
+            ) else {
+                continue;
+            };
+            assert!((0.0..=1.0).contains(&c.weight), "weight {}", c.weight);
+            assert!(c.l.is_finite() && c.l.min_element() >= 0.0, "l {:?}", c.l);
+            if c.l.max_element() > 0.0 && c.weight > 0.0 {
+                nonzero += 1;
+            }
+        }
+    }
+    assert!(nonzero > 100, "only {nonzero} non-zero contributions");
+}

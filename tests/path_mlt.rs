@@ -14,8 +14,10 @@
 //!   of T), binned by (s', first new vertex in a medium or on a surface), per bin
 //!   |O − E| < 4σ with σ² = Σ P(1 − P) (independent Bernoulli given y); the walks' stored
 //!   densities of the new vertices equal the recomputed a_k / b_k that T uses.
-//! * `#[ignore]` (about 10 min on 2 cores): the cbox comparison on veach-bidir, cornell-vol and
-//!   volumetric-caustic (64², 4 runs, 32² blocks).
+//! * `#[ignore]`: the cbox comparison on veach-bidir, cornell-vol and volumetric-caustic (64²,
+//!   16 runs of 256 mutations per pixel, 16² blocks, bdpt 2048 spp), once with the bidirectional
+//!   mutation only and once with every mutation (the perturbations are optional for
+//!   correctness; with them the image must match too).
 
 mod common;
 
@@ -276,29 +278,69 @@ fn bidirectional_mutation_t_with_medium_vertices() {
     );
 }
 
-#[test]
-#[ignore]
-fn mlt_agrees_on_shared_scenes() {
+/// Every mutation on (the default weights), with the statistics of the bidirectional-only
+/// comparison.
+const ALL_MUTATIONS: [(&str, &str); 1] = [("luminance_samples", "20000")];
+
+/// `mlt` with `params` against `bdpt` on the three shared caustic and fog scenes at 64²:
+/// R = 16 runs (seeds 100…115) of 256 mutations per pixel against one `bdpt` render of 2048
+/// spp (with its variance image); image mean within 3σ (bootstrap's standard error and the
+/// reference's variance), 16×16 block means within k = 6 σ (σ from the spread of the runs +
+/// the reference's block variance): P(|t₁₅| > 6) ≈ 2.4·10⁻⁵ per comparison, ≈ 0.4 % for the
+/// 16 blocks × 3 channels × 3 scenes if the block means were normal. No proposal may have a
+/// non-finite or negative T or f.
+fn agrees_on_shared_scenes(params: &[(&str, &str)], label: &str) {
     let Some(dir) = shared_dir() else { return };
     let res = [("resx", "64"), ("resy", "64"), ("res", "64")];
+    let mut failures = Vec::new();
     for file in [
         "scenes/veach-bidir/scene.xml",
         "scenes/cornell-vol/cornell-vol.xml",
         "scenes/volumetric-caustic/scene.xml",
     ] {
         let scene = load(&dir.join(file), &res);
-        let bdpt = reference(&scene, "bdpt", &[], 512);
-        let rs = runs(&scene, "mlt", &BIDIR_ONLY, 64, 4);
+        let bdpt = reference(&scene, "bdpt", &[], 2048);
+        let rs = runs(&scene, "mlt", params, 256, 16);
         for (f, s) in &rs {
-            check_counters(s);
+            assert_eq!(s.non_finite_proposals, 0, "{file}");
+            assert_eq!(s.bootstrap_non_finite, 0, "{file}");
+            for m in &s.mutations_detail {
+                assert_eq!(m.non_finite, 0, "{file} {}: non-finite T or f", m.name);
+                assert_eq!(m.negative_t, 0, "{file} {}: negative T", m.name);
+                assert_eq!(m.zero_t, 0, "{file} {}: T = 0 on a built proposal", m.name);
+            }
             assert!(
                 f.image().iter().all(|p| p.is_finite()),
                 "{file}: a pixel is not finite"
             );
         }
-        let a = agreement(&format!("{file} mlt vs bdpt"), &scene, &rs, &bdpt, 32);
-        assert!(a.mean_z < 3.0 && a.worst_block_z < 6.0, "{file}");
+        let a = agreement(
+            &format!("{file} mlt ({label}) vs bdpt"),
+            &scene,
+            &rs,
+            &bdpt,
+            16,
+        );
+        if !(a.mean_z < 3.0 && a.worst_block_z < 6.0) {
+            failures.push(format!(
+                "{file}: mean {:.2} σ (ratio {:.4}), worst block {:.2} σ",
+                a.mean_z, a.mean_ratio, a.worst_block_z
+            ));
+        }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+#[ignore]
+fn mlt_agrees_on_shared_scenes() {
+    agrees_on_shared_scenes(&BIDIR_ONLY, "bidirectional mutation only");
+}
+
+#[test]
+#[ignore]
+fn mlt_with_all_mutations_agrees_on_shared_scenes() {
+    agrees_on_shared_scenes(&ALL_MUTATIONS, "all mutations");
 }
 
 /// Pearson's chi-square p-value of `counts` against probabilities `p` (bins with an expected

@@ -12,8 +12,10 @@
 //! 3. media → `volpath`;
 //! 4. otherwise → `path` (Mitsuba's `path` ignores media, so it is chosen only without them).
 //!
-//! Rules 1–2 would pick `mlt` once it has its perturbations; today it has only the
-//! bidirectional mutation and the large step, so `auto` keeps `bdpt`, and the reason says so.
+//! Rules 1–2 keep `bdpt` rather than `mlt` on measurement: at equal time (60 s,
+//! `benches/equal_time.sh`, 2 threads) `bdpt` reached a lower relative MSE than `mlt` with all
+//! its mutations on veach-bidir (0.0074 against 0.0157) and on volumetric-caustic (0.092 against
+//! 0.110, both near that reference's own noise). The reason says so.
 //! Every choice is unbiased for the effects it is chosen for except rule 1 with media, where
 //! the alternatives are worse (`volpath` misses the light entirely).
 //!
@@ -73,7 +75,7 @@ through this analysis";
 /// Rule-based estimator choice (see the module header).
 pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
     let media = e.media.present();
-    let later = "bdpt for now; mlt will take this over once its perturbations exist (today it has only the bidirectional mutation)";
+    let later = "bdpt (at equal time ahead of mlt on veach-bidir and volumetric-caustic, benches/equal_time.sh)";
     if !e.delta_lights_only_through_specular.is_empty() {
         let mut reason = format!(
             "delta light(s) {:?} reachable only through specular chains: unidirectional \
@@ -113,9 +115,8 @@ pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
         return IntegratorChoice {
             name: "volpath",
             reason: format!(
-                "{what}, with media: bdpt would be chosen (later mlt, once its perturbations \
-                 exist), but bdpt has an open bias on glass in participating media; volpath is \
-                 unbiased but noisy on these caustics"
+                "{what}, with media: bdpt would be chosen, but bdpt has an open bias on glass \
+                 in participating media; volpath is unbiased but noisy on these caustics"
             ),
         };
     }

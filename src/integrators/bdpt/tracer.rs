@@ -386,7 +386,14 @@ fn weight_of(
     mis: &mut Vec<MisVertex>,
 ) -> f32 {
     mis.clear();
-    for v in &light[..s] {
+    // With `sample_direct`, s = 1 runs on a fresh light sample even when the light subpath is
+    // empty (its emitter sample failed): the light end is then only `qs`.
+    let light_side = match qs {
+        Some(q) if s == 1 && light.is_empty() => std::slice::from_ref(q),
+        _ if light.len() < s => return 0.0,
+        _ => &light[..s],
+    };
+    for v in light_side {
         mis.push(MisVertex {
             from_light: v.pdf_fwd,
             from_camera: v.pdf_rev,
