@@ -18,11 +18,22 @@
 //! * **complete** — every path of length L can be built: on scenes without Dirac surface lobes
 //!   (mirrors, glass, smooth plastic's coat) every possible technique; with them only s = 0
 //!   (if all emitters can be hit). Two-sided: |mean − PT| ≤ k·σ;
-//! * **heavy-tailed** — complete, but on a scene with glossy lobes (rough conductors of
-//!   α ≈ 0.005–0.1 in veach-mis) a connection at a glossy vertex meets its narrow peak rarely and
-//!   then contributes hugely, so the mean of 16 seeds sits low and their spread understates the
-//!   error (veach-mis, two-sided: (3, 2) at length 4 0.00422 vs 0.00558, −9.3 σ; (1, 3) −5.3 σ;
-//!   all such failures were low). One-sided as partial: mean − PT ≤ k·σ still catches an excess;
+//! * **heavy-tailed** — complete, but on a scene with narrow glossy lobes (veach-mis's rough
+//!   conductors, α = 0.01–0.25) a connection at a glossy vertex meets its peak rarely and then
+//!   contributes hugely, so the mean of 16 seeds sits low and their spread understates the
+//!   error. One-sided as partial: mean − PT ≤ k·σ still catches an excess. Measured (veach-mis
+//!   at 32×18, `examples/technique_tail.rs`): at this test's budget (16 seeds × 16 spp) (3, 2)
+//!   at length 4 gave 0.00422 vs the path tracer's 0.00558 (−9.3 σ) and (1, 3) −5.3 σ; at 64×
+//!   the budget (16 seeds × 1024 spp, 9.4·10⁶ samples each) (3, 2) gave 5.391·10⁻³ ± 2.2·10⁻⁴
+//!   vs 5.515·10⁻³ ± 1.7·10⁻⁵ (ratio 0.978, −0.56 σ) and (1, 3) 2.733·10⁻² ± 6.4·10⁻⁴ vs
+//!   2.798·10⁻² ± 1.5·10⁻⁴ (0.977, −0.99 σ): the gap closes. The per-sample kurtosis is 4.4·10⁶
+//!   and 4.1·10⁶; the running mean climbs in jumps (one (3, 2) sample of 1668 is 35 % of
+//!   its seed's sum; 11 of 16 seeds stay below the path tracer); the largest samples are the
+//!   glossy reflections of the smooth plate (α = 0.01): for (3, 2) a light vertex on it
+//!   connected towards the camera vertex, for (1, 3) a camera path wall → smooth plate whose
+//!   light sample lands in the plate's peak (one sample of 5778 is 28 % of its seed's sum). The same
+//!   techniques at a wide lobe (`tests/data/glossy-plate.xml`, α = 0.3) are tested two-sided
+//!   (`techniques_match_the_path_tracer_per_length_at_a_glossy_plate`);
 //! * **partial** — the rest (connections that would meet a Dirac vertex are missing, never
 //!   added): the technique estimates a part of the length-L image with non-negative
 //!   contributions, so one-sided: mean − PT ≤ k·σ.
@@ -79,6 +90,9 @@ struct Case {
     impossible: fn(u32, u32) -> bool,
     /// Inner techniques (s ≥ 2, t ≥ 2) are heavy-tailed here (measured, see the media test).
     heavy_inner: bool,
+    /// The glossy lobes are wide enough (roughness α ≥ 0.3) that connections at them are not
+    /// heavy-tailed at this budget: glossy scenes' techniques are then tested two-sided.
+    wide_glossy: bool,
 }
 
 fn never(_: u32, _: u32) -> bool {
@@ -101,7 +115,9 @@ fn classify(scene: &Scene, case: &Case, s: u32, t: u32) -> Class {
     }
     if e.surfaces.has_specular() {
         Class::Partial
-    } else if !e.surfaces.glossy.is_empty() || (case.heavy_inner && s >= 2 && t >= 2) {
+    } else if (!e.surfaces.glossy.is_empty() && !case.wide_glossy)
+        || (case.heavy_inner && s >= 2 && t >= 2)
+    {
         Class::HeavyTailed
     } else {
         Class::Complete
@@ -308,6 +324,7 @@ fn shared_case(rel: &str, defines: Vec<(&'static str, &'static str)>, spp: (u32,
         spp_pt: spp.1,
         impossible: never,
         heavy_inner: false,
+        wide_glossy: false,
     }
 }
 
@@ -362,6 +379,7 @@ fn techniques_match_volpath_per_length_on_the_media_tests() {
             spp_pt: 64,
             impossible: never,
             heavy_inner: true,
+            wide_glossy: false,
         })
         .collect();
     check_all(&cases);
@@ -378,6 +396,7 @@ fn techniques_match_volpath_per_length_with_a_spot_light_in_fog() {
         spp_pt: 64,
         impossible: never,
         heavy_inner: false,
+        wide_glossy: false,
     };
     check_all(&[case]);
 }
@@ -393,6 +412,7 @@ fn techniques_match_the_path_tracer_per_length_through_a_mirror() {
         spp_pt: 64,
         impossible: |_, t| t <= 2,
         heavy_inner: false,
+        wide_glossy: false,
     };
     check_all(&[case]);
 }
@@ -436,6 +456,28 @@ fn techniques_match_the_path_tracer_per_length_with_a_bent_normal_light() {
         spp_pt: 64,
         impossible: never,
         heavy_inner: false,
+        wide_glossy: false,
+    };
+    check_all(&[case]);
+}
+
+/// One rough-conductor plate (Beckmann α = 0.3) in a diffuse room (`tests/data/glossy-plate.xml`):
+/// the glossy connection vertex of veach-mis at a roughness wide enough for two-sided tests of
+/// every technique, (3, 2) and (1, 3) included — the check that the one-sided treatment of
+/// veach-mis (header) hides no bias in connections at rough conductors. Measured: all 104
+/// comparisons pass (21 s at a load average of 15); (3, 2) at length 4 −2.7 σ here, and at
+/// 8 seeds × 256 spp (`examples/technique_tail.rs`) 6.051·10⁻² ± 2.2·10⁻⁴ vs the path tracer's
+/// 6.083·10⁻² ± 1.2·10⁻⁴ (−1.3 σ), (1, 3) 1.5495·10⁻¹ vs 1.5486·10⁻¹ (+0.2 σ).
+#[test]
+fn techniques_match_the_path_tracer_per_length_at_a_glossy_plate() {
+    let case = Case {
+        file: repo_path("tests/data/glossy-plate.xml"),
+        defines: vec![],
+        spp_bdpt: 16,
+        spp_pt: 64,
+        impossible: never,
+        heavy_inner: false,
+        wide_glossy: true,
     };
     check_all(&[case]);
 }
