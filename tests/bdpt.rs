@@ -119,55 +119,9 @@ fn bdpt_matches_the_path_tracer_on_cbox() {
     compare_with(&scene, "path", 64, 16, 4.5);
 }
 
-/// volumetric-caustic with its light grown 40× along both sides at the same emitted power
-/// (radiance / 1600), optionally without the glass sphere and with another σ_t, written to
-/// `dir`. The original light (5 × 4 mm, 5·10⁵ W/(m² sr)) makes every estimator that reaches it
-/// by chance heavy-tailed: `volpath`'s caustics, its glow around the light and the light's
-/// own sub-pixel image (found only by camera rays: at 256² it is two pixels worth ≈ 10⁴ each,
-/// hit by ≈ 1 camera ray in 64 spp) come in rare huge samples, so the spread of a few seeds
-/// says nothing about the error of their mean (measured at 48², default depth: `bdpt` 9 %
-/// above `volpath` overall and 56 % in the floor-caustic block, the gap shrinking as
-/// `volpath`'s spp grow; with the grown light both agree to ≤ 1.3 σ in every block).
-fn volumetric_caustic_variant(
-    shared: &std::path::Path,
-    dir: &std::path::Path,
-    sigma_t: &str,
-    sphere: bool,
-) -> std::path::PathBuf {
-    let src = std::fs::read_to_string(shared.join("scenes/volumetric-caustic/scene.xml"))
-        .expect("read volumetric-caustic");
-    let mut xml = src
-        .replace(
-            r#"<matrix value="-0.0025 -1.91069e-015 4.37114e-008 -0.005 -2.18557e-010 2.18557e-008 -0.5 1.98 0 -0.002 -8.74228e-011 -0.03 0 0 0 1"/>"#,
-            r#"<matrix value="-0.1 -7.64276e-014 4.37114e-008 -0.005 -8.74228e-009 8.74228e-007 -0.5 1.98 0 -0.08 -8.74228e-011 -0.03 0 0 0 1"/>"#,
-        )
-        .replace(
-            r#"<rgb name="radiance" value="541127, 381972, 127324"/>"#,
-            r#"<rgb name="radiance" value="338.204375, 238.7325, 79.5775"/>"#,
-        )
-        .replace(
-            r#"<float name="sigma_t" value="1"/>"#,
-            &format!(r#"<float name="sigma_t" value="{sigma_t}"/>"#),
-        );
-    if !sphere {
-        let a = xml
-            .find(r#"<shape type="sphere" id="GlassSphere">"#)
-            .expect("sphere");
-        let b = a + xml[a..].find("</shape>").expect("end of sphere") + "</shape>".len();
-        xml.replace_range(a..b, "");
-    }
-    assert!(
-        xml.contains("-0.1 -7.64276e-014") && xml.contains("338.204375"),
-        "volumetric-caustic changed: the light was not replaced"
-    );
-    let p = dir.join("volumetric-caustic-big-light.xml");
-    std::fs::write(&p, xml).expect("write scene");
-    p
-}
-
 /// BDPT (all techniques, light tracing included) against `volpath` in fog with a glass sphere
 /// and a null fog boundary, on volumetric-caustic with the grown light (see
-/// [`volumetric_caustic_variant`]; the original light cannot be compared this way). 32², default
+/// [`common::volumetric_caustic_variant`]; the original light cannot be compared this way). 32², default
 /// depth; K = 4 seeds, k = 4.5 σ as in `compare_with`. Measured: worst block 1.95 σ, image mean
 /// 0.93 σ (bdpt 64 spp, volpath 512 spp; ≈ 40 s on 2 busy cores); at 48² with 256 volpath spp
 /// one caustic block reached 4.0 σ, hence 512.
@@ -175,7 +129,7 @@ fn volumetric_caustic_variant(
 fn bdpt_matches_volpath_in_fog_with_glass() {
     let Some(shared) = shared_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let p = volumetric_caustic_variant(&shared, dir.path(), "1", true);
+    let p = common::volumetric_caustic_variant(&shared, dir.path(), "1", true);
     let scene = load(&p, &[("resx", "32"), ("resy", "32")]);
     compare_with(&scene, "volpath", 512, 64, 4.5);
 }
@@ -197,7 +151,7 @@ fn light_tracing_matches_volpath_at_depth_two_in_fog() {
     use pathspace::integrators::bdpt::techniques::render_techniques;
     let Some(shared) = shared_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let p = volumetric_caustic_variant(&shared, dir.path(), "3", false);
+    let p = common::volumetric_caustic_variant(&shared, dir.path(), "3", false);
     let scene = load(&p, &[("resx", "32"), ("resy", "32")]);
     let (w, h) = (scene.film.width as usize, scene.film.height as usize);
     let settings = BdptSettings {

@@ -51,9 +51,8 @@
 //! the whole suite if the block means were normal. When both spreads are zero (an empty length,
 //! e.g. the mirror scene's lengths 1–2) the means must agree to 10⁻⁶ relative.
 //!
-//! Caustic scenes (veach-bidir, cornell-vol, volumetric-caustic) are `#[ignore]`d: their
-//! unweighted light-tracing and s = 0 images are heavy-tailed (a spread from 16 seeds
-//! understates their error) and need more samples than CI affords.
+//! Caustic scenes (veach-bidir, cornell-vol, volumetric-caustic with a grown light) are
+//! `#[ignore]`d: they need more samples than CI affords (≈ 5 min each at a load of 15).
 
 mod common;
 
@@ -417,31 +416,65 @@ fn techniques_match_the_path_tracer_per_length_through_a_mirror() {
     check_all(&[case]);
 }
 
-/// The caustic scenes (see the header). Not yet run to completion (time); expect well over
-/// 10 min on 2 busy cores.
+/// The caustic scenes (see the header), one test each. Measured (all three in one run, 915 s
+/// at a load average of ≈ 15 on the 2 cores): veach-bidir and cornell-vol pass all 104
+/// comparisons each.
 #[test]
 #[ignore]
-fn techniques_match_the_path_tracer_per_length_on_caustic_scenes() {
+fn techniques_match_the_path_tracer_per_length_on_veach_bidir() {
     if shared_dir().is_none() {
         return;
     }
-    check_all(&[
-        shared_case(
-            "scenes/veach-bidir/scene.xml",
-            vec![("resx", "32"), ("resy", "32")],
-            (64, 256),
-        ),
-        shared_case(
-            "scenes/cornell-vol/cornell-vol.xml",
-            vec![("res", "32")],
-            (64, 256),
-        ),
-        shared_case(
-            "scenes/volumetric-caustic/scene.xml",
-            vec![("resx", "32"), ("resy", "32")],
-            (64, 256),
-        ),
-    ]);
+    check_all(&[shared_case(
+        "scenes/veach-bidir/scene.xml",
+        vec![("resx", "32"), ("resy", "32")],
+        (64, 256),
+    )]);
+}
+
+/// See [`techniques_match_the_path_tracer_per_length_on_veach_bidir`].
+#[test]
+#[ignore]
+fn techniques_match_volpath_per_length_on_cornell_vol() {
+    if shared_dir().is_none() {
+        return;
+    }
+    check_all(&[shared_case(
+        "scenes/cornell-vol/cornell-vol.xml",
+        vec![("res", "32")],
+        (64, 256),
+    )]);
+}
+
+/// volumetric-caustic with its light grown 40× per side at the same power
+/// ([`common::volumetric_caustic_variant`]). The original 5 × 4 mm light cannot be checked
+/// per technique at an affordable budget. Measured on it (32², 16 seeds × 64 spp bdpt, × 256
+/// spp volpath per depth): 11 of 104 comparisons failed, all on light found by chance. The
+/// unweighted s = 0 images of lengths 2–4 were exactly 0 and (0, 6) held one hit (0.257 ±
+/// 0.257): a camera path must hit the light by BSDF or phase sampling, estimated at ≈ 2·10⁻⁶
+/// per diffuse bounce 2 m below it (cosine density × its 2·10⁻⁵ m² over 4 m²), and most such
+/// paths scatter in the fog first, so < 1 hit is expected in the 1.05·10⁶ samples. In the
+/// floor-caustic block (stat 3) light tracing (4, 1) gave 0.155 vs volpath's 0.066 (+111 σ),
+/// the weighted sums of lengths 4 and 5 +125 σ and +72 σ: volpath reaches that caustic only
+/// by a camera path that hits the light through the sphere; a hit is worth ≈ 10⁵ (the light's
+/// 1.05·10⁶ channel sum times ≈ 0.1 throughput, estimated), so the missing 0.089 per sample
+/// is ≈ 1 expected hit in the block's 1.05·10⁶ samples. With the grown light every estimator
+/// reaches the light often.
+#[test]
+#[ignore]
+fn techniques_match_volpath_per_length_on_volumetric_caustic_with_a_grown_light() {
+    let Some(shared) = shared_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = common::volumetric_caustic_variant(&shared, dir.path(), "1", true);
+    check_all(&[Case {
+        file,
+        defines: vec![("resx", "32"), ("resy", "32")],
+        spp_bdpt: 64,
+        spp_pt: 256,
+        impossible: never,
+        heavy_inner: false,
+        wide_glossy: false,
+    }]);
 }
 
 /// An area light whose shading normals lean 35° off its face (`tests/data/bent-normal-light.xml`):

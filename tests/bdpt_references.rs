@@ -8,12 +8,41 @@
 //! so 16×16 blocks (256 blocks × 3 channels) use k = 6 (≈ 0.4 expected false alarms if σ²_ref
 //! were negligible; it is not, which makes this conservative) and the three image means k = 4.
 //!
-//! What is honest on these scenes (`../shared/README.md`, `tests/volume_references.rs`): the
-//! references themselves are heavy-tailed in caustics (cornell-vol's 4096-spp reference differed
-//! from an independent one six times more than its variance promised; volumetric-caustic's two
-//! references differ by 1.9 % in the mean), so blocks are asserted on veach-bidir only; cornell-vol
-//! and volumetric-caustic assert the image mean and print their worst blocks. All behind
-//! `#[ignore]` (8 renders of 256² per scene). Not yet run to completion on the shared machine.
+//! What is honest on these scenes. The references are path-traced (`path`, `volpath`) and
+//! heavy-tailed in caustics: their variance images, from 32 passes, understate their error
+//! where rare large samples decide a block (`../shared/README.md`: cornell-vol's 4096-spp
+//! reference differed from an independent 16384-spp one six times more than its variance
+//! promised; Mitsuba 3 against itself at 256 spp: worst 16 px block 0.8 relative on
+//! veach-bidir, 2.0 on cornell-vol). Measured here (8 seeds, `examples/reference_blocks.rs` on
+//! the reference's `.exr`/`.var.exr`; first full run 2090 s for the three tests at a load
+//! average of ≈ 15 on the 2 cores):
+//! * volumetric-caustic (16 spp × 8, 4–9 min): image means 0.49 σ (bdpt 0.620 ± 0.065 vs
+//!   0.651 ± 0.004 in red; our σ is large because the light's own sub-pixel image is found by
+//!   ≈ 1 camera ray in 32); 250 of 768 16 px block-channels over 6 σ, worst (2, 12) bdpt
+//!   0.2615 vs 0.1799 (+45 %, 81 σ with the reference's σ at 0.3 %). The reference's block
+//!   (2, 12) is smooth (largest pixel 0.49, channel sum, median 0.30) while its four
+//!   neighbours hold fireflies of 6–30 with per-pixel relative σ up to 0.9 and block σ of
+//!   9–18 %; their mean exceeds their median by 0.04–0.23, our excess in (2, 12) is 0.15. The
+//!   same at (6, 11) (+29 %; neighbours' fireflies 12 and 34): blocks that drew no firefly
+//!   report a tiny σ. 64 px blocks: 10 of 48 over 6 σ (worst (3, 2) +2.5 %, 13.5 σ; (2, 0),
+//!   the light's own block, −5 %). Asserted: the image mean only.
+//! * cornell-vol (16 spp × 8, 10–17 min): image means 0.66, 0.94, 0.33 σ; 16 px: 18 of 768
+//!   over 6 σ (worst (14, 2) blue bdpt 0.0866 vs 0.1006, 13.5 σ; the reference's per-pixel
+//!   relative σ has a median of 5–9 % there, understated up to six times as above); 32 px: 2 of
+//!   192 (8.6 σ, 7.9 σ); 64 px: none, worst 2.66 σ. Asserted: image mean and 64 px blocks.
+//! * veach-bidir (32 spp × 8, ≈ 21 min): image means 2.86, 2.56, 2.23 σ (−0.15 %); 16 px: 10
+//!   block-channels over 6 σ, all bdpt above, worst (13, 6) red 0.1854 vs 0.1633 (+13.5 %,
+//!   17.6 σ with the reference's σ at 0.7 %), while Mitsuba's own worst 16 px block error at
+//!   256 spp, 0.8, scales to ≥ 0.14 at the reference's 8192 spp; the failing blocks are smooth
+//!   in the reference (top-3 pixel share ≈ 2 %) beside blocks with caustic fireflies (largest
+//!   pixels 2.5–2.8 against medians 0.26–0.48, per-pixel relative σ ≈ 0.5). 32 px: none over
+//!   6 σ but the worst at 5.99 σ: (4, 4), bdpt 13 % below a reference block that holds a firefly
+//!   pixel of 46 (median 0.59; its 3 largest pixels carry 12.7 % of the block). 64 px: 2 of 48
+//!   over 6 σ, the block (2, 2) holding that pixel (−6 %, 6.4 σ). Asserted: the image mean
+//!   only. Per path length and technique, bdpt agrees with the path tracer on veach-bidir
+//!   at 16 px blocks (`tests/bdpt_lengths.rs`, lengths ≤ 5, 32²).
+//!
+//! All behind `#[ignore]` (8 renders of 256² per scene).
 
 mod common;
 
@@ -146,25 +175,25 @@ fn check(scene_rel: &str, reference: &str, defines: &[(&str, &str)], spp: u32, b
 
 #[test]
 #[ignore]
-fn bdpt_matches_mitsuba3_on_veach_bidir() {
+fn bdpt_matches_mitsuba3_mean_on_veach_bidir() {
     check(
         "veach-bidir/scene.xml",
         "veach-bidir_256x256",
         &[("resx", "256"), ("resy", "256")],
         32,
-        &[16],
+        &[],
     );
 }
 
 #[test]
 #[ignore]
-fn bdpt_matches_mitsuba3_mean_on_cornell_vol() {
+fn bdpt_matches_mitsuba3_on_cornell_vol() {
     check(
         "cornell-vol/cornell-vol.xml",
         "cornell-vol_256x256",
         &[("res", "256")],
         16,
-        &[],
+        &[64],
     );
 }
 

@@ -102,3 +102,49 @@ pub fn block_stats(w: u32, h: u32, img: &[Vec3], var: &[Vec3], b: u32) -> Vec<(V
 pub fn mean(img: &[Vec3]) -> Vec3 {
     img.iter().copied().sum::<Vec3>() / img.len() as f32
 }
+
+/// volumetric-caustic with its light grown 40× along both sides at the same emitted power
+/// (radiance / 1600), optionally without the glass sphere and with another σ_t, written to
+/// `dir`. The original light (5 × 4 mm, 5·10⁵ W/(m² sr)) makes every estimator that reaches it
+/// by chance heavy-tailed: `volpath`'s caustics, its glow around the light and the light's
+/// own sub-pixel image (found only by camera rays: at 256² it is two pixels worth ≈ 10⁴ each,
+/// hit by ≈ 1 camera ray in 64 spp) come in rare huge samples, so the spread of a few seeds
+/// says nothing about the error of their mean (measured at 48², default depth: `bdpt` 9 %
+/// above `volpath` overall and 56 % in the floor-caustic block, the gap shrinking as
+/// `volpath`'s spp grow; with the grown light both agree to ≤ 1.3 σ in every block).
+pub fn volumetric_caustic_variant(
+    shared: &std::path::Path,
+    dir: &std::path::Path,
+    sigma_t: &str,
+    sphere: bool,
+) -> std::path::PathBuf {
+    let src = std::fs::read_to_string(shared.join("scenes/volumetric-caustic/scene.xml"))
+        .expect("read volumetric-caustic");
+    let mut xml = src
+        .replace(
+            r#"<matrix value="-0.0025 -1.91069e-015 4.37114e-008 -0.005 -2.18557e-010 2.18557e-008 -0.5 1.98 0 -0.002 -8.74228e-011 -0.03 0 0 0 1"/>"#,
+            r#"<matrix value="-0.1 -7.64276e-014 4.37114e-008 -0.005 -8.74228e-009 8.74228e-007 -0.5 1.98 0 -0.08 -8.74228e-011 -0.03 0 0 0 1"/>"#,
+        )
+        .replace(
+            r#"<rgb name="radiance" value="541127, 381972, 127324"/>"#,
+            r#"<rgb name="radiance" value="338.204375, 238.7325, 79.5775"/>"#,
+        )
+        .replace(
+            r#"<float name="sigma_t" value="1"/>"#,
+            &format!(r#"<float name="sigma_t" value="{sigma_t}"/>"#),
+        );
+    if !sphere {
+        let a = xml
+            .find(r#"<shape type="sphere" id="GlassSphere">"#)
+            .expect("sphere");
+        let b = a + xml[a..].find("</shape>").expect("end of sphere") + "</shape>".len();
+        xml.replace_range(a..b, "");
+    }
+    assert!(
+        xml.contains("-0.1 -7.64276e-014") && xml.contains("338.204375"),
+        "volumetric-caustic changed: the light was not replaced"
+    );
+    let p = dir.join("volumetric-caustic-big-light.xml");
+    std::fs::write(&p, xml).expect("write scene");
+    p
+}
