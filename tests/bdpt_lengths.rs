@@ -459,7 +459,7 @@ fn techniques_match_volpath_per_length_on_cornell_vol() {
 /// by a camera path that hits the light through the sphere; a hit is worth ≈ 10⁵ (the light's
 /// 1.05·10⁶ channel sum times ≈ 0.1 throughput, estimated), so the missing 0.089 per sample
 /// is ≈ 1 expected hit in the block's 1.05·10⁶ samples. With the grown light every estimator
-/// reaches the light often.
+/// reaches the light often: all 104 comparisons pass (265 s at a load average of ≈ 12).
 #[test]
 #[ignore]
 fn techniques_match_volpath_per_length_on_volumetric_caustic_with_a_grown_light() {

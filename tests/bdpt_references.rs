@@ -55,6 +55,20 @@ const SEEDS: u64 = 8;
 const K_BLOCK: f32 = 6.0;
 const K_MEAN: f32 = 4.0;
 
+/// One block-channel's comparison: |bdpt − Mitsuba| / σ and its parts.
+struct BlockZ {
+    z: f32,
+    /// Block size (pixels) and block coordinates.
+    b: u32,
+    bx: usize,
+    by: usize,
+    c: usize,
+    ours: f32,
+    s_ours: f32,
+    theirs: f32,
+    s_ref: f32,
+}
+
 /// Block sizes whose statistics are computed and printed (the worst blocks of each).
 const SIZES: [u32; 3] = [16, 32, 64];
 
@@ -107,8 +121,7 @@ fn check(scene_rel: &str, reference: &str, defines: &[(&str, &str)], spp: u32, b
     }
     let k = SEEDS as f32;
     let mut failures = Vec::new();
-    // (z, block size, bx, by, channel, ours, σ_ours, theirs, σ_ref)
-    let mut zs: Vec<(f32, u32, usize, usize, usize, f32, f32, f32, f32)> = Vec::new();
+    let mut zs: Vec<BlockZ> = Vec::new();
     for (i, (rm, rv)) in theirs.iter().enumerate() {
         let m = runs.iter().map(|r| r[i]).sum::<Vec3>() / k;
         let spread2 = runs.iter().map(|r| (r[i] - m) * (r[i] - m)).sum::<Vec3>() / (k - 1.0);
@@ -138,7 +151,17 @@ fn check(scene_rel: &str, reference: &str, defines: &[(&str, &str)], spp: u32, b
                 }
                 continue;
             }
-            zs.push((z, b, bx, by, c, m[c], s_ours, rm[c], s_ref));
+            zs.push(BlockZ {
+                z,
+                b,
+                bx,
+                by,
+                c,
+                ours: m[c],
+                s_ours,
+                theirs: rm[c],
+                s_ref,
+            });
             if blocks.contains(&b) && z > K_BLOCK {
                 failures.push(format!(
                     "{scene_rel}: {b} px block ({bx}, {by}) channel {c}: bdpt {} ± {s_ours:.2e} vs Mitsuba {} ± {s_ref:.2e} ({z:.2} σ)",
@@ -147,26 +170,26 @@ fn check(scene_rel: &str, reference: &str, defines: &[(&str, &str)], spp: u32, b
             }
         }
     }
-    zs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    zs.sort_by(|a, b| b.z.total_cmp(&a.z));
     for b in SIZES {
-        let over = zs.iter().filter(|z| z.1 == b && z.0 > K_BLOCK).count();
+        let over = zs.iter().filter(|z| z.b == b && z.z > K_BLOCK).count();
         println!(
             "{scene_rel}: {b} px blocks over {K_BLOCK} σ: {over} of {} (asserted: {})",
-            zs.iter().filter(|z| z.1 == b).count(),
+            zs.iter().filter(|z| z.b == b).count(),
             blocks.contains(&b)
         );
-        for z in zs.iter().filter(|z| z.1 == b).take(6) {
+        for z in zs.iter().filter(|z| z.b == b).take(6) {
             println!(
                 "    {b} px block ({}, {}) channel {}: bdpt {:.5} ± {:.2e} vs Mitsuba {:.5} ± {:.2e} ({:.2} σ; Mitsuba's σ {:.1} % of its mean)",
-                z.2,
-                z.3,
-                z.4,
-                z.5,
-                z.6,
-                z.7,
-                z.8,
-                z.0,
-                100.0 * z.8 / z.7.abs().max(1e-30)
+                z.bx,
+                z.by,
+                z.c,
+                z.ours,
+                z.s_ours,
+                z.theirs,
+                z.s_ref,
+                z.z,
+                100.0 * z.s_ref / z.theirs.abs().max(1e-30)
             );
         }
     }
