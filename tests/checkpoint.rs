@@ -275,7 +275,10 @@ fn shards_merge_to_through(integrator: &str) {
 fn shards_merge_to_through_in(scene: &Path, integrator: &str) {
     let dir = tempfile::tempdir().unwrap();
     let through = dir.path().join("through.exr");
-    ok(&render_scene(scene, &through, integrator, 32, &[], &[]));
+    // MLT: the batch-means variance too (the group sums travel in the partial films).
+    let mlt = ["pssmlt", "mmlt", "mlt"].contains(&integrator);
+    let var: &[&str] = if mlt { &["--variance"] } else { &[] };
+    ok(&render_scene(scene, &through, integrator, 32, var, &[]));
     let parts = dir.path().join("parts");
     std::fs::create_dir(&parts).unwrap();
     let children: Vec<_> = (0..4)
@@ -302,12 +305,23 @@ fn shards_merge_to_through_in(scene: &Path, integrator: &str) {
         // Any argument order: the merge orders shards by index.
         m.arg(parts.join(format!("shard-{i}.exr")));
     }
-    ok(&m.arg("-o").arg(&merged).output().unwrap());
+    ok(&m.args(var).arg("-o").arg(&merged).output().unwrap());
     assert_eq!(
         bytes(&merged),
         bytes(&through),
         "{integrator}: merged ≠ through"
     );
+    if mlt {
+        let (mv, tv) = (
+            merged.with_extension("var.exr"),
+            through.with_extension("var.exr"),
+        );
+        assert_eq!(
+            bytes(&mv),
+            bytes(&tv),
+            "{integrator}: merged variance ≠ through"
+        );
+    }
     // A single shard's own image is not the whole render.
     assert_ne!(bytes(&parts.join("shard-0.exr")), bytes(&through));
 }
@@ -742,6 +756,20 @@ mod driver {
             bits(&resumed.film) == bits(&through.film),
             "{name}: resumed ≠ through"
         );
+        // The batch-means variance continues from the saved group sums.
+        let var_bits = |f: &Film| -> Vec<u64> {
+            f.var_of_mean
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        assert!(!through.film.var_of_mean.is_empty(), "{name}: no variance");
+        assert!(
+            var_bits(&resumed.film) == var_bits(&through.film),
+            "{name}: resumed variance ≠ through"
+        );
+        assert_eq!(resumed.stats.variance_groups, through.stats.variance_groups);
         assert_eq!(resumed.stats.mutations, through.stats.mutations);
         assert_eq!(resumed.stats.rays, through.stats.rays);
         assert_eq!(resumed.stats.acceptance, through.stats.acceptance);

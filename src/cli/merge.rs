@@ -13,6 +13,7 @@ use clap::Args;
 use pathspace::checkpoint::{beside, read, EstimatorState, FileKind, StateFile};
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
+use pathspace::integrators::markov::variance::GroupSums;
 use pathspace::integrators::markov::{mlt_image_film, MltSnapshot};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -28,7 +29,8 @@ pub struct MergeArgs {
     /// Exposure of the PNG preview, in stops.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
-    /// Also write the variance of each pixel's mean as <output>.var.exr (pixel integrators).
+    /// Also write the variance of each pixel's mean as <output>.var.exr (MLT: batch means over
+    /// groups of chains).
     #[arg(long)]
     pub variance: bool,
     #[arg(short, long)]
@@ -117,6 +119,8 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
     let (w, h) = (first.film.width, first.film.height);
     let mut film = Film::new(w, h);
     let mut mlt: Option<(f64, u64)> = None;
+    // The batch-means groups' sums (None once a shard lacks them: then no variance).
+    let mut groups: Option<Option<GroupSums>> = None;
     for (path, f) in shards {
         if f.film.width != w || f.film.height != h {
             return Err(format!("{}: film size differs", path.display()));
@@ -135,6 +139,16 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
                     ));
                 }
                 *m += snap.mutations_done();
+                let pixels = w as usize * h as usize;
+                let mine = snap
+                    .groups
+                    .fits(snap.n_chains, pixels)
+                    .then_some(snap.groups);
+                groups = Some(match (groups.take(), mine) {
+                    (None, g) => g,
+                    (Some(Some(mut a)), Some(b)) => a.merge(&b).ok().map(|()| a),
+                    (Some(_), _) => None,
+                });
             }
         }
         for i in 0..film.sum.len() {
@@ -157,7 +171,8 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
     }
     if let Some((b, m)) = mlt {
         let crop = first.header.crop;
-        film = mlt_image_film(&film.splat, w, h, crop, b, m);
+        let groups = groups.flatten().unwrap_or_default();
+        film = mlt_image_film(&film.splat, w, h, crop, b, m, &groups);
     }
     Ok(film)
 }

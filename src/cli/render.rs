@@ -590,6 +590,16 @@ pub fn render_job(
                     m.acceptance_small,
                     m.non_finite_proposals
                 );
+                if m.b_tails.heavy {
+                    eprintln!(
+                        "warning: heavy-tailed bootstrap: its 10 largest samples carry {:.0} % of b (the largest {:.0} %; {:.0} effective samples of {}), so b's standard error {:.2e} is likely too small; raise luminance_samples",
+                        100.0 * m.b_tails.top_share,
+                        100.0 * m.b_tails.largest_share,
+                        m.b_tails.effective_samples,
+                        m.bootstrap_samples,
+                        m.b_std_error
+                    );
+                }
                 for sw in &m.mutation_switches {
                     eprintln!(
                         "  {}: {} ({})",

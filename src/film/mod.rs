@@ -26,6 +26,10 @@ pub struct Film {
     /// Per pixel: Σ of light-tracing splats, each already weighted by the pixel's filter
     /// density at the splat's position (empty until the first splat). See [`Film::image`].
     pub splat: Vec<[f64; 3]>,
+    /// Per pixel: an explicit variance of the pixel's mean, for estimators without per-pixel
+    /// samples (MLT: batch means over groups of chains,
+    /// `integrators::markov::variance`). Empty: [`Film::variance_of_mean`] uses `sum_sq`.
+    pub var_of_mean: Vec<[f64; 3]>,
 }
 
 impl Film {
@@ -38,6 +42,7 @@ impl Film {
             sum_sq: vec![[0.0; 3]; n],
             count: vec![0; n],
             splat: Vec::new(),
+            var_of_mean: Vec::new(),
         }
     }
 
@@ -156,8 +161,16 @@ impl Film {
             .collect()
     }
 
-    /// Variance of each pixel's mean (sample variance / n), row-major RGB.
+    /// Variance of each pixel's mean (sample variance / n, or the explicit `var_of_mean`
+    /// when set), row-major RGB.
     pub fn variance_of_mean(&self) -> Vec<Rgb> {
+        if !self.var_of_mean.is_empty() {
+            return self
+                .var_of_mean
+                .iter()
+                .map(|v| Rgb::new(v[0] as f32, v[1] as f32, v[2] as f32))
+                .collect();
+        }
         self.sum
             .iter()
             .zip(&self.sum_sq)

@@ -31,6 +31,14 @@ pub trait MltTarget: Sync {
         counters: &mut PathCounters,
         out: &mut Vec<Splat>,
     );
+    /// The path length (segments) that dominated the last [`MltTarget::eval`]'s contribution,
+    /// read from `scratch` right after it: `Some(0)` if it contributed nothing, `None` if the
+    /// target does not know (the default). `pssmlt` over BDPT reports the length whose
+    /// MIS-weighted techniques carry the largest luminance.
+    fn proposal_length(&self, scratch: &Self::Scratch) -> Option<u32> {
+        let _ = scratch;
+        None
+    }
 }
 
 /// Receives weighted splats.
@@ -94,6 +102,36 @@ impl ChainStats {
             self.small_accepted + self.large_accepted,
             self.small_proposed + self.large_proposed,
         )
+    }
+}
+
+/// Proposals and acceptances of the proposals of one path length (see
+/// [`MltTarget::proposal_length`]), by kind of step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LengthCounts {
+    pub small_proposed: u64,
+    pub small_accepted: u64,
+    pub large_proposed: u64,
+    pub large_accepted: u64,
+}
+
+impl LengthCounts {
+    pub fn merge(&mut self, o: &LengthCounts) {
+        self.small_proposed += o.small_proposed;
+        self.small_accepted += o.small_accepted;
+        self.large_proposed += o.large_proposed;
+        self.large_accepted += o.large_accepted;
+    }
+
+    /// Counts one proposal (`large` or small step), accepted or not.
+    pub fn count(&mut self, large: bool, accepted: bool) {
+        let (p, a) = if large {
+            (&mut self.large_proposed, &mut self.large_accepted)
+        } else {
+            (&mut self.small_proposed, &mut self.small_accepted)
+        };
+        *p += 1;
+        *a += u64::from(accepted);
     }
 }
 

@@ -18,7 +18,8 @@ use crate::film::Film;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use super::bootstrap::ClassEstimate;
+use super::bootstrap::{ClassEstimate, Tails};
+use super::variance::GroupSums;
 use super::{MltError, MltStats};
 
 /// The driver's state at a round boundary, for checkpoints and shards: the bootstrap's
@@ -30,6 +31,9 @@ pub struct MltSnapshot {
     pub b: f64,
     pub b_std_error: f64,
     pub per_class: Vec<ClassEstimate>,
+    /// How concentrated the bootstrap's contributions were (missing in older files).
+    #[serde(default)]
+    pub tails: Tails,
     pub bootstrap_samples: u64,
     pub bootstrap_non_finite: u64,
     pub bootstrap_seconds: f64,
@@ -55,6 +59,11 @@ pub struct MltSnapshot {
     /// The quarantined proposals kept so far.
     #[serde(default)]
     pub invalid_records: Vec<super::quarantine::MltInvalidRecord>,
+    /// The batch-means groups' splat sums ([`super::variance`]; empty in
+    /// [`MltCheckpoint::state`] and in older files, whose resumed renders then have no
+    /// variance estimate).
+    #[serde(default)]
+    pub groups: GroupSums,
 }
 
 impl MltSnapshot {
@@ -68,6 +77,7 @@ impl MltSnapshot {
 pub struct MltCheckpoint<'s> {
     pub(super) state: &'s MltSnapshot,
     pub(super) chains: &'s (dyn Fn() -> Result<Vec<serde_json::Value>, MltError> + 's),
+    pub(super) groups: &'s GroupSums,
 }
 
 impl MltCheckpoint<'_> {
@@ -76,10 +86,11 @@ impl MltCheckpoint<'_> {
         self.state
     }
 
-    /// The full state, chains included.
+    /// The full state, chains and variance groups included.
     pub fn snapshot(&self) -> Result<MltSnapshot, MltError> {
         let mut s = self.state.clone();
         s.chains = (self.chains)()?;
+        s.groups = self.groups.clone();
         Ok(s)
     }
 }
@@ -140,7 +151,8 @@ pub struct MltRun {
 }
 
 /// The image film of MLT splat sums `acc` (full film, `w` × `h`): pixel j = b / M · acc_j
-/// over the crop window, one "sample" of weight 1 per pixel (MLT has no per-pixel variance).
+/// over the crop window, one "sample" of weight 1 per pixel; the variance of the mean comes
+/// from the batch-means groups `groups` when they can give one ([`super::variance`]).
 pub fn mlt_image_film(
     acc: &[[f64; 3]],
     w: u32,
@@ -148,8 +160,12 @@ pub fn mlt_image_film(
     (cx, cy, cw, ch): (u32, u32, u32, u32),
     b: f64,
     mutations: u64,
+    groups: &GroupSums,
 ) -> Film {
     let mut film = Film::new(w, h);
+    if let Some(v) = groups.variance_of_mean(w, (cx, cy, cw, ch), b) {
+        film.var_of_mean = v;
+    }
     let scale = if mutations > 0 {
         b / mutations as f64
     } else {
@@ -216,13 +232,14 @@ mod tests {
     #[test]
     fn image_film_scales_the_crop_window() {
         let acc = vec![[2.0, 4.0, 6.0]; 12];
-        let film = mlt_image_film(&acc, 4, 3, (1, 1, 2, 1), 3.0, 6);
+        let none = GroupSums::default();
+        let film = mlt_image_film(&acc, 4, 3, (1, 1, 2, 1), 3.0, 6, &none);
         for (i, v) in film.sum.iter().enumerate() {
             let inside = i == 5 || i == 6;
             assert_eq!(*v, if inside { [1.0, 2.0, 3.0] } else { [0.0; 3] }, "{i}");
             assert_eq!(film.count[i], u32::from(inside));
         }
-        let zero = mlt_image_film(&acc, 4, 3, (0, 0, 4, 3), 3.0, 0);
+        let zero = mlt_image_film(&acc, 4, 3, (0, 0, 4, 3), 3.0, 0, &none);
         assert!(zero.sum.iter().all(|v| *v == [0.0; 3]));
     }
 }

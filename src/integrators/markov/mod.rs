@@ -25,6 +25,9 @@
 //! or negative contribution is rejected and not splatted, counted, and the first few are
 //! recorded with what replays them (`pathspace replay`).
 //!
+//! Variance ([`variance`]): the chains' splats are also summed per batch-means group of
+//! consecutive chains, whose spread gives the image's per-pixel variance of the mean.
+//!
 //! Checkpoints, resume and shards ([`continuation`]) work for every family whose chains can
 //! be saved ([`ChainFamily::saver`]: `pssmlt`, `mmlt` and `mlt`); a family without a saver
 //! would have them refused with [`MltError::NotContinuable`].
@@ -34,6 +37,7 @@ pub mod chain;
 pub mod continuation;
 pub mod monitor;
 pub mod quarantine;
+pub mod variance;
 
 use crate::film::filter::Filter;
 use crate::film::Film;
@@ -46,7 +50,7 @@ use crate::render::{Budget, RenderOptions};
 use crate::samplers::derive_seed;
 use crate::samplers::primary_sample::{SmallStep, STREAMS};
 use crate::scene::Scene;
-use bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap, ClassEstimate};
+use bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap, ClassEstimate, Tails};
 use chain::{ratio, ChainStats, MltTarget, SplatSink};
 pub use continuation::{
     mlt_image_film, shard_chains, ChainSaver, MltCheckpoint, MltCheckpointFn, MltContinuation,
@@ -109,6 +113,43 @@ pub struct LengthStats {
     pub acceptance: f64,
 }
 
+/// Acceptance of the proposals of one path length (`pssmlt` over BDPT): a proposal's length
+/// is the path length whose MIS-weighted techniques carried most of its luminance
+/// ([`chain::MltTarget::proposal_length`]).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ProposalLengthStats {
+    /// Path length in segments.
+    pub length: u32,
+    pub proposals: u64,
+    pub accepted: u64,
+    pub acceptance: f64,
+    pub small_proposed: u64,
+    pub small_accepted: u64,
+    pub acceptance_small: f64,
+    pub large_proposed: u64,
+    pub large_accepted: u64,
+    pub acceptance_large: f64,
+}
+
+impl ProposalLengthStats {
+    fn of(length: u32, c: &chain::LengthCounts) -> Self {
+        let proposals = c.small_proposed + c.large_proposed;
+        let accepted = c.small_accepted + c.large_accepted;
+        ProposalLengthStats {
+            length,
+            proposals,
+            accepted,
+            acceptance: ratio(accepted, proposals),
+            small_proposed: c.small_proposed,
+            small_accepted: c.small_accepted,
+            acceptance_small: ratio(c.small_accepted, c.small_proposed),
+            large_proposed: c.large_proposed,
+            large_accepted: c.large_accepted,
+            acceptance_large: ratio(c.large_accepted, c.large_proposed),
+        }
+    }
+}
+
 /// Figures of an MLT render (the `mlt` part of `--stats`).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct MltStats {
@@ -117,6 +158,11 @@ pub struct MltStats {
     /// radiance × pixels) and its standard error.
     pub b: f64,
     pub b_std_error: f64,
+    /// How concentrated the bootstrap's contributions were: the share of b carried by its
+    /// largest sample and by its largest ten, the effective sample size, and `heavy` when the
+    /// ten largest carry ≥ 10 % of b (then `b_std_error` understates b's real error; see
+    /// [`bootstrap`]).
+    pub b_tails: Tails,
     /// b per path length (`mmlt`).
     pub b_per_length: Vec<ClassEstimate>,
     pub bootstrap_samples: u64,
@@ -131,6 +177,19 @@ pub struct MltStats {
     pub acceptance_large: f64,
     pub acceptance_small: f64,
     pub per_length: Vec<LengthStats>,
+    /// Batch-means groups the variance image was estimated from ([`variance`]; 0: no
+    /// estimate, e.g. a single chain or a resumed checkpoint of an older build).
+    pub variance_groups: u32,
+    /// Proposals and acceptances, small and large steps, summed over the chains.
+    pub steps: ChainStats,
+    /// `pssmlt` over BDPT: acceptance per proposal length (lengths that occurred, ascending;
+    /// empty for the other integrators). With `proposals_without_contribution` the proposals
+    /// and acceptances sum to `steps`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_proposal_length: Vec<ProposalLengthStats>,
+    /// Proposals of zero (or invalid) contribution, which have no length and are always
+    /// rejected (counted only where `per_proposal_length` is).
+    pub proposals_without_contribution: u64,
     /// Proposals rejected because their contribution was NaN, infinite or negative (for
     /// `mlt` also because T or the acceptance ratio was).
     pub non_finite_proposals: u64,
@@ -378,6 +437,27 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
     fn take_invalid(chain: &mut Self::Chain) -> Option<InvalidProposal> {
         chain.invalid.take()
     }
+    fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
+        let mut sum: Vec<chain::LengthCounts> = Vec::new();
+        for c in chains {
+            if sum.len() < c.lengths.len() {
+                sum.resize(c.lengths.len(), chain::LengthCounts::default());
+            }
+            for (a, b) in sum.iter_mut().zip(&c.lengths) {
+                a.merge(b);
+            }
+        }
+        if let Some(none) = sum.first() {
+            stats.proposals_without_contribution = none.small_proposed + none.large_proposed;
+        }
+        stats.per_proposal_length = sum
+            .iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, c)| c.small_proposed + c.large_proposed > 0)
+            .map(|(l, c)| ProposalLengthStats::of(l as u32, c))
+            .collect();
+    }
 }
 
 /// Renders `scene` with an MLT integrator. The film holds the final pixel values (one
@@ -517,9 +597,10 @@ pub fn run<F: ChainFamily>(
         (Some(r), Some(saver)) => Some((r, saver)),
         _ => None,
     };
-    let (mut snap, mut chains, mut monitors, mut acc, offset) = match resume {
+    let (mut snap, mut chains, mut monitors, mut acc, offset, mut groups) = match resume {
         Some(((mut snap, acc), saver)) => {
             let saved = std::mem::take(&mut snap.chains);
+            let groups = std::mem::take(&mut snap.groups);
             let saved_monitors = std::mem::take(&mut snap.monitors);
             let (lo, hi) = snap.chain_range;
             if hi < lo || hi > snap.n_chains || saved.len() as u64 != hi - lo {
@@ -558,7 +639,10 @@ pub fn run<F: ChainFamily>(
                 (lo..hi).map(|c| ChainMonitor::new(c, None)).collect()
             };
             let offset = snap.seconds;
-            (snap, chains, monitors, acc, offset)
+            let pixels = w as usize * h as usize;
+            // Without the groups (an older checkpoint) there is no variance estimate.
+            let groups = groups.fits(snap.n_chains, pixels).then_some(groups);
+            (snap, chains, monitors, acc, offset, groups)
         }
         None => {
             let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
@@ -607,6 +691,7 @@ pub fn run<F: ChainFamily>(
                 b: boot.b,
                 b_std_error: boot.std_error,
                 per_class: boot.per_class.clone(),
+                tails: boot.tails,
                 bootstrap_samples: boot_total,
                 bootstrap_non_finite: boot.non_finite,
                 bootstrap_seconds: boot_seconds,
@@ -621,13 +706,16 @@ pub fn run<F: ChainFamily>(
                 chains: Vec::new(),
                 monitors: Vec::new(),
                 invalid_records: Vec::new(),
+                groups: Default::default(),
             };
+            let pixels = w as usize * h as usize;
             (
                 snap,
                 chains,
                 monitors,
-                vec![[0.0f64; 3]; w as usize * h as usize],
+                vec![[0.0f64; 3]; pixels],
                 0.0,
+                Some(variance::GroupSums::new(n_chains, pixels)),
             )
         }
     };
@@ -693,6 +781,7 @@ pub fn run<F: ChainFamily>(
                 snap.shadow_rays,
                 monitors.clone(),
                 invalid_records.clone(),
+                groups.clone(),
             )),
             _ => None,
         };
@@ -747,7 +836,10 @@ pub fn run<F: ChainFamily>(
                     (pc, records)
                 })
                 .collect();
-            for (film, (pc, records)) in films.iter().zip(results) {
+            for (i, (film, (pc, records))) in films.iter().zip(results).enumerate() {
+                if let Some(g) = groups.as_mut() {
+                    g.add(first + i as u64, n_chains, &film.splat);
+                }
                 invalid_records.extend(records);
                 snap.rays += pc.rays;
                 snap.shadow_rays += pc.shadow_rays;
@@ -781,7 +873,7 @@ pub fn run<F: ChainFamily>(
             if let (
                 Some(f),
                 Some(saver),
-                Some((chains0, acc0, rays0, shadow0, monitors0, invalid0)),
+                Some((chains0, acc0, rays0, shadow0, monitors0, invalid0, groups0)),
             ) = (cont.on_checkpoint.as_mut(), saver, saved)
             {
                 let mut s = snap.clone();
@@ -792,11 +884,13 @@ pub fn run<F: ChainFamily>(
                 s.rays = rays0;
                 s.shadow_rays = shadow0;
                 let chains_json = || save_all(saver, &chains0);
+                let groups0 = groups0.unwrap_or_default();
                 f(
                     &acc0,
                     &MltCheckpoint {
                         state: &s,
                         chains: &chains_json,
+                        groups: &groups0,
                     },
                     true,
                 );
@@ -811,11 +905,13 @@ pub fn run<F: ChainFamily>(
             s.monitors = monitors.clone();
             s.invalid_records = invalid_records.clone();
             let chains_json = || save_all(saver, &chains);
+            let no_groups = variance::GroupSums::default();
             f(
                 &acc,
                 &MltCheckpoint {
                     state: &s,
                     chains: &chains_json,
+                    groups: groups.as_ref().unwrap_or(&no_groups),
                 },
                 false,
             );
@@ -824,8 +920,22 @@ pub fn run<F: ChainFamily>(
     let seconds = elapsed_now();
     snap.mutations = done;
     snap.seconds = seconds;
+    // Mutations per group, from the chains' own counts (resumed chains carry theirs).
+    let mut groups = groups.unwrap_or_default();
+    if !groups.splats.is_empty() {
+        groups.mutations = vec![0; groups.splats.len()];
+        for (i, c) in chains.iter().enumerate() {
+            groups.mutations[variance::group_of(lo + i as u64, n_chains)] +=
+                F::stats(c).mutations();
+        }
+    }
     // Pixel values: b / M times the splat sums.
-    let film = mlt_image_film(&acc, w, h, (cx, cy, cw, ch), snap.b, done);
+    let film = mlt_image_film(&acc, w, h, (cx, cy, cw, ch), snap.b, done, &groups);
+    let variance_groups = if film.var_of_mean.is_empty() {
+        0
+    } else {
+        groups.active() as u32
+    };
     let per_length = match settings.kind {
         MltKind::Mmlt => (0..target.classes())
             .map(|k| {
@@ -851,6 +961,7 @@ pub fn run<F: ChainFamily>(
         integrator: settings.name().to_string(),
         b: snap.b,
         b_std_error: snap.b_std_error,
+        b_tails: snap.tails,
         b_per_length: match settings.kind {
             MltKind::Mmlt => snap.per_class.clone(),
             MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
@@ -867,6 +978,10 @@ pub fn run<F: ChainFamily>(
         acceptance_large: ratio(total_stats.large_accepted, total_stats.large_proposed),
         acceptance_small: ratio(total_stats.small_accepted, total_stats.small_proposed),
         per_length,
+        variance_groups,
+        steps: total_stats,
+        per_proposal_length: Vec::new(),
+        proposals_without_contribution: 0,
         non_finite_proposals: total_stats.non_finite,
         invalid_proposals: invalid_records.clone(),
         stuck_rejections: threshold,
@@ -885,6 +1000,7 @@ pub fn run<F: ChainFamily>(
     // The final state carries the monitors and records (a shard's partial film).
     snap.monitors = monitors;
     snap.invalid_records = invalid_records;
+    snap.groups = groups;
     Ok(MltRun {
         film,
         stats,

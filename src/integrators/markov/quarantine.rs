@@ -199,6 +199,9 @@ impl<T: MltTarget> MltTarget for FaultyTarget<'_, T> {
             }
         }
     }
+    fn proposal_length(&self, scratch: &T::Scratch) -> Option<u32> {
+        self.inner.proposal_length(scratch)
+    }
 }
 
 /// What replaying a primary-sample record produced.

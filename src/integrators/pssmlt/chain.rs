@@ -13,7 +13,8 @@
 
 use crate::integrators::bdpt::tracer::Splat;
 pub use crate::integrators::markov::chain::{
-    evaluate, ratio, scalar_contribution, splat_expected, ChainStats, MltTarget, SplatSink,
+    evaluate, ratio, scalar_contribution, splat_expected, ChainStats, LengthCounts, MltTarget,
+    SplatSink,
 };
 use crate::integrators::markov::quarantine::{primary_sample_proposal, InvalidProposal};
 use crate::integrators::path::tracer::PathCounters;
@@ -34,6 +35,11 @@ pub struct Chain {
     f_current: f64,
     proposal: Vec<Splat>,
     pub stats: ChainStats,
+    /// Counts per proposal length, indexed by length in segments (index 0: proposals without
+    /// contribution), for targets that report lengths ([`MltTarget::proposal_length`]; empty
+    /// otherwise, and in checkpoints of older builds).
+    #[serde(default)]
+    pub lengths: Vec<LengthCounts>,
     /// The last proposal quarantined (invalid contribution), until the driver takes it.
     #[serde(skip)]
     pub invalid: Option<InvalidProposal>,
@@ -74,6 +80,7 @@ impl Chain {
             f_current,
             proposal: Vec::new(),
             stats: ChainStats::default(),
+            lengths: Vec::new(),
             invalid: None,
         }
     }
@@ -134,6 +141,10 @@ impl Chain {
                 0.0
             }
         };
+        let length =
+            target
+                .proposal_length(scratch)
+                .map(|l| if f_proposal > 0.0 { l as usize } else { 0 });
         let a = if self.f_current > 0.0 {
             (f_proposal / self.f_current).min(1.0)
         } else if f_proposal > 0.0 {
@@ -149,7 +160,14 @@ impl Chain {
             &self.current,
             self.f_current,
         );
-        if a > 0.0 && self.uniform() < a {
+        let accepted = a > 0.0 && self.uniform() < a;
+        if let Some(l) = length {
+            if self.lengths.len() <= l {
+                self.lengths.resize(l + 1, LengthCounts::default());
+            }
+            self.lengths[l].count(large, accepted);
+        }
+        if accepted {
             if large {
                 self.stats.large_accepted += 1;
             } else {

@@ -7,7 +7,10 @@
 //! exactly as [`crate::film::Film::splat_scale`] scales BDPT's splats.
 //!
 //! - [`BdptTarget`]: `pssmlt` over one full BDPT sample (all techniques, power heuristic;
-//!   Kelemen et al. 2002 with Veach's MIS).
+//!   Kelemen et al. 2002 with Veach's MIS). Its proposal length (statistics only,
+//!   [`MltTarget::proposal_length`]) is the path length s + t − 1 whose techniques' weighted
+//!   contributions, scaled as splatted, have the largest summed luminance (the smaller length
+//!   on a tie).
 //! - [`VolPathTarget`]: `pssmlt` with `bidirectional` = false, over one `volpath` sample.
 //! - [`MmltTarget`]: multiplexed MLT (Hachisuka, Kaplanyan and Dachsbacher 2014; pbrt-v3
 //!   `mlt.cpp`): chain class k is the path length k + 1 in segments; the connection stream's
@@ -20,11 +23,13 @@ use super::chain::MltTarget;
 use super::settings::MltSettings;
 use crate::geometry::Ray;
 use crate::integrators::bdpt::settings::BdptSettings;
-use crate::integrators::bdpt::tracer::{connect_bdpt, sample_bdpt, BdptOutput, BdptScratch, Splat};
+use crate::integrators::bdpt::tracer::{
+    connect_bdpt, sample_bdpt, BdptOutput, BdptScratch, Splat, TechniqueSample,
+};
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::volpath::settings::VolPathSettings;
 use crate::integrators::volpath::tracer::trace_volpath;
-use crate::math::Rgb;
+use crate::math::{luminance, Rgb};
 use crate::path::walk::{camera_subpath, light_subpath, WalkLimits};
 use crate::samplers::primary_sample::PrimarySample;
 use crate::samplers::Sampler;
@@ -74,6 +79,11 @@ fn ray_at(scene: &Scene, pos: Vec2, sampler: &mut impl Sampler) -> Ray {
 pub struct BdptTargetScratch {
     bdpt: BdptScratch,
     splats: Vec<Splat>,
+    techniques: Vec<TechniqueSample>,
+    /// Summed luminance per path length (index = segments), for the proposal length.
+    per_length: Vec<f64>,
+    /// The last evaluation's dominant path length (0: no contribution).
+    length: u32,
 }
 
 /// `pssmlt` over full BDPT samples.
@@ -112,6 +122,7 @@ impl MltTarget for BdptTarget<'_> {
         let pos = self.frame.position(cam.next_2d());
         let ray = ray_at(self.scene, pos, cam);
         scratch.splats.clear();
+        scratch.techniques.clear();
         let l = sample_bdpt(
             self.scene,
             &self.settings,
@@ -123,9 +134,29 @@ impl MltTarget for BdptTarget<'_> {
             &mut scratch.bdpt,
             &mut BdptOutput {
                 splats: &mut scratch.splats,
-                techniques: None,
+                techniques: Some(&mut scratch.techniques),
             },
         );
+        scratch.per_length.clear();
+        for r in &scratch.techniques {
+            let len = (r.s + r.t - 1) as usize;
+            if scratch.per_length.len() <= len {
+                scratch.per_length.resize(len + 1, 0.0);
+            }
+            let scale = if r.raster.is_some() {
+                self.frame.full_area
+            } else {
+                self.frame.area
+            };
+            scratch.per_length[len] += luminance(r.weighted) as f64 * scale as f64;
+        }
+        let mut best = (0u32, 0.0f64);
+        for (len, &v) in scratch.per_length.iter().enumerate() {
+            if v > best.1 {
+                best = (len as u32, v);
+            }
+        }
+        scratch.length = best.0;
         if l != Rgb::ZERO {
             out.push(Splat {
                 raster: pos,
@@ -140,6 +171,10 @@ impl MltTarget for BdptTarget<'_> {
                 });
             }
         }
+    }
+
+    fn proposal_length(&self, scratch: &Self::Scratch) -> Option<u32> {
+        Some(scratch.length)
     }
 }
 
