@@ -441,6 +441,30 @@ fn bootstrap_error_across_seeds() {
             top[top.len() / 2],
             top[top.len() - 1],
         );
+        // Independence check at a smaller n: 64 bootstraps of 5 000 samples.
+        let small: Vec<_> = (0..64u64)
+            .map(|seed| {
+                mlt(
+                    &scene,
+                    "pssmlt",
+                    &[("luminance_samples", "5000")],
+                    1,
+                    5000 + seed,
+                    0,
+                )
+                .unwrap()
+                .1
+            })
+            .collect();
+        let m2 = small.iter().map(|s| s.b).sum::<f64>() / 64.0;
+        let sd2 = (small.iter().map(|s| (s.b - m2).powi(2)).sum::<f64>() / 63.0).sqrt();
+        let rms2 = (small.iter().map(|s| s.b_std_error.powi(2)).sum::<f64>() / 64.0).sqrt();
+        println!(
+            "{file}: 64 bootstraps of 5000: mean b {m2:.5e}, spread {sd2:.3e} ({:.2} %), rms reported σ_b {rms2:.3e} ({:.2} %), spread / reported {:.2}",
+            100.0 * sd2 / m2,
+            100.0 * rms2 / m2,
+            sd2 / rms2
+        );
         if sd > 2.0 * rms {
             assert!(
                 2 * heavy > seeds as usize,
@@ -448,5 +472,86 @@ fn bootstrap_error_across_seeds() {
                 sd / rms
             );
         }
+    }
+}
+
+/// Diagnostics for `mlt_agrees_on_caustic_and_fog_scenes` (prints only; the figures are in
+/// README): (1) volumetric-caustic 64², 4 `pssmlt` runs of 32 mutations per pixel against
+/// 1024-spp `bdpt`: the image-mean ratio with and without the 5×5 pixels around the light's
+/// own image (bdpt's brightest pixel), and each run's value there; (2) veach-bidir, 8 runs
+/// against two `bdpt` references of different seeds (where the worst 16 px block is, and
+/// whether it moves with the reference's seed).
+#[test]
+#[ignore]
+fn mlt_caustic_diagnostics() {
+    use pathspace::integrators::Integrator;
+    use pathspace::render::{render, Budget, RenderOptions};
+    use std::sync::atomic::AtomicBool;
+    let Some(dir) = shared_dir() else { return };
+    let res = [("resx", "64"), ("resy", "64"), ("res", "64")];
+    let params = [("luminance_samples", "20000")];
+    let scene = load(&dir.join("scenes/volumetric-caustic/scene.xml"), &res);
+    let (img, _) = reference(&scene, "bdpt", &[], 1024);
+    let w = scene.film.width as usize;
+    let (imax, _) = img
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i, pathspace::math::luminance(*p)))
+        .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+    let (lx, ly) = (imax % w, imax / w);
+    let near = |i: usize| (i % w).abs_diff(lx) <= 2 && (i / w).abs_diff(ly) <= 2;
+    let lum = |im: &[glam::Vec3], keep: &dyn Fn(usize) -> bool| -> f64 {
+        im.iter()
+            .enumerate()
+            .filter(|(i, _)| keep(*i))
+            .map(|(_, p)| pathspace::math::luminance(*p) as f64)
+            .sum()
+    };
+    let all = |_: usize| true;
+    let away = |i: usize| !near(i);
+    let rs = runs(&scene, "pssmlt", &params, 32, 4);
+    println!(
+        "volumetric-caustic: bdpt brightest pixel ({lx}, {ly}); bdpt sum {:.4e}, near the light {:.4e} ({:.1} %)",
+        lum(&img, &all),
+        lum(&img, &near),
+        100.0 * lum(&img, &near) / lum(&img, &all)
+    );
+    for (f, s) in &rs {
+        let m = f.image();
+        println!(
+            "  pssmlt run: b = {:.4e} ± {:.2e} (top-10 share {:.4}); image sum ratio {:.4}, away from the light {:.4}, near the light {:.4e}",
+            s.b,
+            s.b_std_error,
+            s.b_tails.top_share,
+            lum(&m, &all) / lum(&img, &all),
+            lum(&m, &away) / lum(&img, &away),
+            lum(&m, &near)
+        );
+    }
+
+    let scene = load(&dir.join("scenes/veach-bidir/scene.xml"), &res);
+    let rs = runs(&scene, "pssmlt", &params, 32, 8);
+    for seed in [7u64, 8] {
+        let integ = Integrator::from_spec(&common::agreement::spec(&scene, "bdpt", &[])).unwrap();
+        let opts = RenderOptions {
+            budget: Budget::Spp(1024),
+            seed,
+            threads: 0,
+        };
+        let (film, _) = render(
+            &scene,
+            &integ,
+            &opts,
+            &AtomicBool::new(false),
+            &|_, _, _| {},
+        );
+        let r = (film.image(), film.variance_of_mean());
+        agreement(
+            &format!("veach-bidir pssmlt vs bdpt seed {seed}"),
+            &scene,
+            &rs,
+            &r,
+            16,
+        );
     }
 }

@@ -99,6 +99,8 @@ pub fn agreement(
         .map(|(f, _)| blocks(&f.image(), w, h, block))
         .collect();
     let mut worst = 0.0f64;
+    // Where the worst block is: (block, channel, run mean, reference, run σ, reference σ).
+    let mut at = (0, 0, 0.0, 0.0, 0.0, 0.0);
     for (i, (rm, rv)) in ref_blocks.iter().enumerate() {
         for c in 0..3 {
             let xs: Vec<f64> = run_blocks.iter().map(|b| b[i][c] as f64).collect();
@@ -106,9 +108,30 @@ pub fn agreement(
             let s2 = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (r - 1.0);
             let sigma = (s2 / r + rv[c] as f64).sqrt();
             let z = (m - rm[c] as f64).abs() / sigma.max(1e-30);
-            worst = worst.max(z);
+            if z > worst {
+                worst = z;
+                at = (
+                    i,
+                    c,
+                    m,
+                    rm[c] as f64,
+                    (s2 / r).sqrt(),
+                    (rv[c] as f64).sqrt(),
+                );
+            }
         }
     }
+    let per_row = w.div_ceil(block) as usize;
+    println!(
+        "  worst {block}px block at ({}, {}) channel {}: runs {:.5e} (σ {:.2e}), reference {:.5e} (σ {:.2e})",
+        at.0 % per_row,
+        at.0 / per_row,
+        at.1,
+        at.2,
+        at.4,
+        at.3,
+        at.5
+    );
     let lum_mean = |img: &[Vec3]| img.iter().map(|p| luminance(*p) as f64).sum::<f64>() / area;
     let mlt_mean = runs.iter().map(|(f, _)| lum_mean(&f.image())).sum::<f64>() / r;
     let b_var = runs
