@@ -311,7 +311,7 @@ impl BidirectionalMutation {
         }
         let mut y = MltPath {
             vertices,
-            f: crate::math::Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster: glam::Vec2::ZERO,
         };
         y.evaluate(scene, sampler).then_some(y)

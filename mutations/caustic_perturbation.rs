@@ -20,7 +20,6 @@ use super::perturb_common::{
     DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_THETA1, DEFAULT_THETA2,
 };
 use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
-use crate::math::Rgb;
 use crate::path::vertex::{Vertex, VertexKind};
 use crate::samplers::Sampler;
 use crate::scene::Scene;
@@ -127,7 +126,7 @@ impl CausticPerturbation {
         }
         let mut y = MltPath {
             vertices: v,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster: current.raster,
         };
         let rec = MutationRecord {

@@ -21,7 +21,6 @@ use super::perturb_common::{
     verify_unchanged, DEFAULT_COVERED_AREA, DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_MIN_JUMP,
 };
 use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
-use crate::math::Rgb;
 use crate::samplers::Sampler;
 use crate::scene::Scene;
 use glam::Vec2;
@@ -115,7 +114,7 @@ impl LensPerturbation {
         }
         let mut y = MltPath {
             vertices: v,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster,
         };
         if !y.evaluate(scene, sampler) {

@@ -22,7 +22,6 @@ use crate::bsdfs::{LobeFlags, TransportMode};
 use crate::geometry::offset::{onto_line, spawn_origin};
 use crate::geometry::Ray;
 use crate::integrators::path::tracer::PathCounters;
-use crate::math::Rgb;
 use crate::media::{Medium, MediumSample};
 use crate::path::segment::{connect, SubSegments, CHANNELS, MAX_NULL_CROSSINGS};
 use crate::path::vertex::{Vertex, VertexKind};
@@ -238,7 +237,7 @@ impl Mutation for LensSubpathMutation {
         vertices.extend(sub);
         let mut y = MltPath {
             vertices,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
         if !y.evaluate(scene, sampler) {

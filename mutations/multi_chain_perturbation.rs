@@ -23,7 +23,6 @@ use super::perturb_common::{
     DEFAULT_THETA2,
 };
 use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
-use crate::math::Rgb;
 use crate::path::vertex::VertexKind;
 use crate::samplers::Sampler;
 use crate::scene::Scene;
@@ -168,7 +167,7 @@ impl Mutation for MultiChainPerturbation {
         }
         let mut y = MltPath {
             vertices: v,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster,
         };
         let rec = MutationRecord {

@@ -9,7 +9,6 @@
 //! transmittance is a ratio-tracking estimate drawn from the sampler (a pseudo-marginal chain:
 //! the estimate is kept with the state, not recomputed).
 
-use crate::math::Rgb;
 use crate::path::measure::contribution;
 use crate::path::vertex::{Vertex, VertexKind};
 use crate::samplers::Sampler;
@@ -22,8 +21,10 @@ pub struct MltPath {
     /// x_0 = the light end (a `Light` vertex, or the emitting surface / infinity vertex an
     /// `s = 0` path hit) … x_{n−1} = the `Camera` vertex.
     pub vertices: Vec<Vertex>,
-    /// f_j(x̄) with full-film importance (RGB).
-    pub f: Rgb,
+    /// f_j(x̄) with full-film importance (RGB), in f64: f of a path with several vertices
+    /// close together in a dense medium (1/r² and σ_s ~ 10⁴ each) exceeds f32's range, and
+    /// underflows it along long paths, while the ratios the chain uses are ordinary.
+    pub f: glam::DVec3,
     /// Film position (pixels of the full film) of the camera ray x_{n−1} → x_{n−2}.
     pub raster: Vec2,
 }
@@ -54,7 +55,7 @@ impl MltPath {
         vertices.extend(camera[..t].iter().rev().copied());
         let mut p = MltPath {
             vertices,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
         p.evaluate(scene, sampler).then_some(p)
@@ -79,7 +80,7 @@ impl MltPath {
     /// path is not a light-to-camera path, lands off the film, or f is zero; true with a NaN,
     /// infinite or negative f, which the caller must check ([`crate::replay::is_valid`]).
     pub fn evaluate(&mut self, scene: &Scene, sampler: &mut impl Sampler) -> bool {
-        self.f = Rgb::ZERO;
+        self.f = glam::DVec3::ZERO;
         let n = self.vertices.len();
         if n < 2 || self.vertices[n - 1].kind != VertexKind::Camera {
             return false;
@@ -93,8 +94,7 @@ impl MltPath {
         };
         self.raster = raster;
         let f = contribution(scene, &self.vertices, sampler);
-        let f = Rgb::new(f.x as f32, f.y as f32, f.z as f32);
-        if f == Rgb::ZERO {
+        if f == glam::DVec3::ZERO {
             return false;
         }
         // A NaN, infinite or negative f is kept: the chain quarantines such a proposal

@@ -211,7 +211,7 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
     };
     let mut path = MltPath {
         vertices,
-        f: pathspace::math::Rgb::ZERO,
+        f: glam::DVec3::ZERO,
         raster: q,
     };
     let mut s = ChainSampler::new(0);

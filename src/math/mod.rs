@@ -15,6 +15,16 @@ pub fn luminance(c: Rgb) -> f32 {
     0.212_671 * c.x + 0.715_160 * c.y + 0.072_169 * c.z
 }
 
+/// [`luminance`] in f64 (for values beyond f32's range, as path-space MLT's f).
+pub fn luminance_f64(c: glam::DVec3) -> f64 {
+    0.212_671 * c.x + 0.715_160 * c.y + 0.072_169 * c.z
+}
+
+/// [`crate::replay::is_valid`] in f64: finite and no negative channel.
+pub fn is_valid_f64(c: glam::DVec3) -> bool {
+    c.is_finite() && c.min_element() >= 0.0
+}
+
 /// Power heuristic (β = 2) weight of a strategy with density `a` against one with density `b`
 /// (Veach 1997, §9.2.4). Zero when `a` is zero; robust to overflowing squares.
 ///

@@ -146,7 +146,7 @@ pub fn vertex_summary(v: &crate::path::vertex::Vertex) -> VertexSummary {
 /// The record of a path-space proposal `y` made by `mutation`.
 pub fn path_proposal(mutation: &str, y: &MltPath) -> InvalidProposal {
     InvalidProposal {
-        value: y.f,
+        value: y.f.as_vec3(),
         state: ProposalState::Path {
             mutation: mutation.to_string(),
             raster: y.raster.to_array(),

@@ -23,7 +23,6 @@ use crate::integrators::markov::chain::{splat_expected, ChainStats, SplatSink};
 use crate::integrators::markov::quarantine::{path_fault, path_proposal, InvalidProposal};
 use crate::integrators::markov::MutationStats;
 use crate::integrators::path::tracer::PathCounters;
-use crate::math::luminance;
 use crate::mutations::{ChainSampler, MltPath, Mutation, MutationContext};
 use crate::path::walk::WalkScratch;
 use crate::samplers::Sampler;
@@ -50,7 +49,7 @@ impl State {
             None => (
                 MltPath {
                     vertices: Vec::new(),
-                    f: crate::math::Rgb::ZERO,
+                    f: glam::DVec3::ZERO,
                     raster: glam::Vec2::ZERO,
                 },
                 None,
@@ -58,8 +57,8 @@ impl State {
         };
         // An invalid contribution (a negative channel may still have positive luminance)
         // is no state to be in.
-        let value = value.filter(|&v| crate::replay::is_valid(v));
-        let f_star = value.map_or(0.0, |v| luminance(v) as f64);
+        let value = value.filter(|&v| crate::math::is_valid_f64(v));
+        let f_star = value.map_or(0.0, crate::math::luminance_f64);
         let f_star = if f_star.is_finite() && f_star > 0.0 {
             f_star
         } else {
@@ -69,7 +68,7 @@ impl State {
         // so small that a/f* overflows f32 and 0·∞ = NaN would reach the film.
         let splats = match value {
             Some(v) if f_star > 0.0 => {
-                let k = |c: f32| (c as f64 / f_star) as f32;
+                let k = |c: f64| (c / f_star) as f32;
                 vec![Splat {
                     raster: path.raster,
                     value: crate::math::Rgb::new(k(v.x), k(v.y), k(v.z)),
@@ -191,9 +190,9 @@ impl Kernel<'_> {
     /// NaN, infinite or negative keeps the proposal in `chain.invalid` and returns true.
     fn quarantine(&self, chain: &mut PathChain, y: &mut MltPath, mutation: &str) -> bool {
         if path_fault(self.fault, y.raster) {
-            y.f = crate::math::Rgb::splat(f32::NAN);
+            y.f = glam::DVec3::splat(f64::NAN);
         }
-        let bad = !crate::replay::is_valid(y.f);
+        let bad = !crate::math::is_valid_f64(y.f);
         if bad {
             chain.invalid = Some(path_proposal(mutation, y));
         }
@@ -354,7 +353,7 @@ fn verify_proposal(
         return; // f is a ratio-tracking estimate there, not a deterministic function.
     }
     let f = contribution(ctx.scene, &y.vertices, &mut rng);
-    let g = y.f.as_dvec3();
+    let g = y.f;
     let err = (f - g).abs().max_element();
     assert!(
         err <= 1e-3 * g.abs().max_element().max(1e-30),

@@ -129,7 +129,7 @@ impl LargeStep {
         }
         let mut y = MltPath {
             vertices,
-            f: Rgb::ZERO,
+            f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
         y.evaluate(scene, sampler).then_some(y)
@@ -162,9 +162,9 @@ pub fn in_crop(scene: &Scene, r: Vec2) -> bool {
 }
 
 /// The splat value of a chain state: W·H · f (full-film importance, so that pixel j's value
-/// is W·H·∫ h_j f dµ), or None off the crop window.
-pub fn state_value(scene: &Scene, y: &MltPath) -> Option<Rgb> {
-    in_crop(scene, y.raster).then(|| y.f * (scene.film.width as f32 * scene.film.height as f32))
+/// is W·H·∫ h_j f dµ), or None off the crop window. In f64, as f.
+pub fn state_value(scene: &Scene, y: &MltPath) -> Option<glam::DVec3> {
+    in_crop(scene, y.raster).then(|| y.f * (scene.film.width as f64 * scene.film.height as f64))
 }
 
 /// The bootstrap of `mlt`: one large step per primary sample (read from its first stream),
@@ -207,7 +207,7 @@ impl MltTarget for LargeStepTarget<'_> {
         if p > 0.0 {
             // In f64: f and p may both be far below f32's range while their ratio is not.
             let k = self.scene.film.width as f64 * self.scene.film.height as f64 / p;
-            let v = |c: f32| (c as f64 * k) as f32;
+            let v = |c: f64| (c * k) as f32;
             out.push(Splat {
                 raster: y.raster,
                 value: Rgb::new(v(y.f.x), v(y.f.y), v(y.f.z)),

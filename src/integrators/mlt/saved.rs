@@ -309,7 +309,7 @@ impl PathFamily<'_> {
             state: State {
                 path: MltPath {
                     vertices,
-                    f: v3(s.f),
+                    f: v3(s.f).as_dvec3(),
                     raster: v2(s.raster),
                 },
                 f_star,
@@ -340,7 +340,7 @@ impl ChainSaver<PathChain> for PathFamily<'_> {
         serde_json::to_value(SavedChain {
             format: FORMAT.to_string(),
             vertices: st.path.vertices.iter().map(SavedVertex::of).collect(),
-            f: b3(st.path.f),
+            f: b3(st.path.f.as_vec3()),
             raster: b2(st.path.raster),
             f_star: st.f_star.to_bits(),
             splats: st
