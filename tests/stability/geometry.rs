@@ -1,4 +1,6 @@
-//! Geometry cases: degenerate triangles, a scene far from the origin.
+//! Geometry cases: degenerate triangles, a scene far from the origin. The MLT integrators
+//! (`pssmlt`, `mmlt`, `mlt`): a clean run each in CI on the hard variant, agreement with `path`
+//! in the `#[ignore]` tests `*_mlt_agreement`.
 
 use super::harness::*;
 
@@ -14,12 +16,18 @@ fn quad_obj(degenerate: bool) -> String {
     s
 }
 
-#[test]
-fn degenerate_triangles_in_a_mesh_and_in_an_emitter() {
-    let dir = std::env::temp_dir().join(format!("pathspace-stability-{}", std::process::id()));
+fn degenerate(mlt: MltCheck) {
+    let dir = std::env::temp_dir().join(format!(
+        "pathspace-stability-{}-{mlt:?}",
+        std::process::id()
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     let mut est = Vec::new();
-    for degenerate in [false, true] {
+    let variants: &[bool] = match mlt {
+        MltCheck::Stable => &[false, true],
+        MltCheck::Agree => &[true],
+    };
+    for &degenerate in variants {
         let obj = dir.join(format!("quad-{degenerate}.obj"));
         std::fs::write(&obj, quad_obj(degenerate)).unwrap();
         let o = obj.display();
@@ -38,6 +46,10 @@ fn degenerate_triangles_in_a_mesh_and_in_an_emitter() {
         let xml = room(&inner, &light);
         let d = [("max_depth", "8")];
         let pt = estimate(&xml, "path", &d, SPP);
+        if mlt == MltCheck::Agree {
+            check_mlt_agreement("degenerate triangles", &xml, &d, pt, 0.02);
+            continue;
+        }
         let bd = estimate(&xml, "bdpt", &d, SPP);
         let vp = estimate(&xml, "volpath", &d, SPP);
         assert_agree(
@@ -52,15 +64,20 @@ fn degenerate_triangles_in_a_mesh_and_in_an_emitter() {
             vp,
             0.02,
         );
+        // The MLT integrators on the hard variant (the other is its control).
+        if degenerate {
+            check_mlt_stable("degenerate triangles", &xml, &d);
+        }
         est.push(pt);
     }
-    // Zero-area triangles are never hit and never sampled: the image is unchanged.
-    assert_agree("with vs without degenerate triangles", est[0], est[1], 0.02);
+    if mlt == MltCheck::Stable {
+        // Zero-area triangles are never hit and never sampled: the image is unchanged.
+        assert_agree("with vs without degenerate triangles", est[0], est[1], 0.02);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn scene_1e5_units_from_the_origin_renders_the_same() {
+fn far_from_origin(mlt: MltCheck) {
     // Scaled by 100 so that f32 at 10⁵ (ULP 0.0078) still resolves the room's 200-unit
     // geometry to 4·10⁻⁵ of its size; ray offsets must scale with the coordinates.
     let (s, far) = (100.0f32, 1e5f32);
@@ -82,9 +99,38 @@ fn scene_1e5_units_from_the_origin_renders_the_same() {
     let d = [("max_depth", "8")];
     let near = room_at(&sphere(0.0), &light(0.0), s, 0.0);
     let far_xml = room_at(&sphere(far), &light(far), s, far);
+    if mlt == MltCheck::Agree {
+        // The MLT integrators 10⁵ away against `path` at the origin.
+        let near_path = estimate(&near, "path", &d, SPP);
+        check_mlt_agreement("1e5 from the origin", &far_xml, &d, near_path, 0.02);
+        return;
+    }
     for integ in ["path", "bdpt"] {
         let a = estimate(&near, integ, &d, SPP);
         let b = estimate(&far_xml, integ, &d, SPP);
         assert_agree(&format!("{integ}: at the origin vs 1e5 away"), a, b, 0.02);
     }
+    check_mlt_stable("1e5 from the origin", &far_xml, &d);
+}
+
+#[test]
+fn degenerate_triangles_in_a_mesh_and_in_an_emitter() {
+    degenerate(MltCheck::Stable);
+}
+
+#[test]
+fn scene_1e5_units_from_the_origin_renders_the_same() {
+    far_from_origin(MltCheck::Stable);
+}
+
+#[test]
+#[ignore]
+fn degenerate_triangles_mlt_agreement() {
+    degenerate(MltCheck::Agree);
+}
+
+#[test]
+#[ignore]
+fn far_from_origin_mlt_agreement() {
+    far_from_origin(MltCheck::Agree);
 }

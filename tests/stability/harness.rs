@@ -13,7 +13,8 @@
 //! ~45 comparisons × 3 channels fails by chance after a change of random streams.
 
 use glam::Vec3;
-use pathspace::integrators::Integrator;
+use pathspace::integrators::markov::render_mlt;
+use pathspace::integrators::{Integrator, IntegratorSpec};
 use pathspace::render::{render, Budget, RenderOptions};
 use pathspace::scene::builder::{load_scene_str, LoadOptions};
 use std::path::Path;
@@ -82,23 +83,18 @@ pub fn estimate(xml: &str, integrator: &str, defines: &[(&str, &str)], spp: u32)
     let means: Vec<Vec3> = (1..=RUNS)
         .map(|s| render_mean(xml, integrator, defines, spp, s))
         .collect();
-    let n = RUNS as f32;
-    let mean = means.iter().copied().sum::<Vec3>() / n;
-    let var = means
-        .iter()
-        .map(|m| (*m - mean) * (*m - mean))
-        .sum::<Vec3>()
-        / (n - 1.0);
-    Estimate {
-        mean,
-        sigma: (var / n).powf(0.5),
-    }
+    estimate_of(&means)
 }
 
 /// Asserts that two estimates agree within K combined standard errors per channel, and that
 /// the comparison has power: the combined error is below `max_rel` of the mean (a noisy
 /// estimate would let anything pass).
 pub fn assert_agree(what: &str, a: Estimate, b: Estimate, max_rel: f32) {
+    assert_agree_k(what, a, b, max_rel, K);
+}
+
+/// [`assert_agree`] within `k` combined standard errors.
+pub fn assert_agree_k(what: &str, a: Estimate, b: Estimate, max_rel: f32, k: f32) {
     let s = (a.sigma * a.sigma + b.sigma * b.sigma).powf(0.5);
     let scale = a.mean.max(b.mean).max_element();
     assert!(scale > 0.0, "{what}: both images are black: {a:?} {b:?}");
@@ -116,8 +112,8 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate, max_rel: f32) {
             b.mean[c]
         );
         assert!(
-            d <= K * s[c],
-            "{what}: channel {c}: {} vs {} differ by {:.2} σ (σ = {})",
+            d <= k * s[c],
+            "{what}: channel {c}: {} vs {} differ by {:.2} σ (σ = {}, k = {k})",
             a.mean[c],
             b.mean[c],
             d / s[c],
@@ -129,6 +125,11 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate, max_rel: f32) {
 /// Asserts an estimate equals a known value within K standard errors (and the error is
 /// below `max_rel` of it).
 pub fn assert_value(what: &str, e: Estimate, expected: Vec3, max_rel: f32) {
+    assert_value_k(what, e, expected, max_rel, K);
+}
+
+/// [`assert_value`] within `k` standard errors.
+pub fn assert_value_k(what: &str, e: Estimate, expected: Vec3, max_rel: f32, k: f32) {
     for c in 0..3 {
         assert!(
             e.sigma[c] <= max_rel * expected[c].abs().max(1e-6),
@@ -137,8 +138,8 @@ pub fn assert_value(what: &str, e: Estimate, expected: Vec3, max_rel: f32) {
         );
         let d = (e.mean[c] - expected[c]).abs();
         assert!(
-            d <= K * e.sigma[c].max(1e-6 * expected[c].abs()),
-            "{what}: channel {c}: {} vs expected {} ({:.2} σ)",
+            d <= k * e.sigma[c].max(1e-6 * expected[c].abs()),
+            "{what}: channel {c}: {} vs expected {} ({:.2} σ, k = {k})",
             e.mean[c],
             expected[c],
             d / e.sigma[c]
@@ -240,4 +241,229 @@ pub fn fog_cube(sigma_t: &str, albedo: &str, phase: &str, transform: &str) -> St
         <shape type="cube"><transform name="to_world">{transform}</transform>
             <bsdf type="null"/><ref name="interior" id="fog"/></shape>"#
     )
+}
+
+/// The Markov-chain integrators: primary-sample (`pssmlt` over BDPT, `mmlt`) and path-space
+/// (`mlt`, all its mutations on).
+pub const MLT: [&str; 3] = ["pssmlt", "mmlt", "mlt"];
+/// Independent MLT renders per agreement estimate (seeds 1..=MLT_RUNS; each run has its own
+/// bootstrap, so the spread of the run means holds b's error as well as the chains').
+pub const MLT_RUNS: u64 = 8;
+/// Chains of each MLT run (two groups of 8): on a 16×16 film at 16–64 mutations per pixel,
+/// 256–1024 mutations per chain.
+pub const MLT_CHAINS: u32 = 16;
+/// Agreement threshold for comparisons involving an MLT estimate, from Student's t with
+/// MLT_RUNS − 1 = 7 degrees of freedom (the fewer of the two estimates': a conservative
+/// stand-in for Welch's): the two-sided tail P(|t₇| > 9.8) ≈ 2.4·10⁻⁵, the same per-channel
+/// false-alarm rate as K = 6 at 15 degrees of freedom (numerical integration of the t density).
+pub const K_MLT: f32 = 9.8;
+
+/// An MLT run's budget: bootstrap samples (per path length for `mmlt`) and mutations per pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct MltBudget {
+    pub luminance_samples: u32,
+    pub mpp: u32,
+}
+
+/// The CI check's budget: one run per integrator and case, for a clean film and no invalid
+/// proposal (≈ 0.1–1 s a run on the room cases).
+pub const MLT_STABLE: MltBudget = MltBudget {
+    luminance_samples: 2000,
+    mpp: 16,
+};
+
+/// The agreement runs' budget per integrator, chosen from the spread measured on the empty
+/// room (8 runs each; relative standard error of the 8-run mean): `pssmlt` at (4000, 64) 3.4 %,
+/// at (40 000, 16) 0.9 %: its bootstrap dominates (b's relative error 7.5 % per run at 4000);
+/// `mmlt` at (4000, 64) 5.2 % (b's error 10.6 % per run); `mlt` at (4000, 64) 1.3 %, at
+/// (40 000, 16) 0.6–1.9 %.
+pub fn agreement_budget(integrator: &str) -> MltBudget {
+    match integrator {
+        "pssmlt" => MltBudget {
+            luminance_samples: 40_000,
+            mpp: 16,
+        },
+        "mmlt" => MltBudget {
+            luminance_samples: 50_000,
+            mpp: 64,
+        },
+        _ => MltBudget {
+            luminance_samples: 20_000,
+            mpp: 64,
+        },
+    }
+}
+
+/// What a case asks of the MLT integrators: the CI check (a clean run each) or the agreement
+/// with the case's reference (`#[ignore]`: minutes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MltCheck {
+    Stable,
+    Agree,
+}
+
+/// Renders `xml` with the MLT integrator `integrator` (the scene's `max_depth`, and `rr_depth`
+/// for the primary-sample ones, then `params`) with `budget`, seed `seed`; asserts a clean film,
+/// no quarantined (NaN, infinite or negative) proposal beyond `allowed_invalid`, no invalid
+/// bootstrap sample, no `mlt` proposal with T < 0 or a non-finite T, f or ratio, and the whole
+/// budget done. Returns the image mean.
+pub fn mlt_render_mean(
+    xml: &str,
+    integrator: &str,
+    defines: &[(&str, &str)],
+    params: &[(&str, &str)],
+    budget: MltBudget,
+    seed: u64,
+    allowed_invalid: u64,
+) -> Vec3 {
+    let mut defs: Vec<(String, String)> = vec![("integrator".into(), "path".into())];
+    defs.extend(defines.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    let opts = LoadOptions {
+        defines: defs,
+        ..Default::default()
+    };
+    let scene = load_scene_str(xml, Path::new("stability.xml"), &opts)
+        .unwrap_or_else(|e| panic!("case scene does not load: {e}"));
+    let mut p = scene.integrator.params.clone();
+    // `mlt` has no Russian roulette (its subpaths have chosen lengths): no `rr_depth`.
+    p.retain(|k, _| k == "max_depth" || (k == "rr_depth" && integrator != "mlt"));
+    let lum = budget.luminance_samples.to_string();
+    let chains = MLT_CHAINS.to_string();
+    for (k, v) in [
+        ("luminance_samples", lum.as_str()),
+        ("chains", chains.as_str()),
+    ]
+    .into_iter()
+    .chain(params.iter().copied())
+    {
+        p.insert(k.to_string(), v.to_string());
+    }
+    let spec = IntegratorSpec {
+        name: integrator.into(),
+        params: p,
+        location: scene.integrator.location.clone(),
+    };
+    let Integrator::Mlt(settings) =
+        Integrator::from_spec(&spec).unwrap_or_else(|e| panic!("{integrator}: {e}"))
+    else {
+        panic!("{integrator} is not an MLT integrator");
+    };
+    let (film, stats) = render_mlt(
+        &scene,
+        &settings,
+        &RenderOptions {
+            budget: Budget::Spp(budget.mpp),
+            seed,
+            threads: 2,
+        },
+        &AtomicBool::new(false),
+        &|_| {},
+    )
+    .unwrap_or_else(|e| panic!("{integrator} seed {seed}: {e}"));
+    let area = (scene.film.crop.2 * scene.film.crop.3) as u64;
+    assert!(!stats.partial, "{integrator}: stopped early");
+    assert_eq!(
+        stats.mutations,
+        budget.mpp as u64 * area,
+        "{integrator}: budget"
+    );
+    assert!(
+        stats.non_finite_proposals <= allowed_invalid,
+        "{integrator} seed {seed}: {} non-finite or negative proposals (allowed {allowed_invalid}); first: {:?}",
+        stats.non_finite_proposals,
+        stats.invalid_proposals.first()
+    );
+    assert_eq!(
+        stats.bootstrap_non_finite, 0,
+        "{integrator} seed {seed}: non-finite or negative bootstrap samples"
+    );
+    for m in &stats.mutations_detail {
+        assert_eq!(
+            (m.negative_t, m.non_finite),
+            (0, 0),
+            "{integrator} seed {seed}: mutation {} had T < 0 or a non-finite T/f/ratio",
+            m.name
+        );
+    }
+    let img = film.image();
+    assert!(
+        img.iter().all(|p| p.is_finite() && p.min_element() >= 0.0),
+        "{integrator}: non-finite or negative pixel in the film"
+    );
+    img.iter().copied().sum::<Vec3>() / img.len() as f32
+}
+
+/// `MLT_RUNS` MLT renders with seeds 1..=MLT_RUNS (see [`mlt_render_mean`], no invalid proposal
+/// allowed); the standard error is the spread of the run means (MLT pixels are correlated, so
+/// never per pixel).
+pub fn mlt_estimate(
+    xml: &str,
+    integrator: &str,
+    defines: &[(&str, &str)],
+    params: &[(&str, &str)],
+    budget: MltBudget,
+) -> Estimate {
+    let means: Vec<Vec3> = (1..=MLT_RUNS)
+        .map(|s| mlt_render_mean(xml, integrator, defines, params, budget, s, 0))
+        .collect();
+    estimate_of(&means)
+}
+
+/// The mean of `means` and its standard error.
+pub fn estimate_of(means: &[Vec3]) -> Estimate {
+    let n = means.len() as f32;
+    let mean = means.iter().copied().sum::<Vec3>() / n;
+    let var = means
+        .iter()
+        .map(|m| (*m - mean) * (*m - mean))
+        .sum::<Vec3>()
+        / (n - 1.0);
+    Estimate {
+        mean,
+        sigma: (var / n).powf(0.5),
+    }
+}
+
+/// The CI check of every MLT integrator on a case: one run each (seed 1, [`MLT_STABLE`]) with
+/// a clean film, no invalid proposal or bootstrap sample ([`mlt_render_mean`]), and light found
+/// (a positive image mean: the bootstrap reached the emitters).
+pub fn check_mlt_stable(name: &str, xml: &str, defines: &[(&str, &str)]) {
+    for integ in MLT {
+        let mean = mlt_render_mean(xml, integ, defines, &[], MLT_STABLE, 1, 0);
+        assert!(
+            mean.max_element() > 0.0,
+            "{name}: {integ}: black image ({mean:?})"
+        );
+    }
+}
+
+/// Every MLT integrator on `xml` against `reference` (a closed form's or another integrator's
+/// estimate) within K_MLT combined standard errors ([`assert_agree_k`]; `max_rel` as there),
+/// with [`agreement_budget`]. Prints each comparison and its time.
+pub fn check_mlt_agreement(
+    name: &str,
+    xml: &str,
+    defines: &[(&str, &str)],
+    reference: Estimate,
+    max_rel: f32,
+) {
+    for integ in MLT {
+        let t0 = std::time::Instant::now();
+        let e = mlt_estimate(xml, integ, defines, &[], agreement_budget(integ));
+        println!(
+            "{name}: {integ} {:?} ± {:?}, reference {:?} ± {:?} ({:.1} s)",
+            e.mean,
+            e.sigma,
+            reference.mean,
+            reference.sigma,
+            t0.elapsed().as_secs_f64()
+        );
+        assert_agree_k(
+            &format!("{name}: {integ} vs reference"),
+            e,
+            reference,
+            max_rel,
+            K_MLT,
+        );
+    }
 }

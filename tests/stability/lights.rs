@@ -1,9 +1,10 @@
-//! Light cases: a needle-thin light of huge radiance, a point light inside glass.
+//! Light cases: a needle-thin light of huge radiance, a point light inside glass. The MLT
+//! integrators (`pssmlt`, `mmlt`, `mlt`): a clean run each in CI, agreement with `path` (tiny
+//! light) and `bdpt` (point light in glass) in the `#[ignore]` tests `*_mlt_agreement`.
 
 use super::harness::*;
 
-#[test]
-fn tiny_light_of_huge_radiance() {
+fn tiny_light(mlt: MltCheck) {
     // Area 10⁻⁸ (a 10⁻⁴ × 10⁻⁴ square) and radiance 10⁸ against a 10⁻² × 10⁻² light of radiance
     // 10⁴ at the same place: the same flux (π), and both far smaller than their distance to
     // anything lit, so the images must agree. The camera looks down at the floor and cannot
@@ -20,6 +21,11 @@ fn tiny_light_of_huge_radiance() {
     let tiny = view(&light("0.00005", "1e8"));
     let small = view(&light("0.005", "1e4"));
     let d = [("max_depth", "8")];
+    if mlt == MltCheck::Agree {
+        let pt = estimate(&tiny, "path", &d, SPP);
+        check_mlt_agreement("tiny light", &tiny, &d, pt, 0.02);
+        return;
+    }
     let mut tiny_est = Vec::new();
     for integ in ["path", "volpath", "bdpt"] {
         let a = estimate(&tiny, integ, &d, SPP);
@@ -34,10 +40,10 @@ fn tiny_light_of_huge_radiance() {
         0.02,
     );
     assert_agree("tiny light: path vs bdpt", tiny_est[0], tiny_est[2], 0.02);
+    check_mlt_stable("tiny light", &tiny, &d);
 }
 
-#[test]
-fn point_light_inside_a_glass_sphere() {
+fn point_light_in_glass(mlt: MltCheck) {
     // Only light tracing (BDPT's t = 1) and paths that end on the glass through specular
     // chains can carry this light; next-event estimation is blocked by the glass. All
     // integrators must stay finite; BDPT must see light.
@@ -46,6 +52,13 @@ fn point_light_inside_a_glass_sphere() {
             <bsdf type="dielectric"><float name="int_ior" value="1.5"/></bsdf></shape>"#;
     let xml = room(inner, "");
     let d = [("max_depth", "8")];
+    if mlt == MltCheck::Agree {
+        // Every MLT integrator samples light subpaths (`pssmlt` mutates BDPT samples), so each
+        // must find the light through the glass and agree with `bdpt`.
+        let bd = estimate(&xml, "bdpt", &d, SPP);
+        check_mlt_agreement("point light in glass", &xml, &d, bd, 0.02);
+        return;
+    }
     for integ in ["path", "volpath", "volpathmis"] {
         let m = render_mean(&xml, integ, &d, 16, 1);
         // A point light is never hit, and shadow rays to it are blocked by the glass.
@@ -60,4 +73,27 @@ fn point_light_inside_a_glass_sphere() {
         bd.mean.min_element() > 10.0 * bd.sigma.max_element(),
         "bdpt: {bd:?}"
     );
+    check_mlt_stable("point light in glass", &xml, &d);
+}
+
+#[test]
+fn tiny_light_of_huge_radiance() {
+    tiny_light(MltCheck::Stable);
+}
+
+#[test]
+fn point_light_inside_a_glass_sphere() {
+    point_light_in_glass(MltCheck::Stable);
+}
+
+#[test]
+#[ignore]
+fn tiny_light_mlt_agreement() {
+    tiny_light(MltCheck::Agree);
+}
+
+#[test]
+#[ignore]
+fn point_light_in_glass_mlt_agreement() {
+    point_light_in_glass(MltCheck::Agree);
 }

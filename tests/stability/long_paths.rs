@@ -41,3 +41,107 @@ fn furnace_at_max_depth_1000() {
     let e = estimate(&xml, "bdpt", &[], 96);
     assert_value("bdpt furnace, depth 1000", e, expected, 0.03);
 }
+
+/// `mmlt`'s longest path in the furnace: it bootstraps every path length 1..=max_depth
+/// separately (`luminance_samples` each, subpaths built in full without roulette), so its
+/// bootstrap costs ∝ max_depth²; at 1000 one run would take minutes. At 40 the truncated closed
+/// form (below) is 0.55 of the untruncated one, so the long tail still matters.
+const MMLT_FURNACE_DEPTH: u32 = 40;
+
+/// The MLT runs on the furnace (4×4 film): one case per integrator, with the closed form it
+/// must match: Le/(1 − ρ) at depth 1000 (`pssmlt` with roulette from depth 5 as `bdpt` above,
+/// `mlt` without: it has none), Le (1 − ρ^D)/(1 − ρ) for `mmlt` at depth D.
+fn furnace_runs(rho: f32, le: f32) -> Vec<(&'static str, String, Vec3)> {
+    let xml = furnace(rho, le, 5);
+    let d = MMLT_FURNACE_DEPTH as i32;
+    let mmlt_xml = xml.replace(
+        r#"<default name="max_depth" value="1000"/>"#,
+        &format!(r#"<default name="max_depth" value="{d}"/>"#),
+    );
+    vec![
+        ("pssmlt", xml.clone(), Vec3::splat(le / (1.0 - rho))),
+        (
+            "mmlt",
+            mmlt_xml,
+            Vec3::splat(le * (1.0 - rho.powi(d)) / (1.0 - rho)),
+        ),
+        ("mlt", xml, Vec3::splat(le / (1.0 - rho))),
+    ]
+}
+
+#[test]
+fn mlt_furnace_at_max_depth_1000_is_stable() {
+    // One run each (4096 mutations, 2000 bootstrap samples per class): the paths of up to
+    // 1000 segments (40 for `mmlt`) leave a clean film and no invalid proposal.
+    let budget = MltBudget {
+        luminance_samples: 2000,
+        mpp: 256,
+    };
+    for (integ, xml, _) in furnace_runs(0.98, 0.1) {
+        let t0 = std::time::Instant::now();
+        let mean = mlt_render_mean(&xml, integ, &[], &[], budget, 1, 0);
+        assert!(mean.min_element() > 0.0, "{integ}: black furnace");
+        println!(
+            "{integ} furnace: {mean:?} ({:.1} s)",
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
+/// `MLT_RUNS` runs of each MLT integrator on the furnace of albedo `rho` against its closed
+/// form, within K_MLT standard errors (σ from the spread of the run means; ≤ 3 % of the value).
+fn furnace_agreement(rho: f32, le: f32, only: &[&str], budget: MltBudget) {
+    for (integ, xml, expected) in furnace_runs(rho, le) {
+        if !only.contains(&integ) {
+            continue;
+        }
+        let t0 = std::time::Instant::now();
+        let runs: Vec<Vec3> = (1..=MLT_RUNS)
+            .map(|s| mlt_render_mean(&xml, integ, &[], &[], budget, s, 0))
+            .collect();
+        let e = estimate_of(&runs);
+        println!(
+            "{integ} furnace ρ = {rho}: {e:?}, expected {expected:?} ({:.1} s)",
+            t0.elapsed().as_secs_f64()
+        );
+        assert_value_k(
+            &format!("{integ} furnace ρ = {rho}"),
+            e,
+            expected,
+            0.03,
+            K_MLT,
+        );
+    }
+}
+
+/// Bootstrap samples per class and mutations per pixel of the furnace agreement runs (16 384
+/// mutations a run).
+const FURNACE_BUDGET: MltBudget = MltBudget {
+    luminance_samples: 20_000,
+    mpp: 1024,
+};
+
+#[test]
+#[ignore]
+fn pssmlt_and_mmlt_furnace_agreement() {
+    furnace_agreement(0.98, 0.1, &["pssmlt", "mmlt"], FURNACE_BUDGET);
+}
+
+/// Open defect (fails today): `mlt` at ρ = 0.98 gives 1.25 ± 0.02 for 5.0. Its image sums to
+/// the bootstrap's b, estimated with its large step, whose path-length distribution falls as
+/// 2^{−(k−8)} beyond 8 segments while the furnace's contribution falls as ρ^k: f*/p_L's
+/// second moment grows as (2ρ²)^k, so b is heavy-tailed and a run sees lengths up to ≈ 15
+/// only (Le Σ_{k<15} ρ^k = 1.3). `mlt_furnace_agreement_finite_variance` (ρ = 0.5, 2ρ² < 1)
+/// isolates this.
+#[test]
+#[ignore]
+fn mlt_furnace_agreement() {
+    furnace_agreement(0.98, 0.1, &["mlt"], FURNACE_BUDGET);
+}
+
+/// `mlt` at depth 1000 where its bootstrap has finite variance (2ρ² = 0.5 < 1): Le/(1 − ρ).
+#[test]
+#[ignore]
+fn mlt_furnace_agreement_finite_variance() {
+    furnace_agreement(0.5, 0.1, &["mlt"], FURNACE_BUDGET);
+}
