@@ -19,7 +19,7 @@ use glam::{Vec2, Vec3};
 use pathspace::geometry::Ray;
 use pathspace::integrators::path::tracer::PathCounters;
 use pathspace::math::chi2::{chi2_survival, sidak_alpha};
-use pathspace::math::luminance;
+use pathspace::math::luminance_f64;
 use pathspace::mutations::caustic_perturbation::CausticPerturbation;
 use pathspace::mutations::lens_perturbation::LensPerturbation;
 use pathspace::mutations::lens_subpath::LensSubpathMutation;
@@ -281,7 +281,7 @@ fn detailed_balance(m: &dyn Mutation, families: &[Family], b: u32, seed: u64) {
                 let rrec = m.reverse_record(&x, &y, &rec);
                 let t_yx = m.pdf_transition(&cx, &y, &x, &rrec);
                 assert!(t_xy > 0.0 && t_xy.is_finite() && t_yx.is_finite());
-                let a = (luminance(y.f) as f64 * t_yx) / (luminance(x.f) as f64 * t_xy);
+                let a = (luminance_f64(y.f) * t_yx) / (luminance_f64(x.f) * t_xy);
                 if (s.next_1d() as f64) < a {
                     x = y;
                     accepted += 1;

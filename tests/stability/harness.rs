@@ -249,8 +249,8 @@ pub const MLT: [&str; 3] = ["pssmlt", "mmlt", "mlt"];
 /// Independent MLT renders per agreement estimate (seeds 1..=MLT_RUNS; each run has its own
 /// bootstrap, so the spread of the run means holds b's error as well as the chains').
 pub const MLT_RUNS: u64 = 8;
-/// Chains of each MLT run (two groups of 8): on a 16×16 film at 16–64 mutations per pixel,
-/// 256–1024 mutations per chain.
+/// Chains of each MLT run (two groups of 8): on a 16×16 film at 16–256 mutations per pixel,
+/// 256–4096 mutations per chain.
 pub const MLT_CHAINS: u32 = 16;
 /// Agreement threshold for comparisons involving an MLT estimate, from Student's t with
 /// MLT_RUNS − 1 = 7 degrees of freedom (the fewer of the two estimates': a conservative
@@ -272,20 +272,23 @@ pub const MLT_STABLE: MltBudget = MltBudget {
     mpp: 16,
 };
 
-/// The agreement runs' budget per integrator, chosen from the spread measured on the empty
-/// room (8 runs each; relative standard error of the 8-run mean): `pssmlt` at (4000, 64) 3.4 %,
-/// at (40 000, 16) 0.9 %: its bootstrap dominates (b's relative error 7.5 % per run at 4000);
+/// The agreement runs' budget per integrator, chosen from the spread measured with 8 runs
+/// (relative standard error of the 8-run mean). Empty room: `pssmlt` at (4000, 64) 3.4 %, at
+/// (40 000, 16) 0.9 %: its bootstrap dominates (b's relative error 7.5 % per run at 4000);
 /// `mmlt` at (4000, 64) 5.2 % (b's error 10.6 % per run); `mlt` at (4000, 64) 1.3 %, at
-/// (40 000, 16) 0.6–1.9 %.
+/// (40 000, 16) 0.6–1.9 %. On the cases, `pssmlt` at (40 000, 16) and `mmlt` at (50 000, 64)
+/// left the blue channel (little of f* = luminance, so the chains' colour noise) at 2.2–2.9 %
+/// of the brightest channel, above the 2 % power bound; the mutations were quadrupled
+/// (`pssmlt` ×8: its bootstrap still dominates its cost).
 pub fn agreement_budget(integrator: &str) -> MltBudget {
     match integrator {
         "pssmlt" => MltBudget {
             luminance_samples: 40_000,
-            mpp: 16,
+            mpp: 128,
         },
         "mmlt" => MltBudget {
             luminance_samples: 50_000,
-            mpp: 64,
+            mpp: 256,
         },
         _ => MltBudget {
             luminance_samples: 20_000,
@@ -439,7 +442,8 @@ pub fn check_mlt_stable(name: &str, xml: &str, defines: &[(&str, &str)]) {
 
 /// Every MLT integrator on `xml` against `reference` (a closed form's or another integrator's
 /// estimate) within K_MLT combined standard errors ([`assert_agree_k`]; `max_rel` as there),
-/// with [`agreement_budget`]. Prints each comparison and its time.
+/// with [`agreement_budget`]. All three are rendered (and printed, with their times) before
+/// the first comparison, so that a failure shows every integrator's figures.
 pub fn check_mlt_agreement(
     name: &str,
     xml: &str,
@@ -447,17 +451,23 @@ pub fn check_mlt_agreement(
     reference: Estimate,
     max_rel: f32,
 ) {
-    for integ in MLT {
-        let t0 = std::time::Instant::now();
-        let e = mlt_estimate(xml, integ, defines, &[], agreement_budget(integ));
-        println!(
-            "{name}: {integ} {:?} ± {:?}, reference {:?} ± {:?} ({:.1} s)",
-            e.mean,
-            e.sigma,
-            reference.mean,
-            reference.sigma,
-            t0.elapsed().as_secs_f64()
-        );
+    let estimates: Vec<(&str, Estimate)> = MLT
+        .iter()
+        .map(|&integ| {
+            let t0 = std::time::Instant::now();
+            let e = mlt_estimate(xml, integ, defines, &[], agreement_budget(integ));
+            println!(
+                "{name}: {integ} {:?} ± {:?}, reference {:?} ± {:?} ({:.1} s)",
+                e.mean,
+                e.sigma,
+                reference.mean,
+                reference.sigma,
+                t0.elapsed().as_secs_f64()
+            );
+            (integ, e)
+        })
+        .collect();
+    for (integ, e) in estimates {
         assert_agree_k(
             &format!("{name}: {integ} vs reference"),
             e,

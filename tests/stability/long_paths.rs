@@ -89,15 +89,16 @@ fn mlt_furnace_at_max_depth_1000_is_stable() {
 }
 
 /// `MLT_RUNS` runs of each MLT integrator on the furnace of albedo `rho` against its closed
-/// form, within K_MLT standard errors (σ from the spread of the run means; ≤ 3 % of the value).
-fn furnace_agreement(rho: f32, le: f32, only: &[&str], budget: MltBudget) {
+/// form, within K_MLT standard errors (σ from the spread of the run means; ≤ 3 % of the value),
+/// with [`furnace_budget`].
+fn furnace_agreement(rho: f32, le: f32, only: &[&str]) {
     for (integ, xml, expected) in furnace_runs(rho, le) {
         if !only.contains(&integ) {
             continue;
         }
         let t0 = std::time::Instant::now();
         let runs: Vec<Vec3> = (1..=MLT_RUNS)
-            .map(|s| mlt_render_mean(&xml, integ, &[], &[], budget, s, 0))
+            .map(|s| mlt_render_mean(&xml, integ, &[], &[], furnace_budget(integ), s, 0))
             .collect();
         let e = estimate_of(&runs);
         println!(
@@ -114,34 +115,49 @@ fn furnace_agreement(rho: f32, le: f32, only: &[&str], budget: MltBudget) {
     }
 }
 
-/// Bootstrap samples per class and mutations per pixel of the furnace agreement runs (16 384
-/// mutations a run).
-const FURNACE_BUDGET: MltBudget = MltBudget {
-    luminance_samples: 20_000,
-    mpp: 1024,
-};
+/// Bootstrap samples (per class) and mutations per pixel of the furnace agreement runs.
+/// Measured (8 runs, ρ = 0.98): `pssmlt` at (4000, 1024) 4.83 ± 0.13, at (20 000, 1024)
+/// 4.967 ± 0.071 but 445 s (≈ 650 BDPT samples/s at depth 1000 with roulette from 5), so
+/// (4000, 256): its bootstrap dominates its error; `mlt` at (20 000, 1024) 8.8 s.
+fn furnace_budget(integrator: &str) -> MltBudget {
+    match integrator {
+        "pssmlt" => MltBudget {
+            luminance_samples: 4000,
+            mpp: 256,
+        },
+        "mmlt" => MltBudget {
+            luminance_samples: 4000,
+            mpp: 1024,
+        },
+        _ => MltBudget {
+            luminance_samples: 20_000,
+            mpp: 1024,
+        },
+    }
+}
 
 #[test]
 #[ignore]
 fn pssmlt_and_mmlt_furnace_agreement() {
-    furnace_agreement(0.98, 0.1, &["pssmlt", "mmlt"], FURNACE_BUDGET);
+    furnace_agreement(0.98, 0.1, &["pssmlt", "mmlt"]);
 }
 
-/// Open defect (fails today): `mlt` at ρ = 0.98 gives 1.25 ± 0.02 for 5.0. Its image sums to
-/// the bootstrap's b, estimated with its large step, whose path-length distribution falls as
-/// 2^{−(k−8)} beyond 8 segments while the furnace's contribution falls as ρ^k: f*/p_L's
-/// second moment grows as (2ρ²)^k, so b is heavy-tailed and a run sees lengths up to ≈ 15
-/// only (Le Σ_{k<15} ρ^k = 1.3). `mlt_furnace_agreement_finite_variance` (ρ = 0.5, 2ρ² < 1)
+/// Open defect (fails today): `mlt` at ρ = 0.98 gives 1.72 ± 0.03 for 5.0 (1.25 ± 0.02 before
+/// its f was kept in f64). Its image sums to the bootstrap's b, estimated with its large step,
+/// whose path-length distribution falls as 2^{−(k−8)} beyond 8 segments while the furnace's
+/// contribution falls as ρ^k: f*/p_L's second moment grows as (2ρ²)^k, so b is heavy-tailed
+/// and a run sees lengths up to ≈ 20 only (Le Σ_{k<20} ρ^k = 1.66).
+/// `mlt_furnace_agreement_finite_variance` (ρ = 0.5, 2ρ² < 1: 0.2026 ± 0.0014 for 0.2)
 /// isolates this.
 #[test]
 #[ignore]
 fn mlt_furnace_agreement() {
-    furnace_agreement(0.98, 0.1, &["mlt"], FURNACE_BUDGET);
+    furnace_agreement(0.98, 0.1, &["mlt"]);
 }
 
 /// `mlt` at depth 1000 where its bootstrap has finite variance (2ρ² = 0.5 < 1): Le/(1 − ρ).
 #[test]
 #[ignore]
 fn mlt_furnace_agreement_finite_variance() {
-    furnace_agreement(0.5, 0.1, &["mlt"], FURNACE_BUDGET);
+    furnace_agreement(0.5, 0.1, &["mlt"]);
 }

@@ -1,20 +1,52 @@
 //! The stability suite: small scenes written to break renderers, each rendered with every
-//! integrator that applies at a short budget (issue "Hard cases stay numerically stable").
+//! integrator at a short budget (issue 9, "Hard cases stay numerically stable").
 //!
 //! Each case asserts (1) no non-finite or negative estimate reached the film
-//! (`invalid_samples == 0`, every pixel finite) for every integrator, and (2) agreement with a
-//! closed-form value or between integrators (or with an equivalent, tamer scene), within
-//! K = 6 standard errors estimated from 16 independent runs (see `harness.rs`). The cases:
+//! (`invalid_samples == 0`, every pixel finite and ≥ 0) for every integrator; for the MLT
+//! integrators also no quarantined proposal (`non_finite_proposals == 0`: no case justifies
+//! one), no invalid bootstrap sample, and for `mlt` no mutation with T < 0 or a non-finite
+//! T, f or acceptance ratio; (2) agreement with a closed form, between integrators or with an
+//! equivalent tamer scene within K = 6 standard errors from 16 independent runs (pixel
+//! estimators), resp. K_MLT = 9.8 from 8 runs (the MLT integrators; Student's t with 7 dof at
+//! the same false-alarm rate, see `harness.rs`). The MLT agreement checks take minutes and are
+//! `#[ignore]` (`*_mlt_agreement`, `cargo test --release --test stability -- --ignored`); their
+//! clean-run checks (one run each) are in CI.
 //!
-//! - `media`: dense fog (σ_t = 10⁴, albedo 0.999), near-vacuum fog (σ_t = 10⁻⁶), one channel of
-//!   σ_t exactly 0, HG g = ±0.999, a medium boundary 10⁻⁷ from a wall.
-//! - `surfaces`: two surfaces 10⁻⁶ apart, a light touching a wall, index-matched glass
-//!   (η = 1, must vanish), η = 4 glass, grazing incidence on a dielectric plane through the
-//!   camera, total internal reflection (camera inside glass).
-//! - `lights`: a 10⁻⁸-area light of radiance 10⁸, a point light inside a glass sphere.
-//! - `geometry`: degenerate triangles (zero area, repeated vertices) in a mesh and in an
-//!   emitting mesh, the whole scene 10⁵ units from the origin.
-//! - `long_paths`: a furnace at max_depth 1000 matches Le/(1−ρ).
+//! | case | asserts | integrators |
+//! |---|---|---|
+//! | `media`: dense fog σ_t = 10⁴, albedo 0.999; near-vacuum σ_t = 10⁻⁶ (also = the empty room); σ_t = (2, 0, 2); HG g = ±0.999; a medium boundary 10⁻⁷ from a wall | clean film; volpathmis, bdpt = volpath; MLT = volpath (ignored) | path (clean only), volpath, volpathmis, bdpt; pssmlt, mmlt, mlt |
+//! | `surfaces`: two surfaces 10⁻⁶ apart and a light touching a wall; η = 1 sphere (= no sphere); η = 4 sphere; grazing incidence on a dielectric plane (cos θ ~ 10⁻⁸); camera inside glass (TIR) | clean film; volpath, bdpt = path; MLT = path (ignored) | path, volpath, bdpt; pssmlt, mmlt, mlt |
+//! | `lights`: a 10⁻⁸-area light of radiance 10⁸ (= a 10⁻⁴-area light of radiance 10⁴) | clean film; each pixel estimator tiny = small; volpath, bdpt = path; MLT = path (ignored) | path, volpath, bdpt; pssmlt, mmlt, mlt |
+//! | `lights`: a point light inside a glass sphere | path, volpath, volpathmis exactly black (no chain reaches it); bdpt sees light; MLT = bdpt (ignored) | all seven |
+//! | `geometry`: degenerate triangles (zero area, repeated vertices) in a mesh and an emitter | clean film; bdpt, volpath = path; with = without; MLT = path (ignored, degenerate variant) | path, volpath, bdpt; pssmlt, mmlt, mlt |
+//! | `geometry`: the scene 10⁵ from the origin | path, bdpt: far = near; MLT far = path near (ignored) | path, bdpt; pssmlt, mmlt, mlt |
+//! | `long_paths`: furnace at max_depth 1000 | = Le/(1−ρ): path, volpath (rr_depth 1000: every path 1000 segments), bdpt (rr 5); MLT clean in CI; pssmlt (rr 5) = Le/(1−ρ), mmlt at max_depth 40 = Le(1−ρ⁴⁰)/(1−ρ) (ignored); mlt at ρ = 0.5 = Le/(1−ρ) (ignored); mlt at ρ = 0.98 (ignored) FAILS: open defect, see `long_paths.rs` | path, volpath, bdpt; pssmlt, mmlt (depth 40), mlt |
+//!
+//! `volpathmis` runs on the media cases only (elsewhere it is `volpath`'s surface loop); `mmlt`
+//! needs a finite max_depth and bootstraps every length separately, so at 1000 it is not run.
+//!
+//! Fixed to make the MLT integrators pass: `mlt` kept a path's f in f32, which overflowed to
+//! +Inf in dense fog (16 quarantined proposals per 4096 in `dense_fog`, one bootstrap sample in
+//! `hg_forward_and_backward_0999`) and underflowed to 0 on long furnace paths (dropped); f is
+//! now f64 (`MltPath::f`).
+//!
+//! The rest of issue 9, audited (December 2026):
+//! - NaN quarantine and replay: `tests/replay.rs` injects faults (pixel integrators, `pssmlt`,
+//!   `mmlt`, `mlt`) and checks they never reach the film, are counted, recorded and replayed
+//!   bit for bit, and that an altered record is not reproduced.
+//! - Stuck chains: `tests/mlt_monitor.rs` and `markov::monitor` unit tests (a trapped chain is
+//!   reported with its state and not moved; normal runs list their longest streaks).
+//! - Fuzzing: cargo-fuzz targets `fuzz/fuzz_targets/{xml,ply,obj,serialized,vol}.rs`; the
+//!   minimised corpus (`fuzz/corpus`: xml 1075, ply 860, obj 751, serialized 299, vol 21
+//!   files) and seeds are replayed in CI by `tests/fuzz_regressions.rs` (no panic, ≤ 5 s per
+//!   input). OPEN: the "at least 10 minutes per target" run is recorded nowhere (the corpus
+//!   commits say only "libFuzzer -merge=1 minimised"), and `fuzz/regressions/` does not exist.
+//! - Property tests: `tests/proptest_scenes.rs` (96 random well-formed scenes load and render
+//!   1 spp without NaN). GAP: only `path`/`volpath`, no meshes from files.
+//! - Limits: `tests/limits.rs` (film pixels, path depth, memory estimate of film + meshes +
+//!   grids; mesh/grid readers refuse counts the file cannot hold). GAP: the MLT bootstrap's
+//!   CDF (8 bytes × luminance_samples × classes, up to 10⁹ × max_depth for `mmlt`) is not in
+//!   the memory estimate.
 
 #[path = "../common/mod.rs"]
 mod common;
