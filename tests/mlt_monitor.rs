@@ -197,8 +197,13 @@ fn mlt_with_tiny_n_lists_stuck_paths() {
             panic!("no path state: {s:?}");
         };
         assert!(*f_star > 0.0);
-        let value = Rgb::from_array(*f) * (w as f32 * h as f32);
-        assert_eq!(*f_star, luminance(value) as f64, "f* is not the path's");
+        // The chain's own computation (`mlt::chain`): luminance of W·H·f in f64.
+        let value = glam::DVec3::from_array(*f) * (w as f64 * h as f64);
+        assert_eq!(
+            *f_star,
+            pathspace::math::luminance_f64(value),
+            "f* is not the path's"
+        );
         assert!(*segments >= 1);
         assert_eq!(vertices.len(), (*segments + 1).min(32));
         assert_eq!(vertices[0].kind, "light");

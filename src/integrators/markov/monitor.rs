@@ -88,8 +88,9 @@ pub enum ChainStateSummary {
         segments: usize,
         /// Film position (pixels of the full film).
         raster: [f32; 2],
-        /// f_j of the path (RGB, full-film importance).
-        f: [f32; 3],
+        /// f_j of the path (RGB, full-film importance), in f64 as the chain holds it (f* is
+        /// the luminance of W·H·f computed from it).
+        f: [f64; 3],
         /// Light end first (at most [`MAX_SUMMARY_VERTICES`]).
         vertices: Vec<VertexSummary>,
     },

@@ -262,7 +262,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             f_star: chain.state.f_star,
             segments: p.segments(),
             raster: p.raster.to_array(),
-            f: p.f.as_vec3().to_array(),
+            f: p.f.to_array(),
             vertices: p
                 .vertices
                 .iter()
