@@ -1,0 +1,519 @@
+//! The driver loop for any [`ChainFamily`]: bootstrap (or a resumed state), the chain plan
+//! (chain count from the budget, chain c started from a bootstrap sample picked with the
+//! stream (seed, c)), rounds of mutations (a fixed share per round under `--spp`, a quarter of
+//! the remaining time at the measured rate under `--time`), chains in groups of
+//! [`GROUP`] each into its own splat film added in chain order, cancellation, checkpoints
+//! after every round, and the final image and statistics. See the module header of
+//! [`super`] for the whole algorithm.
+
+use super::bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap};
+use super::chain::{ratio, ChainStats, MltTarget, SplatSink};
+use super::continuation::{
+    mlt_image_film, shard_chains, ChainSaver, MltCheckpoint, MltContinuation, MltRun, MltSnapshot,
+};
+use super::family::ChainFamily;
+use super::monitor::{streak_report, ChainMonitor};
+use super::quarantine::{bits, MltInvalidRecord, MAX_RECORDS};
+use super::stats::{LengthStats, MltProgress, MltProgressFn, MltStats};
+use super::{uniform_from, variance, MltError, GROUP};
+use crate::film::filter::Filter;
+use crate::film::Film;
+use crate::integrators::path::tracer::PathCounters;
+use crate::integrators::pssmlt::settings::{MltKind, MltSettings};
+use crate::math::Rgb;
+use crate::render::{Budget, RenderOptions};
+use crate::samplers::derive_seed;
+use crate::scene::Scene;
+use glam::Vec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Rounds of an `--spp` render (progress reports between them).
+const ROUNDS: u64 = 16;
+
+/// Seed tag of the stream that picks each chain's starting bootstrap sample.
+const START_TAG: u64 = 0x0073_7461_7274;
+
+/// A splat film receiving a chain's weighted splats.
+struct FilmSink<'a> {
+    film: &'a mut Film,
+    filter: &'a Filter,
+    crop: (u32, u32, u32, u32),
+}
+
+impl SplatSink for FilmSink<'_> {
+    fn add(&mut self, raster: Vec2, value: Rgb) {
+        self.film.add_splat(self.filter, self.crop, raster, value);
+    }
+}
+
+/// The driver for any chain family (see the module header), continued as `cont` asks.
+pub fn run<F: ChainFamily>(
+    scene: &Scene,
+    settings: &MltSettings,
+    family: &F,
+    opts: &RenderOptions,
+    cont: &mut MltContinuation,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<MltRun, MltError> {
+    let start = Instant::now();
+    let kernel = settings.kernel;
+    let target = family.target();
+    let saver = family.saver();
+    if let (None, Some(what)) = (saver, cont.asks()) {
+        return Err(MltError::NotContinuable {
+            location: settings.location.clone(),
+            name: settings.name(),
+            what,
+        });
+    }
+    let bad = |message: String| MltError::BadSnapshot {
+        location: settings.location.clone(),
+        name: settings.name(),
+        message,
+    };
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let area = cw as u64 * ch as u64;
+    let (w, h) = (scene.film.width, scene.film.height);
+    // The snapshot's fields are the driver's state: from the bootstrap and a fresh chain plan,
+    // or from a checkpoint.
+    // (A resume without a saver was refused above.)
+    let resume = match (cont.resume.take(), saver) {
+        (Some(r), Some(saver)) => Some((r, saver)),
+        _ => None,
+    };
+    let (mut snap, mut chains, mut monitors, mut acc, offset, mut groups) = match resume {
+        Some(((mut snap, acc), saver)) => {
+            let saved = std::mem::take(&mut snap.chains);
+            let groups = std::mem::take(&mut snap.groups);
+            let saved_monitors = std::mem::take(&mut snap.monitors);
+            let (lo, hi) = snap.chain_range;
+            if hi < lo || hi > snap.n_chains || saved.len() as u64 != hi - lo {
+                return Err(bad(format!(
+                    "{} chains for the range {lo}..{hi} of {}",
+                    saved.len(),
+                    snap.n_chains
+                )));
+            }
+            if let Some(shard) = cont.shard {
+                if shard_chains(snap.n_chains, shard) != snap.chain_range {
+                    return Err(bad(format!(
+                        "chains {lo}..{hi}, but shard {}/{} runs {:?}",
+                        shard.0,
+                        shard.1,
+                        shard_chains(snap.n_chains, shard)
+                    )));
+                }
+            }
+            if acc.len() != w as usize * h as usize {
+                return Err(bad(format!("{} splat sums for a {w}x{h} film", acc.len())));
+            }
+            let chains = saved
+                .into_iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    saver
+                        .restore(v)
+                        .map_err(|e| bad(format!("chain {}: {e}", lo + k as u64)))
+                })
+                .collect::<Result<Vec<F::Chain>, MltError>>()?;
+            // A checkpoint without monitors (an older file) restarts them, start unknown.
+            let monitors = if saved_monitors.len() == chains.len() {
+                saved_monitors
+            } else {
+                (lo..hi).map(|c| ChainMonitor::new(c, None)).collect()
+            };
+            let offset = snap.seconds;
+            let pixels = w as usize * h as usize;
+            // Without the groups (an older checkpoint) there is no variance estimate.
+            let groups = groups.fits(snap.n_chains, pixels).then_some(groups);
+            (snap, chains, monitors, acc, offset, groups)
+        }
+        None => {
+            let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
+            let boot_seconds = start.elapsed().as_secs_f64();
+            let boot_total = boot.samples_per_class * target.classes() as u64;
+            check_bootstrap(&boot, settings, boot_total)?;
+            let planned = match opts.budget {
+                Budget::Spp(n) => n as u64 * area,
+                Budget::Time(t) => {
+                    let rate = boot_total as f64 / boot_seconds.max(1e-6);
+                    ((rate * t) as u64).max(area)
+                }
+            };
+            let n_chains = settings.chains_for(planned) as u64;
+            let chain_range = cont
+                .shard
+                .map_or((0, n_chains), |s| shard_chains(n_chains, s));
+            let mut counters = boot.counters;
+            let mut monitors = Vec::new();
+            let chains: Vec<F::Chain> = (chain_range.0..chain_range.1)
+                .into_par_iter()
+                .map(|c| {
+                    let u = uniform_from(derive_seed(opts.seed ^ START_TAG, c, 0));
+                    // `check_bootstrap` made sure some sample has f* > 0.
+                    let (class, index) = boot.pick(u).unwrap_or((0, 0));
+                    let mut pc = PathCounters::default();
+                    let chain = family.start(
+                        opts.seed,
+                        c,
+                        class,
+                        bootstrap_seeds(opts.seed, index),
+                        &mut pc,
+                    );
+                    (chain, pc, ChainMonitor::new(c, Some((class, index))))
+                })
+                .collect::<Vec<_>>()
+                .into_iter()
+                .map(|(chain, pc, monitor)| {
+                    monitors.push(monitor);
+                    counters.rays += pc.rays;
+                    counters.shadow_rays += pc.shadow_rays;
+                    chain
+                })
+                .collect();
+            let snap = MltSnapshot {
+                b: boot.b,
+                b_std_error: boot.std_error,
+                per_class: boot.per_class.clone(),
+                tails: boot.tails,
+                bootstrap_samples: boot_total,
+                bootstrap_non_finite: boot.non_finite,
+                bootstrap_seconds: boot_seconds,
+                n_chains,
+                chain_range,
+                planned,
+                round: 0,
+                mutations: 0,
+                seconds: 0.0,
+                rays: counters.rays,
+                shadow_rays: counters.shadow_rays,
+                chains: Vec::new(),
+                monitors: Vec::new(),
+                invalid_records: Vec::new(),
+                groups: Default::default(),
+            };
+            let pixels = w as usize * h as usize;
+            (
+                snap,
+                chains,
+                monitors,
+                vec![[0.0f64; 3]; pixels],
+                0.0,
+                Some(variance::GroupSums::new(n_chains, pixels)),
+            )
+        }
+    };
+    let (n_chains, planned, boot_seconds) = (snap.n_chains, snap.planned, snap.bootstrap_seconds);
+    let threshold = settings.stuck_rejections;
+    let mut invalid_records = std::mem::take(&mut snap.invalid_records);
+    let lo = snap.chain_range.0;
+    let mut films: Vec<Film> = (0..GROUP.min(chains.len()))
+        .map(|_| Film::new(w, h))
+        .collect();
+    let filter = &scene.film.filter;
+    let crop = scene.film.crop;
+    let per_chain = |c: u64| planned / n_chains + u64::from(c < planned % n_chains);
+    let mut done = chains.iter().map(|c| F::stats(c).mutations()).sum::<u64>();
+    let mut partial = false;
+    let mut total_stats = ChainStats::default();
+    let elapsed_now = || offset + start.elapsed().as_secs_f64();
+    let save_all = |saver: &dyn ChainSaver<F::Chain>, chains: &[F::Chain]| {
+        chains
+            .iter()
+            .map(|c| saver.save(c))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| bad(format!("saving a chain: {e}")))
+    };
+    loop {
+        // Mutations of chain c in this round.
+        let round = snap.round;
+        let steps: Box<dyn Fn(u64) -> u64 + Sync> = match opts.budget {
+            Budget::Spp(_) => {
+                if round >= ROUNDS {
+                    break;
+                }
+                let r = round;
+                Box::new(move |c| {
+                    let m = per_chain(c);
+                    m * (r + 1) / ROUNDS - m * r / ROUNDS
+                })
+            }
+            Budget::Time(t) => {
+                let elapsed = elapsed_now();
+                let chain_time = elapsed - boot_seconds;
+                if round > 0 && elapsed >= t {
+                    break;
+                }
+                let k = if round == 0 || done == 0 {
+                    (planned / n_chains / 64).max(1)
+                } else {
+                    // A quarter of the remaining time at the measured rate, per chain of
+                    // this render (all of them unless it is a shard).
+                    let rate = done as f64 / chain_time.max(1e-6);
+                    let share = (snap.chain_range.1 - lo).max(1) as f64;
+                    (((t - elapsed) * rate * 0.25 / share) as u64).max(1)
+                };
+                Box::new(move |_| k)
+            }
+        };
+        // The state at the round's start, kept only for a final checkpoint on cancellation.
+        let saved = match (saver, cont.on_checkpoint.is_some()) {
+            (Some(saver), true) => Some((
+                chains.iter().map(|c| saver.copy(c)).collect::<Vec<_>>(),
+                acc.clone(),
+                snap.rays,
+                snap.shadow_rays,
+                monitors.clone(),
+                invalid_records.clone(),
+                groups.clone(),
+            )),
+            _ => None,
+        };
+        for (g, (group, group_monitors)) in chains
+            .chunks_mut(GROUP)
+            .zip(monitors.chunks_mut(GROUP))
+            .enumerate()
+        {
+            if cancel.load(Ordering::Relaxed) {
+                partial = true;
+                break;
+            }
+            let first = lo + (g * GROUP) as u64;
+            let results: Vec<(PathCounters, Vec<MltInvalidRecord>)> = group
+                .par_iter_mut()
+                .zip(group_monitors.par_iter_mut())
+                .zip(films.par_iter_mut())
+                .enumerate()
+                .map(|(i, ((chain, monitor), film))| {
+                    for s in film.splat.iter_mut() {
+                        *s = [0.0; 3];
+                    }
+                    let mut sink = FilmSink { film, filter, crop };
+                    let mut scratch = F::Scratch::default();
+                    let mut pc = PathCounters::default();
+                    let mut records = Vec::new();
+                    for k in 0..steps(first + i as u64) {
+                        if k % 256 == 0 && cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let before = *F::stats(chain);
+                        family.step(chain, &mut scratch, &mut pc, &mut sink);
+                        let after = *F::stats(chain);
+                        let iteration = before.mutations();
+                        let accepted = after.small_accepted + after.large_accepted
+                            > before.small_accepted + before.large_accepted;
+                        monitor.observe(iteration, accepted, threshold, || family.describe(chain));
+                        if after.non_finite > before.non_finite {
+                            if let Some(p) = F::take_invalid(chain) {
+                                if records.len() < MAX_RECORDS {
+                                    records.push(MltInvalidRecord {
+                                        chain: monitor.chain,
+                                        iteration,
+                                        start: monitor.start,
+                                        value_bits: bits(p.value),
+                                        state: p.state,
+                                    });
+                                }
+                            }
+                        }
+                    }
+                    (pc, records)
+                })
+                .collect();
+            for (i, (film, (pc, records))) in films.iter().zip(results).enumerate() {
+                if let Some(g) = groups.as_mut() {
+                    g.add(first + i as u64, n_chains, &film.splat);
+                }
+                invalid_records.extend(records);
+                snap.rays += pc.rays;
+                snap.shadow_rays += pc.shadow_rays;
+                for (a, s) in acc.iter_mut().zip(&film.splat) {
+                    for c in 0..3 {
+                        a[c] += s[c];
+                    }
+                }
+            }
+        }
+        // The first records over all chains, by (iteration, chain): each chain's first ones
+        // of every round are kept, so the global first ones are never dropped.
+        invalid_records.sort_by_key(|r| (r.iteration, r.chain));
+        invalid_records.truncate(MAX_RECORDS);
+        total_stats = ChainStats::default();
+        for c in &chains {
+            total_stats.merge(F::stats(c));
+        }
+        done = total_stats.mutations();
+        progress(&MltProgress {
+            mutations: done,
+            target: match opts.budget {
+                Budget::Spp(_) => planned,
+                Budget::Time(_) => 0,
+            },
+            acceptance: total_stats.acceptance(),
+            elapsed: elapsed_now(),
+        });
+        if partial || cancel.load(Ordering::Relaxed) {
+            partial = true;
+            if let (
+                Some(f),
+                Some(saver),
+                Some((chains0, acc0, rays0, shadow0, monitors0, invalid0, groups0)),
+            ) = (cont.on_checkpoint.as_mut(), saver, saved)
+            {
+                let mut s = snap.clone();
+                s.monitors = monitors0;
+                s.invalid_records = invalid0;
+                s.mutations = chains0.iter().map(|c| F::stats(c).mutations()).sum();
+                s.seconds = elapsed_now();
+                s.rays = rays0;
+                s.shadow_rays = shadow0;
+                let chains_json = || save_all(saver, &chains0);
+                let groups0 = groups0.unwrap_or_default();
+                f(
+                    &acc0,
+                    &MltCheckpoint {
+                        state: &s,
+                        chains: &chains_json,
+                        groups: &groups0,
+                    },
+                    true,
+                );
+            }
+            break;
+        }
+        snap.round += 1;
+        snap.mutations = done;
+        if let (Some(f), Some(saver)) = (cont.on_checkpoint.as_mut(), saver) {
+            let mut s = snap.clone();
+            s.seconds = elapsed_now();
+            s.monitors = monitors.clone();
+            s.invalid_records = invalid_records.clone();
+            let chains_json = || save_all(saver, &chains);
+            let no_groups = variance::GroupSums::default();
+            f(
+                &acc,
+                &MltCheckpoint {
+                    state: &s,
+                    chains: &chains_json,
+                    groups: groups.as_ref().unwrap_or(&no_groups),
+                },
+                false,
+            );
+        }
+    }
+    let seconds = elapsed_now();
+    snap.mutations = done;
+    snap.seconds = seconds;
+    // Mutations per group, from the chains' own counts (resumed chains carry theirs).
+    let mut groups = groups.unwrap_or_default();
+    if !groups.splats.is_empty() {
+        groups.mutations = vec![0; groups.splats.len()];
+        for (i, c) in chains.iter().enumerate() {
+            groups.mutations[variance::group_of(lo + i as u64, n_chains)] +=
+                F::stats(c).mutations();
+        }
+    }
+    // Pixel values: b / M times the splat sums.
+    let film = mlt_image_film(&acc, w, h, (cx, cy, cw, ch), snap.b, done, &groups);
+    let variance_groups = if film.var_of_mean.is_empty() {
+        0
+    } else {
+        groups.active() as u32
+    };
+    let per_length = match settings.kind {
+        MltKind::Mmlt => (0..target.classes())
+            .map(|k| {
+                let mut s = ChainStats::default();
+                let mut n = 0;
+                for c in chains.iter().filter(|c| F::class(c) == k) {
+                    s.merge(F::stats(c));
+                    n += 1;
+                }
+                LengthStats {
+                    length: target.class_label(k),
+                    chains: n,
+                    mutations: s.mutations(),
+                    acceptance: s.acceptance(),
+                }
+            })
+            .collect(),
+        MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
+    };
+    let chain_seconds = (seconds - boot_seconds).max(1e-9);
+    let streaks = streak_report(&monitors, threshold);
+    let mut stats = MltStats {
+        integrator: settings.name().to_string(),
+        b: snap.b,
+        b_std_error: snap.b_std_error,
+        b_tails: snap.tails,
+        b_per_length: match settings.kind {
+            MltKind::Mmlt => snap.per_class.clone(),
+            MltKind::Pssmlt { .. } | MltKind::PathSpace(_) => Vec::new(),
+        },
+        bootstrap_samples: snap.bootstrap_samples,
+        bootstrap_non_finite: snap.bootstrap_non_finite,
+        bootstrap_seconds: boot_seconds,
+        chains: n_chains as u32,
+        mutations: done,
+        mutations_per_pixel: done as f64 / area as f64,
+        mutations_per_second: done as f64 / chain_seconds,
+        seconds,
+        acceptance: total_stats.acceptance(),
+        acceptance_large: ratio(total_stats.large_accepted, total_stats.large_proposed),
+        acceptance_small: ratio(total_stats.small_accepted, total_stats.small_proposed),
+        per_length,
+        variance_groups,
+        steps: total_stats,
+        per_proposal_length: Vec::new(),
+        proposals_without_contribution: 0,
+        non_finite_proposals: total_stats.non_finite,
+        invalid_proposals: invalid_records.clone(),
+        stuck_rejections: threshold,
+        stuck_chains: streaks.stuck_chains,
+        stuck_streaks: streaks.stuck_streaks,
+        stuck: streaks.stuck,
+        longest_rejection_streaks: streaks.longest_rejection_streaks,
+        rays: snap.rays,
+        shadow_rays: snap.shadow_rays,
+        partial,
+        mutations_detail: Vec::new(),
+        mutation_switches: Vec::new(),
+        threads: 0,
+    };
+    family.report(&chains, &mut stats);
+    // The final state carries the monitors and records (a shard's partial film).
+    snap.monitors = monitors;
+    snap.invalid_records = invalid_records;
+    snap.groups = groups;
+    Ok(MltRun {
+        film,
+        stats,
+        splats: acc,
+        snapshot: snap,
+    })
+}
+
+pub(crate) fn check_bootstrap(
+    boot: &Bootstrap,
+    settings: &MltSettings,
+    samples: u64,
+) -> Result<(), MltError> {
+    if !boot.b.is_finite() {
+        return Err(MltError::NonFiniteBootstrap {
+            location: settings.location.clone(),
+            name: settings.name(),
+            b: boot.b,
+        });
+    }
+    if !(boot.b > 0.0) || boot.pick(0.5).is_none() {
+        return Err(MltError::NoLight {
+            location: settings.location.clone(),
+            name: settings.name(),
+            samples,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,189 @@
+//! What the driver runs: the [`ChainFamily`] trait (bootstrap target, how a chain starts from
+//! a bootstrap sample, one Metropolis step, statistics, stuck-chain summaries, quarantine,
+//! saving) and its primary-sample implementation [`PrimarySampleFamily`] for `pssmlt` and
+//! `mmlt` (Kelemen et al. 2002, "A simple and robust mutation strategy for the Metropolis light
+//! transport algorithm"; multiplexed: Hachisuka et al. 2014). Path-space chains (`mlt`) are
+//! `integrators::mlt::PathFamily`.
+
+use super::chain::{self, ChainStats, MltTarget, SplatSink};
+use super::chain_seeds;
+use super::continuation::{ChainSaver, SerdeChains};
+use super::monitor::{self, ChainStateSummary, SplatSummary};
+use super::quarantine::{FaultyTarget, InvalidProposal};
+use super::stats::{MltStats, ProposalLengthStats};
+use crate::integrators::path::tracer::PathCounters;
+use crate::integrators::pssmlt::settings::MltSettings;
+use crate::samplers::primary_sample::{SmallStep, STREAMS};
+
+/// A kind of Markov chain the driver runs: how to bootstrap it, start a chain from a bootstrap
+/// sample and take one step. `pssmlt`/`mmlt` chains mutate primary samples
+/// ([`crate::integrators::pssmlt::chain::Chain`]); `mlt` chains mutate paths.
+pub trait ChainFamily: Sync {
+    /// The independent sampler the bootstrap runs (and that chains replay to start).
+    type Target: MltTarget;
+    type Chain: Send;
+    type Scratch: Default + Send;
+    fn target(&self) -> &Self::Target;
+    /// Chain `c` (of the render with user seed `seed`), started from the bootstrap sample of
+    /// class `class` whose streams were seeded with `start_seeds`.
+    fn start(
+        &self,
+        seed: u64,
+        c: u64,
+        class: u32,
+        start_seeds: [u64; STREAMS],
+        counters: &mut PathCounters,
+    ) -> Self::Chain;
+    /// One Metropolis step with expected-value splats into `sink`.
+    fn step<S: SplatSink>(
+        &self,
+        chain: &mut Self::Chain,
+        scratch: &mut Self::Scratch,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    );
+    fn stats(chain: &Self::Chain) -> &ChainStats;
+    fn class(chain: &Self::Chain) -> u32;
+    /// Adds family-specific figures (per-mutation statistics) to the render's statistics.
+    fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
+        let _ = (chains, stats);
+    }
+    /// A summary of the chain's current state, for stuck-chain reports.
+    fn describe(&self, chain: &Self::Chain) -> ChainStateSummary {
+        let _ = chain;
+        ChainStateSummary::None
+    }
+    /// The proposal the chain quarantined in its last step (an invalid contribution), taken
+    /// from it. Called by the driver after a step that counted a non-finite proposal.
+    fn take_invalid(chain: &mut Self::Chain) -> Option<InvalidProposal> {
+        let _ = chain;
+        None
+    }
+    /// How chains are saved for checkpoints, resume and shards; `None` (the default): they
+    /// cannot be, and the driver refuses those ([`super::MltError::NotContinuable`]).
+    fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
+        None
+    }
+}
+
+/// The primary-sample chains of `pssmlt` and `mmlt` over the target `T`.
+pub struct PrimarySampleFamily<'a, T: MltTarget> {
+    /// The target with the fault-injection hook (off unless testing).
+    pub target: FaultyTarget<'a, T>,
+    pub kernel: SmallStep,
+    pub p_large: f64,
+}
+
+impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
+    /// The family over `target`; `fault` is the fault-injection threshold
+    /// ([`crate::replay::fault_from_env`]).
+    pub fn new(target: &'a T, settings: &MltSettings, fault: Option<f32>) -> Self {
+        PrimarySampleFamily {
+            target: FaultyTarget {
+                inner: target,
+                fault,
+            },
+            kernel: settings.kernel,
+            p_large: settings.p_large,
+        }
+    }
+}
+
+impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
+    type Target = FaultyTarget<'a, T>;
+    type Chain = crate::integrators::pssmlt::chain::Chain;
+    type Scratch = T::Scratch;
+    fn target(&self) -> &FaultyTarget<'a, T> {
+        &self.target
+    }
+    fn start(
+        &self,
+        seed: u64,
+        c: u64,
+        class: u32,
+        start_seeds: [u64; STREAMS],
+        counters: &mut PathCounters,
+    ) -> Self::Chain {
+        let (streams, rng) = chain_seeds(seed, c);
+        let mut scratch = T::Scratch::default();
+        crate::integrators::pssmlt::chain::Chain::new(
+            &self.target,
+            class,
+            start_seeds,
+            streams,
+            rng,
+            self.kernel,
+            self.p_large,
+            &mut scratch,
+            counters,
+        )
+    }
+    fn step<S: SplatSink>(
+        &self,
+        chain: &mut Self::Chain,
+        scratch: &mut T::Scratch,
+        counters: &mut PathCounters,
+        sink: &mut S,
+    ) {
+        chain.step(&self.target, scratch, counters, sink);
+    }
+    fn stats(chain: &Self::Chain) -> &ChainStats {
+        &chain.stats
+    }
+    fn class(chain: &Self::Chain) -> u32 {
+        chain.class
+    }
+    fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
+        Some(&SerdeChains)
+    }
+    fn describe(&self, chain: &Self::Chain) -> ChainStateSummary {
+        let streams = chain.primary_sample().state();
+        let first = |k: usize| -> Vec<f32> {
+            streams[k]
+                .coords
+                .iter()
+                .take(monitor::MAX_SUMMARY_COORDS)
+                .map(|&(b, _)| f32::from_bits(b))
+                .collect()
+        };
+        ChainStateSummary::PrimarySample {
+            class: self.target.class_label(chain.class),
+            f_star: chain.f_current(),
+            dimensions: std::array::from_fn(|k| streams[k].coords.len()),
+            first: [first(0), first(1), first(2)],
+            splats: chain
+                .current()
+                .iter()
+                .take(monitor::MAX_SUMMARY_VERTICES)
+                .map(|s| SplatSummary {
+                    raster: s.raster.to_array(),
+                    value: s.value.to_array(),
+                })
+                .collect(),
+        }
+    }
+    fn take_invalid(chain: &mut Self::Chain) -> Option<InvalidProposal> {
+        chain.invalid.take()
+    }
+    fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
+        let mut sum: Vec<chain::LengthCounts> = Vec::new();
+        for c in chains {
+            if sum.len() < c.lengths.len() {
+                sum.resize(c.lengths.len(), chain::LengthCounts::default());
+            }
+            for (a, b) in sum.iter_mut().zip(&c.lengths) {
+                a.merge(b);
+            }
+        }
+        if let Some(none) = sum.first() {
+            stats.proposals_without_contribution = none.small_proposed + none.large_proposed;
+        }
+        stats.per_proposal_length = sum
+            .iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, c)| c.small_proposed + c.large_proposed > 0)
+            .map(|(l, c)| ProposalLengthStats::of(l as u32, c))
+            .collect();
+    }
+}
