@@ -16,7 +16,7 @@
 //! lens.
 
 use super::perturb_common::{
-    camera_chain_end, camera_direction, connectible_end, film_size, medium_rate, pdf_image_offset,
+    camera_chain_end, camera_direction, connectible_end, film_size, medium_rate, pdf_film_offset,
     retrace, retraced_density, same_configuration, sample_distance_offset, sample_image_offset,
     verify_unchanged, DEFAULT_COVERED_AREA, DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_MIN_JUMP,
 };
@@ -176,7 +176,7 @@ impl Mutation for LensPerturbation {
             return 0.0;
         }
         let (r1, r2) = self.radii(scene);
-        let p_img = pdf_image_offset(to.raster - from.raster, r1, r2);
+        let p_img = pdf_film_offset(from.raster, to.raster, r1, r2);
         if p_img == 0.0 {
             return 0.0;
         }

@@ -17,7 +17,7 @@
 use super::lens_perturbation::LensPerturbation;
 use super::perturb_common::{
     camera_chain_end, camera_direction, connectible_end, film_size, medium_rate,
-    pdf_direction_perturbation, pdf_image_offset, retrace, retraced_density, same_configuration,
+    pdf_direction_perturbation, pdf_film_offset, retrace, retraced_density, same_configuration,
     sample_direction_perturbation, sample_distance_offset, sample_image_offset, verify_unchanged,
     DEFAULT_COVERED_AREA, DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_MIN_JUMP, DEFAULT_THETA1,
     DEFAULT_THETA2,
@@ -211,7 +211,7 @@ impl Mutation for MultiChainPerturbation {
         let Some(d) = y[n - 1].direction_to(&y[n - 2]) else {
             return 0.0;
         };
-        let mut t = pdf_image_offset(to.raster - from.raster, r1, r2)
+        let mut t = pdf_film_offset(from.raster, to.raster, r1, r2)
             * (size.x as f64 * size.y as f64)
             * scene.camera.pdf_we(y[n - 1].p, d).1 as f64
             * retraced_density(scene, x, y, ends[0], n - 2, false, mult);

@@ -59,7 +59,36 @@ pub fn sample_image_offset(u: Vec2, r1: f32, r2: f32) -> Vec2 {
 
 /// Density per unit image area (pixels⁻²) of [`sample_image_offset`].
 pub fn pdf_image_offset(offset: Vec2, r1: f32, r2: f32) -> f64 {
-    let r = offset.length() as f64;
+    pdf_image_radius(offset.length() as f64, r1, r2)
+}
+
+/// Density per unit image area (pixels⁻²) of the move from film position `from` to `to` by
+/// [`sample_image_offset`]: [`pdf_image_offset`] at `to − from`, except that a radius within
+/// rounding of r1 or r2 counts as the bound. `to` was stored as the f32 sum `from + offset`,
+/// so `to − from` differs from the drawn offset by up to an ulp of the coordinates; a radius
+/// drawn at r1 (u = 0) could otherwise come back just below it, giving the move itself T = 0.
+/// The band this adds has a measure of one ulp over r1 (≈ 10⁻⁴ of the density's mass at a
+/// 1000-pixel film), and a move and its reverse see the same |to − from|.
+pub fn pdf_film_offset(from: Vec2, to: Vec2, r1: f32, r2: f32) -> f64 {
+    let d = to.as_dvec2() - from.as_dvec2();
+    let scale = from
+        .abs()
+        .max_element()
+        .max(to.abs().max_element())
+        .max(1.0);
+    let tol = 2.0 * (scale * f32::EPSILON) as f64;
+    let mut r = d.length();
+    let (lo, hi) = (r1 as f64, r2 as f64);
+    if r < lo && r >= lo - tol {
+        r = lo;
+    } else if r > hi && r <= hi + tol {
+        r = hi;
+    }
+    pdf_image_radius(r, r1, r2)
+}
+
+/// [`pdf_image_offset`] of an offset of length `r` (pixels).
+fn pdf_image_radius(r: f64, r1: f32, r2: f32) -> f64 {
     if !(r >= r1 as f64 && r <= r2 as f64) || r2 <= r1 {
         return 0.0;
     }
@@ -545,6 +574,39 @@ mod tests {
     /// Chi-square of the image offset over (log r, φ) cells against the claimed density
     /// integrated over each cell in polar coordinates (dA = r dr dφ), Šidák over three tests
     /// at α = 0.01.
+    /// Offsets drawn at the bounds r1 (u.x = 0) and r2 (u.x → 1), added to film positions as
+    /// the lens perturbation stores them (f32): the move's density from the stored positions
+    /// is positive for every one of them (without the rounding band, some come back just
+    /// below r1 and get T = 0: the test checks that such cases occur, so it can fail).
+    #[test]
+    fn film_offset_density_survives_rounding_at_the_bounds() {
+        let (r1, r2) = (0.1f32, 201.7f32);
+        let mut outside = 0;
+        for i in 0..4096u32 {
+            let from = Vec2::new(
+                900.0 + (i % 64) as f32 * 0.7371,
+                300.0 + (i / 64) as f32 * 0.5113,
+            );
+            let phi = (i as f32 + 0.5) / 4096.0;
+            for u in [Vec2::new(0.0, phi), Vec2::new(1.0 - f32::EPSILON, phi)] {
+                let to = from + sample_image_offset(u, r1, r2);
+                if pdf_image_offset(to - from, r1, r2) == 0.0 {
+                    outside += 1;
+                }
+                let p = pdf_film_offset(from, to, r1, r2);
+                assert!(p > 0.0, "from {from} to {to} (u {u}): density 0");
+                // Within the band the density is the bound's.
+                let at_bound =
+                    pdf_image_offset(Vec2::new(if u.x == 0.0 { r1 } else { r2 }, 0.0), r1, r2);
+                assert!((p / at_bound - 1.0).abs() < 1e-2, "{p} vs {at_bound}");
+            }
+        }
+        assert!(
+            outside > 0,
+            "no offset left [r1, r2] by rounding: the case is not exercised"
+        );
+    }
+
     #[test]
     fn image_offset_chi2_and_inversion() {
         let (r1, r2) = (0.1f32, 8.0f32);

@@ -133,13 +133,22 @@ pub fn run<F: ChainFamily>(
         }
         None => {
             let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
+            // The target's speed estimates the chains' (a large step is one of their moves).
+            let target_seconds = start.elapsed().as_secs_f64();
+            let target_total = boot.samples_per_class * target.classes() as u64;
+            check_bootstrap(&boot, settings, target_total)?;
+            let norm = family.normalisation(settings.luminance_samples, opts.seed, kernel);
+            let norm_total = norm.as_ref().map_or(0, |n| n.samples_per_class);
+            if let Some(n) = &norm {
+                check_bootstrap(n, settings, norm_total)?;
+            }
+            let estimate = norm.as_ref().unwrap_or(&boot);
             let boot_seconds = start.elapsed().as_secs_f64();
-            let boot_total = boot.samples_per_class * target.classes() as u64;
-            check_bootstrap(&boot, settings, boot_total)?;
+            let boot_total = target_total + norm_total;
             let planned = match opts.budget {
                 Budget::Spp(n) => n as u64 * area,
                 Budget::Time(t) => {
-                    let rate = boot_total as f64 / boot_seconds.max(1e-6);
+                    let rate = target_total as f64 / target_seconds.max(1e-6);
                     ((rate * t) as u64).max(area)
                 }
             };
@@ -148,6 +157,10 @@ pub fn run<F: ChainFamily>(
                 .shard
                 .map_or((0, n_chains), |s| shard_chains(n_chains, s));
             let mut counters = boot.counters;
+            if let Some(n) = &norm {
+                counters.rays += n.counters.rays;
+                counters.shadow_rays += n.counters.shadow_rays;
+            }
             let mut monitors = Vec::new();
             let chains: Vec<F::Chain> = (chain_range.0..chain_range.1)
                 .into_par_iter()
@@ -175,12 +188,12 @@ pub fn run<F: ChainFamily>(
                 })
                 .collect();
             let snap = MltSnapshot {
-                b: boot.b,
-                b_std_error: boot.std_error,
-                per_class: boot.per_class.clone(),
-                tails: boot.tails,
+                b: estimate.b,
+                b_std_error: estimate.std_error,
+                per_class: estimate.per_class.clone(),
+                tails: estimate.tails,
                 bootstrap_samples: boot_total,
-                bootstrap_non_finite: boot.non_finite,
+                bootstrap_non_finite: boot.non_finite + norm.as_ref().map_or(0, |n| n.non_finite),
                 bootstrap_seconds: boot_seconds,
                 n_chains,
                 chain_range,

@@ -5,6 +5,7 @@
 //! transport algorithm"; multiplexed: Hachisuka et al. 2014). Path-space chains (`mlt`) are
 //! `integrators::mlt::PathFamily`.
 
+use super::bootstrap::Bootstrap;
 use super::chain::{self, ChainStats, MltTarget, SplatSink};
 use super::chain_seeds;
 use super::continuation::{ChainSaver, SerdeChains};
@@ -62,6 +63,15 @@ pub trait ChainFamily: Sync {
     /// How chains are saved for checkpoints, resume and shards; `None` (the default): they
     /// cannot be, and the driver refuses those ([`super::MltError::NotContinuable`]).
     fn saver(&self) -> Option<&dyn ChainSaver<Self::Chain>> {
+        None
+    }
+    /// An estimate of b from another sampler than [`ChainFamily::target`], when the family
+    /// has a better one (`None`, the default: b is the target's bootstrap mean). `mlt`'s
+    /// large step draws one technique per path, so its b is heavy-tailed where one technique
+    /// alone reaches a path (light through specular chains into fog); a full BDPT sample
+    /// weighs every technique. The target's samples still pick the chains' start states.
+    fn normalisation(&self, n: u64, seed: u64, kernel: SmallStep) -> Option<Bootstrap> {
+        let _ = (n, seed, kernel);
         None
     }
 }

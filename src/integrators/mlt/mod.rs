@@ -7,8 +7,12 @@
 //! * The driver (bootstrap, chains on rayon in fixed groups, expected-value splatting, budgets,
 //!   progress, Ctrl-C, statistics) is [`crate::integrators::markov`], the same code `pssmlt`
 //!   and `mmlt` run; this module plugs a [`PathFamily`] into it.
-//! * The bootstrap and the large step are one sampler ([`large_step`]): a fresh BDPT path of a
-//!   random length and technique; b = E[f*/p_L].
+//! * The large step ([`large_step`]) is a fresh BDPT path of a random length and technique;
+//!   its bootstrap samples (E[f*/p_L] = b) pick the chains' start states. b itself comes from
+//!   as many full BDPT samples ([`PathFamily::normalisation`]): the large step weighs one
+//!   technique per path, and where a single technique reaches a path (light through glass
+//!   and mirrors into fog, cornell-vol) its f*/p_L is heavy-tailed; BDPT evaluates every
+//!   technique of every sample.
 //! * The chain ([`chain`]) selects among the mutations built by [`build_mutations`], the one
 //!   place where mutations are registered and switched on or off for a scene.
 //! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
@@ -26,6 +30,7 @@ pub mod large_step;
 pub mod saved;
 
 use crate::analysis::effects::{surfaces_of, MediaEffects};
+use crate::integrators::markov::bootstrap::{run_bootstrap, Bootstrap};
 use crate::integrators::markov::chain::{ChainStats, SplatSink};
 use crate::integrators::markov::monitor::{ChainStateSummary, MAX_SUMMARY_VERTICES};
 use crate::integrators::markov::quarantine::{vertex_summary, InvalidProposal};
@@ -34,6 +39,7 @@ use crate::integrators::markov::{
 };
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
+use crate::integrators::pssmlt::targets::BdptTarget;
 use crate::mutations::bidirectional::BidirectionalMutation;
 use crate::mutations::caustic_perturbation::CausticPerturbation;
 use crate::mutations::lens_perturbation::LensPerturbation;
@@ -43,13 +49,16 @@ use crate::mutations::multi_chain_perturbation::MultiChainPerturbation;
 use crate::mutations::{ChainSampler, Mutation, MutationContext};
 use crate::path::walk::WalkLimits;
 use crate::samplers::derive_seed;
-use crate::samplers::primary_sample::{PrimarySample, STREAMS};
+use crate::samplers::primary_sample::{PrimarySample, SmallStep, STREAMS};
 use crate::scene::Scene;
 use chain::{Kernel, PathChain, State};
 use large_step::{LargeStep, LargeStepTarget};
 
 /// Seed tag of the path-space chains' streams.
 const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
+
+/// Seed tag of the BDPT samples that estimate b (apart from the large steps' bootstrap).
+const NORMALISATION_TAG: u64 = 0x6e6f_726d_616c_6973;
 
 /// Mutations with their selection weights.
 pub type WeightedMutations = Vec<(Box<dyn Mutation>, f32)>;
@@ -119,6 +128,9 @@ pub fn build_mutations(
 pub struct PathFamily<'a> {
     pub scene: &'a Scene,
     pub target: LargeStepTarget<'a>,
+    /// The estimator of b: full BDPT samples (every technique of a path weighed), see
+    /// [`ChainFamily::normalisation`].
+    pub normalisation: BdptTarget<'a>,
     pub limits: WalkLimits,
     pub p_large: f64,
     pub mutations: WeightedMutations,
@@ -141,6 +153,7 @@ impl<'a> PathFamily<'a> {
                 scene,
                 large: LargeStep { max_segments },
             },
+            normalisation: BdptTarget::new(scene, settings),
             limits: WalkLimits {
                 max_vertices: max_segments.saturating_add(1),
                 rr_depth: u32::MAX,
@@ -255,6 +268,14 @@ impl<'a> ChainFamily for PathFamily<'a> {
     }
     fn saver(&self) -> Option<&dyn ChainSaver<PathChain>> {
         Some(self)
+    }
+    fn normalisation(&self, n: u64, seed: u64, kernel: SmallStep) -> Option<Bootstrap> {
+        Some(run_bootstrap(
+            &self.normalisation,
+            n,
+            seed ^ NORMALISATION_TAG,
+            kernel,
+        ))
     }
     fn describe(&self, chain: &PathChain) -> ChainStateSummary {
         let p = &chain.state.path;
