@@ -1,7 +1,8 @@
 //! The large step of path-space MLT: an independent fresh BDPT path (Veach 1997 §11.4 needs
 //! some such move for ergodicity), and its density p_L(y) over path space, which is the large
-//! step's T(x→y) for every x. The same sampler is the bootstrap's ([`LargeStepTarget`]):
-//! E[f*(y)/p_L(y)] = ∫ f* dµ = b.
+//! step's T(x→y) for every x. The same sampler draws the start states ([`LargeStepTarget`]:
+//! E[f*(y)/p_L(y)] = ∫ f* dµ = b, but heavy-tailed where one technique alone builds a path, so
+//! `mlt` takes b itself from full BDPT samples, `PathFamily::normalisation`).
 //!
 //! Sampling: a path length of k segments, P(k) ∝ 1 for k ≤ [`HEAD`] and ∝ 2^{−(k−HEAD)} beyond
 //! (truncated at `max_depth`; every allowed length has P > 0, which b needs, while long paths
@@ -167,8 +168,8 @@ pub fn state_value(scene: &Scene, y: &MltPath) -> Option<glam::DVec3> {
     in_crop(scene, y.raster).then(|| y.f * (scene.film.width as f64 * scene.film.height as f64))
 }
 
-/// The bootstrap of `mlt`: one large step per primary sample (read from its first stream),
-/// splatting W·H·f(y)/p_L(y).
+/// The start-state bootstrap of `mlt`: one large step per primary sample (read from its first
+/// stream), splatting W·H·f(y)/p_L(y).
 pub struct LargeStepTarget<'a> {
     pub scene: &'a Scene,
     pub large: LargeStep,
