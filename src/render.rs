@@ -90,7 +90,11 @@ pub type ProgressFn<'a> = dyn Fn(u64, u64, f64) + Sync + 'a;
 /// elapsed time (s) at which it next wants to see the film, or `None`; under a time budget the
 /// driver then sizes passes to end just after that time instead of far past it. The pass sizes
 /// do not change the samples taken (sample k of pixel p always uses stream (seed, p, k)).
-pub type PassFn<'a> = dyn FnMut(&Film, u32, f64) -> Option<f64> + 'a;
+/// The time spent in the observer is left out of the render's clock (the elapsed seconds,
+/// the time budget and [`RenderStats::seconds`]), so recording snapshots does not shorten
+/// the render. MLT calls it after every round of its chains (spp = mutations per pixel), from
+/// a worker of its thread pool, hence `Send`.
+pub type PassFn<'a> = dyn FnMut(&Film, u32, f64) -> Option<f64> + Send + 'a;
 
 /// Figures of a finished (or interrupted) render.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -381,6 +385,10 @@ pub fn render(
     cancel: &AtomicBool,
     progress: &ProgressFn,
 ) -> (Film, RenderStats) {
+    if let Integrator::Mlt(s) = integrator {
+        // Without an observer the MLT driver makes no per-round images.
+        return render_mlt_observed(scene, s, opts, cancel, progress, None);
+    }
     render_observed(scene, integrator, opts, cancel, progress, &mut |_, _, _| {
         None
     })
@@ -397,7 +405,7 @@ pub fn render_observed(
     on_pass: &mut PassFn,
 ) -> (Film, RenderStats) {
     if let Integrator::Mlt(s) = integrator {
-        return render_mlt_observed(scene, s, opts, cancel, progress, on_pass);
+        return render_mlt_observed(scene, s, opts, cancel, progress, Some(on_pass));
     }
     render_pixels(
         scene,
@@ -459,6 +467,9 @@ pub fn render_pixels(
     let fault = crate::replay::fault_from_env();
     let mut records: Vec<InvalidSample> = Vec::new();
     let start = Instant::now();
+    // Seconds spent in `on_pass`, left out of the clock (see [`PassFn`]).
+    let observed = std::cell::Cell::new(0.0f64);
+    let clock = || offset + start.elapsed().as_secs_f64() - observed.get();
     let state_at = |done: u32, elapsed: f64| PixelState {
         first_sample: first,
         next_sample: done,
@@ -475,7 +486,7 @@ pub fn render_pixels(
         Budget::Time(_) => 0,
     };
     loop {
-        let elapsed = offset + start.elapsed().as_secs_f64();
+        let elapsed = clock();
         // Plan the next pass: about 1/16 of the sample budget, or, under a time budget, as many
         // samples as fit in a quarter of the remaining time at the measured rate.
         let pass = match opts.budget {
@@ -532,11 +543,7 @@ pub fn render_pixels(
         let cancelled = cancel.load(Ordering::Relaxed);
         if cancelled {
             if let Some(f) = cont.on_checkpoint.as_mut() {
-                f(
-                    &film,
-                    &state_at(done, offset + start.elapsed().as_secs_f64()),
-                    true,
-                );
+                f(&film, &state_at(done, clock()), true);
             }
         }
         // Tiles in index order, splats in sample order within a tile: deterministic sums.
@@ -553,14 +560,16 @@ pub fn render_pixels(
             break;
         }
         done = s1;
-        let elapsed = offset + start.elapsed().as_secs_f64();
+        let elapsed = clock();
         if let Some(f) = cont.on_checkpoint.as_mut() {
             f(&film, &state_at(done, elapsed), false);
         }
         progress(done as u64, target, elapsed);
+        let t0 = Instant::now();
         deadline = on_pass(&film, done, elapsed);
+        observed.set(observed.get() + t0.elapsed().as_secs_f64());
     }
-    let seconds = offset + start.elapsed().as_secs_f64();
+    let seconds = clock();
     let (lo, hi) = {
         let mut lo = u32::MAX;
         let mut hi = 0;
@@ -596,16 +605,17 @@ pub fn render_pixels(
     (film, stats)
 }
 
-/// MLT through the pixel driver's interface: one "pass" (the whole render), its statistics
+/// MLT through the pixel driver's interface: a "pass" is a round of the chains (`on_pass`
+/// sees the image after each, [`crate::integrators::markov::MltRoundFn`]), the statistics are
 /// mapped onto [`RenderStats`] (spp = mutations per pixel, samples = mutations, invalid =
-/// non-finite proposals), an error reported in `error` with a black film.
+/// non-finite proposals), an error is reported in `error` with a black film.
 fn render_mlt_observed(
     scene: &Scene,
     settings: &crate::integrators::pssmlt::settings::MltSettings,
     opts: &RenderOptions,
     cancel: &AtomicBool,
     progress: &ProgressFn,
-    on_pass: &mut PassFn,
+    on_pass: Option<&mut PassFn>,
 ) -> (Film, RenderStats) {
     let area = scene.film.crop.2 as u64 * scene.film.crop.3 as u64;
     let target = match opts.budget {
@@ -615,12 +625,22 @@ fn render_mlt_observed(
     let report = |p: &crate::integrators::markov::MltProgress| {
         progress(p.mutations / area.max(1), target, p.elapsed)
     };
-    match crate::integrators::markov::render_mlt(scene, settings, opts, cancel, &report) {
-        Ok((film, m)) => {
-            let stats = RenderStats::of_mlt(m, area);
-            on_pass(&film, stats.spp_min, stats.seconds);
-            (film, stats)
+    let mut on_round = on_pass.map(|on_pass| {
+        move |film: &Film, mutations: u64, seconds: f64| {
+            let mpp = (mutations / area.max(1)).min(u32::MAX as u64) as u32;
+            on_pass(film, mpp, seconds)
         }
+    });
+    let cont = crate::integrators::markov::MltContinuation {
+        on_round: on_round
+            .as_mut()
+            .map(|f| f as &mut crate::integrators::markov::MltRoundFn),
+        ..Default::default()
+    };
+    match crate::integrators::markov::render_mlt_resumable(
+        scene, settings, opts, cont, cancel, &report,
+    ) {
+        Ok(run) => (run.film, RenderStats::of_mlt(run.stats, area)),
         Err(e) => (
             Film::new(scene.film.width, scene.film.height),
             RenderStats {

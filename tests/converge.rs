@@ -1,6 +1,7 @@
-//! `pathspace converge` end to end: a short experiment (path and volpath on the glass Cornell
-//! box at 32², reference = a 1024-spp path render made by the test) writes every report file in
-//! a parseable form and its error falls with time; bad references are refused clearly.
+//! `pathspace converge` end to end: a short experiment (path, volpath and path-space `mlt` on
+//! the glass Cornell box at 32², reference = a 1024-spp path render made by the test) writes
+//! every report file in a parseable form and its error falls with time, the MLT integrator's
+//! included (snapshots after its rounds); bad references are refused clearly.
 
 use pathspace::converge::{load_reference, ConvergeError};
 use pathspace::film::output::write_exr;
@@ -70,7 +71,7 @@ fn short_experiment_writes_a_report_whose_error_falls() {
         "--reference",
         s(&reference),
         "--integrators",
-        "path,volpath",
+        "path,volpath,mlt",
         "--time",
         "1.5",
         "--runs",
@@ -84,7 +85,7 @@ fn short_experiment_writes_a_report_whose_error_falls() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let rows = csv_rel_mse(&report.join("results.csv"));
-    for name in ["path", "volpath"] {
+    for name in ["path", "volpath", "mlt"] {
         let r: Vec<_> = rows.iter().filter(|r| r.0 == name).collect();
         assert!(r.len() >= 3, "{name}: only {} snapshots", r.len());
         let (first, last) = (r[0], r[r.len() - 1]);
@@ -92,8 +93,9 @@ fn short_experiment_writes_a_report_whose_error_falls() {
             first.1 < last.1 && last.1 > 1.0,
             "{name}: times {first:?} {last:?}"
         );
-        // The first snapshot holds a sample or two per pixel, the last some hundreds: relMSE
-        // must fall by far more than half even with the 1024-spp reference's own noise.
+        // The first snapshot holds a sample or two per pixel (mlt: under one mutation per
+        // pixel, after its bootstrap), the last some hundreds: relMSE must fall by far more
+        // than half even with the 1024-spp reference's own noise.
         assert!(
             last.2 > 0.0 && last.2 < 0.5 * first.2,
             "{name}: relMSE {} -> {}",
@@ -110,7 +112,7 @@ fn short_experiment_writes_a_report_whose_error_falls() {
     assert_eq!(json["epsilon"], 0.01);
     assert!(json["error_source"]["reference"].is_string());
     let ints = json["integrators"].as_array().unwrap();
-    assert_eq!(ints.len(), 2);
+    assert_eq!(ints.len(), 3);
     assert_eq!(ints[0]["name"], "path");
     assert_eq!(ints[1]["runs"].as_array().unwrap().len(), 2);
     assert!(ints[0]["fitted_slope_rel_mse"].as_f64().unwrap() < 0.0);
@@ -132,7 +134,7 @@ fn short_experiment_writes_a_report_whose_error_falls() {
 
     let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
     assert!(
-        md.contains("| path |") && md.contains("| volpath |"),
+        md.contains("| path |") && md.contains("| volpath |") && md.contains("| mlt |"),
         "{md}"
     );
     assert!(md.contains("slope") && md.contains("ε = 0.01"), "{md}");

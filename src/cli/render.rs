@@ -558,6 +558,7 @@ pub fn render_job(
                 resume,
                 shard,
                 on_checkpoint: Some(&mut on_checkpoint),
+                on_round: None,
             };
             let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
                 .map_err(|e| {

@@ -98,6 +98,15 @@ impl MltCheckpoint<'_> {
 /// Checkpoint observer: (splat sums of the full film, state, final).
 pub type MltCheckpointFn<'a> = dyn FnMut(&[[f64; 3]], &MltCheckpoint<'_>, bool) + Send + 'a;
 
+/// Round observer, for snapshots of one uninterrupted render (`pathspace converge`): called
+/// after every complete round with the image film the render would return if it stopped there
+/// (pixel j = b / M · Σ splats, the same function and the same sums as the final film; with
+/// its batch-means variance), the mutations M so far and the elapsed seconds (bootstrap
+/// included, the observers' own time not). It returns the elapsed time (s) at which it next
+/// wants to see the film, or `None`; under a time budget the driver then ends a round just
+/// after that time (see [`super::driver`]). Never called for a cancelled round.
+pub type MltRoundFn<'a> = dyn FnMut(&Film, u64, f64) -> Option<f64> + Send + 'a;
+
 /// Where an MLT render starts and stops, and who sees its state. The default runs the whole
 /// render from the start without observer.
 #[derive(Default)]
@@ -109,6 +118,8 @@ pub struct MltContinuation<'a> {
     /// Called after every complete round, and once with `true` when cancelled (then with the
     /// state at the start of the cancelled round, whose splats are not in the sums).
     pub on_checkpoint: Option<&'a mut MltCheckpointFn<'a>>,
+    /// Shown the image after every complete round ([`MltRoundFn`]). Needs no saved chains.
+    pub on_round: Option<&'a mut MltRoundFn<'a>>,
 }
 
 impl MltContinuation<'_> {

@@ -5,6 +5,16 @@
 //! [`GROUP`] each into its own splat film added in chain order, cancellation, checkpoints
 //! after every round, and the final image and statistics. See the module header of
 //! [`super`] for the whole algorithm.
+//!
+//! Snapshots (`MltContinuation::on_round`, [`super::MltRoundFn`]): after every complete round
+//! the observer sees the image the render would return if it stopped there (the final film's
+//! function of the same sums), and its time is left out of the clock. Under `--time` an
+//! observed render's first round is 1/1024 of the mutations planned from the bootstrap's speed
+//! (1/64 unobserved) and each later round ends just past the observer's next time point
+//! (at most a quarter of the remaining time, as unobserved): for `converge`'s points
+//! T·2^(−k/2) the rounds grow by √2 from small. Round sizes only split each chain's sequence of
+//! mutations differently (the image stays b/M · Σ splats); `--spp` renders keep their 16
+//! equal rounds with or without an observer, so their bytes do not change.
 
 use super::bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap};
 use super::chain::{ratio, ChainStats, MltTarget, SplatSink};
@@ -26,11 +36,17 @@ use crate::samplers::derive_seed;
 use crate::scene::Scene;
 use glam::Vec2;
 use rayon::prelude::*;
+use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Rounds of an `--spp` render (progress reports between them).
 const ROUNDS: u64 = 16;
+
+/// The first round of a `--time` render is 1/`FIRST_ROUND` of the mutations planned from the
+/// bootstrap's speed, 1/`FIRST_ROUND_OBSERVED` with a round observer.
+const FIRST_ROUND: u64 = 64;
+const FIRST_ROUND_OBSERVED: u64 = 1024;
 
 /// Seed tag of the stream that picks each chain's starting bootstrap sample.
 const START_TAG: u64 = 0x0073_7461_7274;
@@ -219,7 +235,12 @@ pub fn run<F: ChainFamily>(
     let mut done = chains.iter().map(|c| F::stats(c).mutations()).sum::<u64>();
     let mut partial = false;
     let mut total_stats = ChainStats::default();
-    let elapsed_now = || offset + start.elapsed().as_secs_f64();
+    // Seconds spent in the round observer, left out of the clock: a snapshot's cost must not
+    // shorten the render's time budget or distort the times it is recorded at.
+    let observed = Cell::new(0.0f64);
+    let elapsed_now = || offset + start.elapsed().as_secs_f64() - observed.get();
+    // The observer's next time point (s), which the next round under `--time` ends just after.
+    let mut deadline: Option<f64> = None;
     let save_all = |saver: &dyn ChainSaver<F::Chain>, chains: &[F::Chain]| {
         chains
             .iter()
@@ -248,13 +269,26 @@ pub fn run<F: ChainFamily>(
                     break;
                 }
                 let k = if round == 0 || done == 0 {
-                    (planned / n_chains / 64).max(1)
+                    // About 1/64 of the budget at the bootstrap's speed; with a round
+                    // observer 1/1024, so that its early time points can be met (the later
+                    // rounds then grow with its time points).
+                    let first = if cont.on_round.is_some() {
+                        FIRST_ROUND_OBSERVED
+                    } else {
+                        FIRST_ROUND
+                    };
+                    (planned / n_chains / first).max(1)
                 } else {
                     // A quarter of the remaining time at the measured rate, per chain of
-                    // this render (all of them unless it is a shard).
+                    // this render (all of them unless it is a shard), and no further than
+                    // just past the observer's next time point.
                     let rate = done as f64 / chain_time.max(1e-6);
                     let share = (snap.chain_range.1 - lo).max(1) as f64;
-                    (((t - elapsed) * rate * 0.25 / share) as u64).max(1)
+                    let k = (((t - elapsed) * rate * 0.25 / share) as u64).max(1);
+                    match deadline.filter(|&d| d > elapsed) {
+                        Some(d) => k.min(((d - elapsed) * rate / share).ceil().max(1.0) as u64),
+                        None => k,
+                    }
                 };
                 Box::new(move |_| k)
             }
@@ -386,6 +420,19 @@ pub fn run<F: ChainFamily>(
         }
         snap.round += 1;
         snap.mutations = done;
+        if let Some(f) = cont.on_round.as_mut() {
+            let at = elapsed_now();
+            let t0 = Instant::now();
+            let mut no_groups = variance::GroupSums::default();
+            let g = groups.as_mut().unwrap_or(&mut no_groups);
+            // The group counts are filled for the image only: the sums carry the final ones.
+            let counts = group_mutations::<F>(&chains, lo, n_chains, g.splats.len());
+            let kept = std::mem::replace(&mut g.mutations, counts);
+            let film = mlt_image_film(&acc, w, h, (cx, cy, cw, ch), snap.b, done, g);
+            g.mutations = kept;
+            deadline = f(&film, done, at);
+            observed.set(observed.get() + t0.elapsed().as_secs_f64());
+        }
         if let (Some(f), Some(saver)) = (cont.on_checkpoint.as_mut(), saver) {
             let mut s = snap.clone();
             s.seconds = elapsed_now();
@@ -407,14 +454,9 @@ pub fn run<F: ChainFamily>(
     let seconds = elapsed_now();
     snap.mutations = done;
     snap.seconds = seconds;
-    // Mutations per group, from the chains' own counts (resumed chains carry theirs).
     let mut groups = groups.unwrap_or_default();
     if !groups.splats.is_empty() {
-        groups.mutations = vec![0; groups.splats.len()];
-        for (i, c) in chains.iter().enumerate() {
-            groups.mutations[variance::group_of(lo + i as u64, n_chains)] +=
-                F::stats(c).mutations();
-        }
+        groups.mutations = group_mutations::<F>(&chains, lo, n_chains, groups.splats.len());
     }
     // Pixel values: b / M times the splat sums.
     let film = mlt_image_film(&acc, w, h, (cx, cy, cw, ch), snap.b, done, &groups);
@@ -494,6 +536,23 @@ pub fn run<F: ChainFamily>(
         splats: acc,
         snapshot: snap,
     })
+}
+
+/// Mutations per batch-means group (`n_groups` of them; none if 0) from the chains' own
+/// counts (resumed chains carry theirs); `chains` are chains `lo..` of `n_chains`.
+fn group_mutations<F: ChainFamily>(
+    chains: &[F::Chain],
+    lo: u64,
+    n_chains: u64,
+    n_groups: usize,
+) -> Vec<u64> {
+    let mut m = vec![0; n_groups];
+    if n_groups > 0 {
+        for (i, c) in chains.iter().enumerate() {
+            m[variance::group_of(lo + i as u64, n_chains)] += F::stats(c).mutations();
+        }
+    }
+    m
 }
 
 pub(crate) fn check_bootstrap(

@@ -52,7 +52,7 @@ use crate::samplers::derive_seed;
 use crate::samplers::primary_sample::STREAMS;
 pub use continuation::{
     mlt_image_film, shard_chains, ChainSaver, MltCheckpoint, MltCheckpointFn, MltContinuation,
-    MltRun, MltSnapshot, SerdeChains,
+    MltRoundFn, MltRun, MltSnapshot, SerdeChains,
 };
 #[cfg(test)]
 pub(crate) use driver::check_bootstrap;
