@@ -13,6 +13,12 @@
 //! first ones can, as a pass holds at least one sample per pixel), its film is recorded for the
 //! last point crossed and the earlier ones are missing from that run. The final film is always
 //! recorded for the last point (the budget).
+//!
+//! MLT integrators are looked at after each round of their chains (the image b/M · Σ splats
+//! their render would write then, `integrators::markov::MltRoundFn`); their rounds follow the
+//! time points the same way, but no image exists before the bootstrap ends, so points before
+//! that are missing. The drivers leave the observer's own time (making and scoring a
+//! snapshot) out of their clock, so the snapshots' times and the budget count rendering only.
 
 pub mod metrics;
 pub mod plot;
