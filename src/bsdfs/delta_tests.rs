@@ -343,3 +343,32 @@ fn dirac_coefficient_ratio_is_the_lobe_jacobian() {
         assert!(checked > 1000, "{name}: only {checked} lobes checked");
     }
 }
+
+/// `may_transmit_null` is the shortcut shadow rays take past the surface interaction: where it
+/// says false, `eval_null_transmission` (and the null-lobe probability) must be zero for every
+/// direction on both sides, and the two BSDFs with a null lobe must say true.
+#[test]
+fn may_transmit_null_is_false_only_where_null_transmission_vanishes() {
+    let mut rng = rng(0x6e75_6c6c);
+    let mut blocking = 0;
+    for (name, b) in delta_bsdfs().into_iter().chain(smooth_bsdfs()) {
+        let passes = matches!(b, Bsdf::Null | Bsdf::ThinDielectric(_));
+        assert_eq!(b.may_transmit_null(), passes, "{name}");
+        if passes {
+            assert!(
+                b.eval_null_transmission(Vec3::Z, Vec2::splat(0.5)) != Rgb::ZERO,
+                "{name}"
+            );
+            continue;
+        }
+        blocking += 1;
+        for _ in 0..2000 {
+            let (_, u) = rand_u(&mut rng);
+            let wo = crate::math::warp::sample_uniform_sphere(u);
+            let uv = Vec2::new(rng.random(), rng.random());
+            assert_eq!(b.eval_null_transmission(wo, uv), Rgb::ZERO, "{name} {wo:?}");
+            assert_eq!(b.null_lobe_probability(wo), 0.0, "{name} {wo:?}");
+        }
+    }
+    assert!(blocking >= 10, "only {blocking} blocking BSDFs checked");
+}

@@ -393,6 +393,15 @@ impl Bsdf {
         }
     }
 
+    /// False when [`eval_null_transmission`](Self::eval_null_transmission) is zero for every
+    /// direction and uv (the surface blocks shadow rays): callers can skip building the surface
+    /// interaction it would need. True for `null` and `thindielectric` (whose transmittance may
+    /// still be zero).
+    #[inline]
+    pub fn may_transmit_null(&self) -> bool {
+        matches!(self, Bsdf::Null | Bsdf::ThinDielectric(_))
+    }
+
     /// Probability with which [`sample`](Self::sample) picks the straight-through (`NULL`) lobe
     /// at `wo`: 1 for `null`, 1 − R' for `thindielectric`, 0 without a null lobe.
     pub fn null_lobe_probability(&self, wo: Vec3) -> f32 {

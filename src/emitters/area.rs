@@ -29,6 +29,7 @@ impl AreaEmitter {
         }
     }
 
+    #[inline]
     pub fn sample_li(&self, shape: &Shape, p_ref: Vec3, u1: f32, u: Vec2) -> Option<LightSample> {
         let s = shape.sample_area(u1, u);
         let d = s.p - p_ref;

@@ -125,6 +125,7 @@ impl Emitter {
 
     /// Samples a point on the emitter for next-event estimation from `p_ref`. The returned
     /// density does not include the probability of having chosen this emitter.
+    #[inline]
     pub fn sample_li(
         &self,
         shapes: &[Shape],

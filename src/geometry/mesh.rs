@@ -95,7 +95,7 @@ impl Mesh {
     /// Position, geometric normal, shading normal and uv at barycentrics (b1, b2) of triangle
     /// `tri`. `face_n` is the triangle's unit face normal if the caller has it (the BVH
     /// stores it: [`super::Hit::ng`]) or zero; either way the result is the same.
-    #[inline]
+    #[inline(always)]
     pub fn geometry(&self, tri: usize, bary: Vec2, face_n: Vec3) -> (Vec3, Vec3, Vec3, Vec2) {
         let [i0, i1, i2] = self.indices[tri];
         let (a, b, c) = self.vertices(tri);

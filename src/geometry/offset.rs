@@ -16,8 +16,27 @@ const INT_SCALE: f32 = 256.0;
 /// Moves `p` off the surface along `n` (geometric normal, any orientation) so that a ray leaving
 /// in a direction with `dot(d, n) > 0` does not hit the surface it starts on. Pass `-n` to leave
 /// on the other side.
+///
+/// On x86-64 the three coordinates are moved at once with SSE2 (part of the baseline target);
+/// the result is bit for bit that of [`offset_ray_origin_scalar`] (tested), which other targets
+/// use. Three offsets per bounce (ray origin, shadow-ray origin and target) made the branchy
+/// per-coordinate form ≈ 5 % of a `path` render's instructions.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        offset_ray_origin_sse2(p, n)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        offset_ray_origin_scalar(p, n)
+    }
+}
+
+/// [`offset_ray_origin`] one coordinate at a time: the reference the SIMD form is tested
+/// against, and the form used where SSE2 is not available.
+#[inline]
+pub fn offset_ray_origin_scalar(p: Vec3, n: Vec3) -> Vec3 {
     let of_i = [
         (INT_SCALE * n.x) as i32,
         (INT_SCALE * n.y) as i32,
@@ -28,7 +47,9 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     let mut out = [0.0f32; 3];
     for k in 0..3 {
         let bits = pa[k].to_bits() as i32;
-        let moved = f32::from_bits((bits + if pa[k] < 0.0 { -of_i[k] } else { of_i[k] }) as u32);
+        let moved = f32::from_bits(
+            (bits.wrapping_add(if pa[k] < 0.0 { -of_i[k] } else { of_i[k] })) as u32,
+        );
         out[k] = if pa[k].abs() < ORIGIN {
             pa[k] + FLOAT_SCALE * na[k]
         } else {
@@ -36,6 +57,34 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
         };
     }
     Vec3::from_array(out)
+}
+
+/// The SSE2 form of [`offset_ray_origin_scalar`]: the same operations lane-wise, with the
+/// branches as masks. `cvttps2dq` turns NaN into `i32::MIN` where Rust's `as i32` gives 0, so
+/// NaN lanes of `256·n` are masked to 0; both agree for |n| components below 2²³ (normals).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn offset_ray_origin_sse2(p: Vec3, n: Vec3) -> Vec3 {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline; only register operations, no memory access.
+    unsafe {
+        let pv = _mm_set_ps(0.0, p.z, p.y, p.x);
+        let nv = _mm_set_ps(0.0, n.z, n.y, n.x);
+        let scaled = _mm_mul_ps(_mm_set1_ps(INT_SCALE), nv);
+        let ordered = _mm_castps_si128(_mm_cmpord_ps(scaled, scaled));
+        let of_i = _mm_and_si128(_mm_cvttps_epi32(scaled), ordered);
+        // All ones where p < 0 (false for −0 and NaN, as the scalar comparison): negate there.
+        let neg = _mm_castps_si128(_mm_cmplt_ps(pv, _mm_setzero_ps()));
+        let signed = _mm_sub_epi32(_mm_xor_si128(of_i, neg), neg);
+        let moved = _mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(pv), signed));
+        let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), pv);
+        let near = _mm_cmplt_ps(abs, _mm_set1_ps(ORIGIN));
+        let small = _mm_add_ps(pv, _mm_mul_ps(_mm_set1_ps(FLOAT_SCALE), nv));
+        let out = _mm_or_ps(_mm_and_ps(near, small), _mm_andnot_ps(near, moved));
+        let mut a = [0.0f32; 4];
+        _mm_storeu_ps(a.as_mut_ptr(), out);
+        Vec3::new(a[0], a[1], a[2])
+    }
 }
 
 /// Offsets `p` to the side of the surface (normal `ng`) that direction `d` points to.
@@ -94,6 +143,62 @@ pub fn onto_line(from: Vec3, d: Vec3, hit: Vec3, ng: Vec3, slack: f32) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn simd_offset_matches_the_scalar_form_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(0x0ff5e7);
+        let specials = [
+            0.0f32,
+            -0.0,
+            ORIGIN,
+            -ORIGIN,
+            ORIGIN * (1.0 - f32::EPSILON),
+            -ORIGIN * (1.0 - f32::EPSILON),
+            f32::MIN_POSITIVE,
+            -1e-40,
+            1.0,
+            -1.0,
+            3e38,
+            -3e38,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+        ];
+        let coord = |rng: &mut rand_pcg::Pcg32| -> f32 {
+            if rng.random::<f32>() < 0.2 {
+                specials[rng.random_range(0..specials.len())]
+            } else {
+                let mag = 10f32.powf(rng.random_range(-8.0..8.0));
+                if rng.random::<bool>() {
+                    mag
+                } else {
+                    -mag
+                }
+            }
+        };
+        for i in 0..200_000 {
+            let p = Vec3::new(coord(&mut rng), coord(&mut rng), coord(&mut rng));
+            let mut n = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize_or_zero();
+            // Axis-aligned, zero and NaN normals too.
+            match i % 16 {
+                0 => n = Vec3::X,
+                1 => n = -Vec3::Z,
+                2 => n = Vec3::ZERO,
+                3 => n.y = f32::NAN,
+                _ => {}
+            }
+            let a = offset_ray_origin(p, n).to_array().map(f32::to_bits);
+            let b = offset_ray_origin_scalar(p, n).to_array().map(f32::to_bits);
+            assert_eq!(a, b, "p {p:?} n {n:?}");
+        }
+    }
 
     #[test]
     fn offset_moves_to_the_requested_side_at_any_scale() {

@@ -91,6 +91,7 @@ impl Shape {
     }
 
     /// Uniform point on the surface by area. Uses `u1` to choose a triangle on meshes.
+    #[inline]
     pub fn sample_area(&self, u1: f32, u: Vec2) -> AreaSample {
         let pdf_area = 1.0 / self.area();
         match &self.geometry {

@@ -186,7 +186,9 @@ fn shadow_transmittance<const MEDIA: bool>(
             tmax,
         };
         counters.shadow_rays += 1;
-        let hit = scene.intersect(&ray);
+        // The ray query only: the surface interaction (`Scene::intersect`) is built below once
+        // the surface is known to let light through (most shadow-ray hits block).
+        let hit = scene.accel.intersect(&ray);
         let dir = d / len;
         if MEDIA {
             if let Some(m) = medium {
@@ -203,11 +205,15 @@ fn shadow_transmittance<const MEDIA: bool>(
                 }
             }
         }
-        let Some(si) = hit else {
+        let Some(hit) = hit else {
             return (tr, pdf);
         };
-        let shape = &scene.shapes[si.shape as usize];
+        let shape = &scene.shapes[hit.shape as usize];
         let bsdf = &scene.bsdfs[shape.bsdf as usize];
+        if !bsdf.may_transmit_null() {
+            return (Rgb::ZERO, pdf);
+        }
+        let si = shape.interaction(&ray, &hit);
         let wo_local = si.frame.to_local(-dir);
         let nt = bsdf.eval_null_transmission(wo_local, si.uv);
         if nt == Rgb::ZERO {
