@@ -103,6 +103,38 @@ impl SlabRay {
     }
 }
 
+/// Bit `i` set: slot `i` of a node holds a child (`count[i] != EMPTY`). One 4-wide compare on
+/// x86-64 (SSE2, baseline): the four scalar compares, shifts and ors were ≈ 18 instructions per
+/// node visit; the mask is the same (tested against [`filled_slots_scalar`]).
+#[inline(always)]
+fn filled_slots(count: &[u32; 4]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of the x86-64 baseline; the unaligned load reads exactly the
+        // 16 bytes of `count`.
+        unsafe {
+            let c = _mm_loadu_si128(count.as_ptr().cast::<__m128i>());
+            let empty = _mm_cmpeq_epi32(c, _mm_set1_epi32(EMPTY as i32));
+            !(_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32) & 0xF
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        filled_slots_scalar(count)
+    }
+}
+
+/// [`filled_slots`] one slot at a time (the reference, and the form off x86-64).
+#[cfg(any(test, not(target_arch = "x86_64")))]
+#[inline(always)]
+fn filled_slots_scalar(count: &[u32; 4]) -> u32 {
+    (count[0] != EMPTY) as u32
+        | ((count[1] != EMPTY) as u32) << 1
+        | ((count[2] != EMPTY) as u32) << 2
+        | ((count[3] != EMPTY) as u32) << 3
+}
+
 /// 1 + 2γ₃: widening of the exit distance that makes the slab test conservative.
 const EXIT_WIDEN: f32 = 1.0 + 2.0 * super::triangle::gamma(3);
 
@@ -301,10 +333,7 @@ impl Bvh4 {
             let t_far = tx0.max(tx1).min(ty0.max(ty1).min(tz0.max(tz1).min(vtmax))) * EXIT_WIDEN;
             // Empty slots pass the slab test (their inverted boxes do not constrain): mask them
             // without branches.
-            let filled = (n.count[0] != EMPTY) as u32
-                | ((n.count[1] != EMPTY) as u32) << 1
-                | ((n.count[2] != EMPTY) as u32) << 2
-                | ((n.count[3] != EMPTY) as u32) << 3;
+            let filled = filled_slots(&n.count);
             let mut hit = t_near.cmple(t_far).bitmask() & filled;
             if hit == 0 {
                 continue;
@@ -338,6 +367,31 @@ impl Bvh4 {
                 }
             }
             next = Some(entry(order[k - 1]));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn filled_slots_matches_the_scalar_mask() {
+        // Every pattern of empty slots, with counts that are 0 (inner nodes), small, large and
+        // one below the sentinel in the filled slots.
+        for pattern in 0u32..16 {
+            for (i, fill) in [0u32, 1, 7, 1 << 31, EMPTY - 1].into_iter().enumerate() {
+                let mut count = [0u32; 4];
+                for (slot, c) in count.iter_mut().enumerate() {
+                    *c = if pattern & (1 << slot) != 0 {
+                        fill.wrapping_add(slot as u32 * i as u32) % EMPTY
+                    } else {
+                        EMPTY
+                    };
+                }
+                assert_eq!(filled_slots(&count), pattern, "{count:?}");
+                assert_eq!(filled_slots_scalar(&count), pattern, "{count:?}");
+            }
         }
     }
 }
