@@ -168,8 +168,37 @@ fn without_reference_the_error_comes_from_the_runs() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
     assert!(md.contains("No reference was given"), "{md}");
-    let rows = csv_rel_mse(&report.join("results.csv"));
-    assert!(rows.iter().all(|r| r.2.is_finite() && r.2 > 0.0));
+    // A point that only one run reached (its first pass ended after the point, as happens on
+    // a loaded machine) has no partner to compare with: its error is empty in the CSV, and
+    // its `runs` is 1. Every point both runs reached has a finite positive error, and most
+    // points are such.
+    let text = std::fs::read_to_string(report.join("results.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (cn, cr) = (col("runs"), col("rel_mse_mean"));
+    let mut paired = 0;
+    let mut rows = 0;
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f.len(), header.len(), "ragged row: {l}");
+        rows += 1;
+        let runs: u32 = f[cn].parse().unwrap();
+        if runs >= 2 {
+            let e: f64 = f[cr].parse().unwrap_or(f64::NAN);
+            assert!(e.is_finite() && e > 0.0, "{l}");
+            paired += 1;
+        } else {
+            assert!(
+                f[cr].is_empty(),
+                "a point of one run has no error between runs: {l}"
+            );
+        }
+    }
+    assert!(
+        paired * 2 > rows,
+        "{paired} of {rows} points paired:\n{text}"
+    );
 }
 
 fn write_image(path: &Path, w: u32, h: u32, bad: Option<(u32, u32)>) {

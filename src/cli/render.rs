@@ -565,7 +565,13 @@ pub fn render_job(
                 if let Some(pb) = &bar {
                     pb.finish_and_clear();
                 }
-                e.to_string()
+                // The driver knows the scene's location, not the checkpoint's file.
+                match (&e, &args.resume) {
+                    (pathspace::integrators::markov::MltError::BadSnapshot { .. }, Some(ckpt)) => {
+                        format!("{}: {e}", ckpt.display())
+                    }
+                    _ => e.to_string(),
+                }
             })?;
             let m = run.stats;
             let film = run.film;
