@@ -1,9 +1,15 @@
 //! The limits that protect the machine (`scene::builder::limits`): film pixels, path depth and
-//! the memory estimate (film + meshes + grids) are refused at load time, before the film, the
+//! the memory estimate (film + meshes + grids + the MLT driver's bootstrap, chains and chain
+//! films) are refused at load time, before the film, the
 //! BVH or the render allocate, with an error naming the file, line, the limit and how to raise
 //! it; raising the limit lets the same scene load.
 
+use pathspace::integrators::Integrator;
 use pathspace::media::VolumeGridData;
+use pathspace::scene::builder::limits::{
+    check_integrator_memory, MltMemory, MLT_BOOTSTRAP_BYTES_PER_SAMPLE, MLT_CHAIN_BYTES,
+    MLT_CHAIN_BYTES_PER_SEGMENT, MLT_FILM_BYTES_PER_PIXEL, MLT_NOMINAL_DEPTH,
+};
 use pathspace::scene::builder::{load_scene, Limits, LoadOptions};
 use std::path::Path;
 use std::process::Command;
@@ -237,4 +243,140 @@ fn cli_flags_and_environment_raise_the_limits() {
     assert!(!ok && err.contains("cannot parse memory size"), "{err}");
     let (ok, err) = run(&["--max-memory", "1M"], None);
     assert!(ok, "{err}");
+}
+
+/// An MLT integrator at line 2 with `params` (Mitsuba XML properties).
+fn mlt_scene(w: u32, h: u32, name: &str, params: &str) -> String {
+    scene(
+        w,
+        h,
+        &format!(r#"<integrator type="{name}">{params}</integrator>"#),
+        "",
+    )
+}
+
+#[test]
+fn mlt_memory_estimate_parts() {
+    // pssmlt with its defaults on a 16×16 film: 100 000 bootstrap samples, at most 256 chains
+    // (the default chain count never exceeds MAX_DEFAULT_CHAINS), unbounded depth.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("scene.xml");
+    std::fs::write(&p, mlt_scene(16, 16, "pssmlt", "")).unwrap();
+    let s = load_scene(&p, &LoadOptions::default()).unwrap();
+    let Integrator::Mlt(settings) = Integrator::from_spec(&s.integrator).unwrap() else {
+        panic!("pssmlt is an MLT integrator");
+    };
+    let m = MltMemory::of(&settings, 256);
+    assert_eq!(m.bootstrap_samples, 100_000);
+    assert_eq!(m.chains, 256);
+    assert_eq!(m.bootstrap, 100_000 * MLT_BOOTSTRAP_BYTES_PER_SAMPLE);
+    assert_eq!(
+        m.chain_states,
+        256 * (MLT_CHAIN_BYTES + MLT_NOMINAL_DEPTH * MLT_CHAIN_BYTES_PER_SEGMENT)
+    );
+    assert_eq!(m.films, 256 * MLT_FILM_BYTES_PER_PIXEL);
+    // The scene's estimate holds it, on top of the film's 256 × 76 B.
+    assert_eq!(s.memory.mlt, m.total());
+    assert_eq!(s.memory.film, 256 * 76);
+}
+
+#[test]
+fn mlt_bootstrap_and_chains_are_in_the_memory_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    // mmlt draws luminance_samples per path length: 10⁹ × 1000 lengths × 16 B = 16 TB.
+    let boot = mlt_scene(
+        4,
+        4,
+        "mmlt",
+        r#"<integer name="max_depth" value="1000"/><integer name="luminance_samples" value="1000000000"/>"#,
+    );
+    let e = load(dir.path(), &boot, Limits::default()).unwrap_err();
+    assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
+    assert!(
+        e.contains("integrator 'mmlt'") && e.contains("bootstrap of 1000000000000 samples"),
+        "{e}"
+    );
+    // 2²⁰ chains of mlt at the nominal depth 64: 2²⁰ × 36 864 B = 36 GiB.
+    let chains = mlt_scene(4, 4, "mlt", r#"<integer name="chains" value="1048576"/>"#);
+    let e = load(dir.path(), &chains, Limits::default()).unwrap_err();
+    assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
+    assert!(
+        e.contains("integrator 'mlt'") && e.contains("1048576 chains"),
+        "{e}"
+    );
+    // The per-chain films scale with the film: pssmlt on 4096² pixels needs 16.25 GiB of
+    // chain films alone (the film itself, 1.19 GiB, passes).
+    let films = mlt_scene(4096, 4096, "pssmlt", "");
+    let e = load(dir.path(), &films, Limits::default()).unwrap_err();
+    assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
+    assert!(e.contains("chain films"), "{e}");
+    // Raising the limit lets each load (nothing is allocated by loading).
+    let raised = Limits {
+        max_memory: u64::MAX,
+        ..Limits::default()
+    };
+    for xml in [&boot, &chains, &films] {
+        load(dir.path(), xml, raised).unwrap();
+    }
+    // A modest chain count passes under the default limit.
+    load(
+        dir.path(),
+        &mlt_scene(4, 4, "mlt", r#"<integer name="chains" value="64"/>"#),
+        Limits::default(),
+    )
+    .unwrap();
+}
+
+#[test]
+fn an_integrator_chosen_after_loading_is_checked_too() {
+    // The scene asks for path (no MLT memory); --integrator mmlt keeps its max_depth = 1000, so
+    // the bootstrap draws 10⁵ × 1000 samples = 1.6 GB, over a 1 GiB limit.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("scene.xml");
+    let xml = scene(
+        4,
+        4,
+        r#"<integrator type="path"><integer name="max_depth" value="1000"/></integrator>"#,
+        "",
+    );
+    std::fs::write(&p, &xml).unwrap();
+    let one_gib = Limits {
+        max_memory: 1 << 30,
+        ..Limits::default()
+    };
+    let s = load_scene(
+        &p,
+        &LoadOptions {
+            limits: one_gib,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.memory.mlt, 0);
+    let mut spec = s.integrator.clone();
+    spec.name = "mmlt".into();
+    let mmlt = Integrator::from_spec(&spec).unwrap();
+    let e = check_integrator_memory(&s, &mmlt).unwrap_err().to_string();
+    assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
+    assert!(e.contains("bootstrap of 100000000 samples"), "{e}");
+    let path = Integrator::from_spec(&s.integrator).unwrap();
+    check_integrator_memory(&s, &path).unwrap();
+
+    // The same through the command line, refused before rendering.
+    let o = Command::new(BIN)
+        .args(["render", p.to_str().unwrap(), "--spp", "1", "--quiet"])
+        .args(["--integrator", "mmlt", "--max-memory", "1G", "-o"])
+        .arg(dir.path().join("o.exr"))
+        .env_remove("PATHSPACE_MAX_MEMORY")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("--max-memory")
+            && err.contains("integrator 'mmlt'")
+            && !err.contains("panicked"),
+        "{err}"
+    );
+    assert!(!dir.path().join("o.exr").exists());
 }

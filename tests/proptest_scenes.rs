@@ -12,8 +12,19 @@
 //! `max_depth` −1 or 1–12.
 //!
 //! Fixed seed and 96 cases (24.5 s measured in release on the shared 2-core machine).
+//!
+//! The bidirectional and Metropolis estimators on the same generated scenes
+//! (`random_well_formed_scenes_render_finite_with_bdpt_and_mlt`): every case renders with
+//! `bdpt` (1 spp; the scene's `max_depth`), `pssmlt`, `mmlt` and `mlt` (1 mutation per pixel
+//! after a bootstrap of 64–512 `luminance_samples`, 1–4 `chains`, `p_large` 0–1; `mmlt` with
+//! the scene's `max_depth`, or 8 when the scene's is unbounded). Asserted: no panic, no
+//! invalid (NaN, infinite, negative) estimate or proposal counted, every film sum and splat
+//! finite and ≥ 0; an MLT render may only fail with the bootstrap's typed "found no light"
+//! (a scene whose lights the camera cannot see), and at least a third of the cases must
+//! render with each MLT integrator, so the test cannot pass by every render failing.
+//! Fixed seed, CASES_BIDIR cases (time measured: see the constant).
 
-use pathspace::integrators::Integrator;
+use pathspace::integrators::{Integrator, IntegratorSpec};
 use pathspace::render::{render, Budget, RenderOptions};
 use pathspace::scene::builder::{load_scene_str, LoadOptions};
 use proptest::prelude::*;
@@ -223,5 +234,138 @@ fn random_well_formed_scenes_load_and_render_finite() {
     let mut runner = TestRunner::new(config);
     if let Err(e) = runner.run(&scene_xml(), |xml| check(&xml)) {
         panic!("{e}");
+    }
+}
+
+/// Cases of the bdpt/MLT property test: 48 cases × 4 renders took 21.6 s in release on the
+/// shared 2-core machine (load ≈ 4).
+const CASES_BIDIR: u32 = 48;
+
+/// What the MLT integrators are given beyond the scene's `max_depth`.
+#[derive(Clone, Debug)]
+struct MltParams {
+    luminance_samples: u32,
+    chains: u32,
+    p_large: f64,
+}
+
+fn mlt_params() -> impl Strategy<Value = MltParams> {
+    (64u32..=512, 1u32..=4, 0.0f64..=1.0).prop_map(|(luminance_samples, chains, p_large)| {
+        MltParams {
+            luminance_samples,
+            chains,
+            p_large,
+        }
+    })
+}
+
+/// The scene's integrator replaced by `name`, keeping its `max_depth` (`mmlt` needs a finite
+/// one: 8 for an unbounded scene), with `mlt`'s parameters for the Metropolis integrators.
+fn spec_for(scene_spec: &IntegratorSpec, name: &str, mlt: &MltParams) -> IntegratorSpec {
+    let mut spec = scene_spec.clone();
+    spec.name = name.to_string();
+    spec.params.retain(|k, _| k == "max_depth");
+    if name == "mmlt" && spec.params.get("max_depth").is_none_or(|d| d == "-1") {
+        spec.params.insert("max_depth".into(), "8".into());
+    }
+    if name != "bdpt" {
+        let p = &mut spec.params;
+        p.insert(
+            "luminance_samples".into(),
+            mlt.luminance_samples.to_string(),
+        );
+        p.insert("chains".into(), mlt.chains.to_string());
+        p.insert("p_large".into(), mlt.p_large.to_string());
+    }
+    spec
+}
+
+/// Renders `scene` with the bdpt and MLT integrators; returns, per MLT integrator, whether it
+/// rendered (false: its bootstrap found no light).
+fn check_bidir(xml: &str, mlt: &MltParams) -> Result<[bool; 3], TestCaseError> {
+    let scene = load_scene_str(xml, Path::new("generated.xml"), &LoadOptions::default())
+        .map_err(|e| TestCaseError::fail(format!("a well-formed scene failed to load: {e}")))?;
+    let mut rendered = [false; 3];
+    for (k, name) in ["bdpt", "pssmlt", "mmlt", "mlt"].into_iter().enumerate() {
+        let spec = spec_for(&scene.integrator, name, mlt);
+        let integrator = Integrator::from_spec(&spec)
+            .map_err(|e| TestCaseError::fail(format!("{name}: {e}")))?;
+        let opts = RenderOptions {
+            budget: Budget::Spp(1),
+            seed: 11,
+            threads: 1,
+        };
+        let (film, stats) = render(
+            &scene,
+            &integrator,
+            &opts,
+            &AtomicBool::new(false),
+            &|_, _, _| {},
+        );
+        if let Some(e) = &stats.error {
+            prop_assert!(
+                name != "bdpt" && e.contains("the bootstrap found no light"),
+                "{} failed: {}",
+                name,
+                e
+            );
+            continue;
+        }
+        prop_assert_eq!(
+            stats.invalid_samples,
+            0,
+            "{}: non-finite or negative estimates or proposals",
+            name
+        );
+        let finite = |v: &f64| v.is_finite() && *v >= 0.0;
+        prop_assert!(
+            film.sum.iter().flatten().all(finite)
+                && film.sum_sq.iter().flatten().all(finite)
+                && film.splat.iter().flatten().all(finite),
+            "{}: film has a non-finite or negative sum or splat",
+            name
+        );
+        if k > 0 {
+            rendered[k - 1] = true;
+        }
+    }
+    Ok(rendered)
+}
+
+#[test]
+fn random_well_formed_scenes_render_finite_with_bdpt_and_mlt() {
+    let config = Config {
+        cases: CASES_BIDIR,
+        rng_algorithm: RngAlgorithm::ChaCha,
+        rng_seed: RngSeed::Fixed(0x0b1d_17),
+        failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
+        ..Config::default()
+    };
+    let mut runner = TestRunner::new(config);
+    let counts = std::cell::Cell::new([0u32; 3]);
+    let cases = std::cell::Cell::new(0u32);
+    if let Err(e) = runner.run(&(scene_xml(), mlt_params()), |(xml, mlt)| {
+        let r = check_bidir(&xml, &mlt)?;
+        let mut c = counts.get();
+        for k in 0..3 {
+            c[k] += u32::from(r[k]);
+        }
+        counts.set(c);
+        cases.set(cases.get() + 1);
+        Ok(())
+    }) {
+        panic!("{e}");
+    }
+    let (c, n) = (counts.get(), cases.get());
+    println!(
+        "of {n} cases rendered: pssmlt {}, mmlt {}, mlt {}",
+        c[0], c[1], c[2]
+    );
+    for (k, name) in ["pssmlt", "mmlt", "mlt"].iter().enumerate() {
+        assert!(
+            3 * c[k] >= n,
+            "{name} rendered only {} of {n} cases (the rest found no light)",
+            c[k]
+        );
     }
 }

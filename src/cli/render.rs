@@ -23,7 +23,7 @@ use pathspace::math::Rgb;
 use pathspace::render::{
     render_pixels, shard_samples, Budget, Continuation, RenderOptions, RenderStats,
 };
-use pathspace::scene::builder::limits::parse_memory_size;
+use pathspace::scene::builder::limits::{check_integrator_memory, parse_memory_size};
 use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -180,7 +180,10 @@ pub(crate) fn resolve_integrator(
         }
         n => n,
     };
-    Integrator::from_spec(&override_spec(scene, name)).map_err(|e| e.to_string())
+    let integrator =
+        Integrator::from_spec(&override_spec(scene, name)).map_err(|e| e.to_string())?;
+    check_integrator_memory(scene, &integrator).map_err(|e| e.to_string())?;
+    Ok(integrator)
 }
 
 /// The scene's integrator spec, renamed to `name` if given: a different integrator does not
@@ -258,6 +261,8 @@ pub fn render_job(
     }
     let spec = override_spec(&scene, requested);
     let mut integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
+    // An integrator other than the scene's (`--integrator`) was not in the load-time estimate.
+    check_integrator_memory(&scene, &integrator).map_err(|e| e.to_string())?;
     let loop_choice =
         decisions::apply_media_loop(&mut integrator, &effects.media, args.force_media_code);
     let decisions = decisions::record(&effects, &integrator, integrator_from, loop_choice);

@@ -59,6 +59,9 @@ pub struct Scene {
     pub source: PathBuf,
     /// Non-fatal remarks from loading (each printed once).
     pub warnings: Vec<String>,
+    /// The memory estimate checked while loading, with its limit: an integrator chosen later
+    /// is checked against it (`builder::limits::check_integrator_memory`).
+    pub memory: builder::limits::MemoryEstimate,
 }
 
 impl Scene {

@@ -1,7 +1,10 @@
 //! Limits that protect the machine from a scene asking for more than it can give: the film's
 //! pixel count, the longest path, and an estimate of the memory the scene will need (film,
-//! meshes with their BVH, volume grids), all checked while loading, before the big allocations
-//! (the BVH is built and the film allocated only after every check passed).
+//! meshes with their BVH, volume grids, and for the MLT integrators the bootstrap, the chains
+//! and the chains' films), all checked while loading, before the big allocations (the BVH is
+//! built and the film allocated only after every check passed). An integrator chosen after
+//! loading (`--integrator`) is checked against the same estimate by
+//! [`check_integrator_memory`] before it renders.
 //!
 //! Defaults ([`Limits::default`]): 2²⁶ pixels (8192 × 8192), path depth 10 000 (the integrators
 //! themselves accept at most 100 000), memory 8 GiB.
@@ -14,6 +17,9 @@
 //! resident size to the byte. Textures are not counted: the image decoder enforces its own
 //! allocation limit.
 
+use crate::integrators::markov::GROUP;
+use crate::integrators::pssmlt::settings::{MltKind, MltSettings, MAX_DEFAULT_CHAINS};
+use crate::integrators::Integrator;
 use crate::loader::{LoadError, Location};
 
 /// Estimated bytes per film pixel: the accumulation film (Σ L, Σ L² in f64, a u32 count) plus
@@ -27,6 +33,23 @@ pub const MESH_BYTES_PER_TRIANGLE: u64 = 12 + 128;
 /// Estimated bytes per volume value (f32), including the majorant grid and the copy made while
 /// reading.
 pub const GRID_BYTES_PER_VALUE: u64 = 4 + 4 + 1;
+/// Estimated bytes per MLT bootstrap sample (`integrators::markov::bootstrap`): its
+/// contribution f* (f64) in the evaluation chunks and its running sum in the start-state CDF,
+/// both alive together. `mmlt` draws `luminance_samples` per path length.
+pub const MLT_BOOTSTRAP_BYTES_PER_SAMPLE: u64 = 8 + 8;
+/// Estimated fixed bytes per MLT chain: its state's fixed part (streams or path header,
+/// counters), its stuck-chain monitor and the copy of both a checkpoint keeps.
+pub const MLT_CHAIN_BYTES: u64 = 4096;
+/// Estimated bytes per path segment of one MLT chain's state: primary-sample coordinates or
+/// path vertices, current and proposed, and the checkpoint's copy.
+pub const MLT_CHAIN_BYTES_PER_SEGMENT: u64 = 512;
+/// The path length (segments) assumed for chains of an unbounded `max_depth` (Russian
+/// roulette or the large step's length distribution keep paths short on average).
+pub const MLT_NOMINAL_DEPTH: u64 = 64;
+/// Estimated bytes per film pixel of the MLT driver: one film per chain running at once
+/// ([`GROUP`] films: Σ L, Σ L², count, splat = 76 B), the splat sums (24 B), the batch-means
+/// group sums (up to 8 groups × 24 B), and the copies of the last two a checkpoint keeps.
+pub const MLT_FILM_BYTES_PER_PIXEL: u64 = GROUP as u64 * 76 + (24 + 8 * 24) * 2;
 
 /// Limits checked while loading a scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,12 +150,17 @@ pub fn format_bytes(b: u64) -> String {
     }
 }
 
-/// The running memory estimate of a scene being built, by kind.
-#[derive(Clone, Debug, Default)]
-pub(super) struct MemoryEstimate {
+/// The memory estimate of a scene, by kind, in bytes; kept in [`crate::scene::Scene::memory`]
+/// with the limit it was checked against.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MemoryEstimate {
     pub film: u64,
     pub meshes: u64,
     pub grids: u64,
+    /// The MLT driver's bootstrap, chains and films ([`MltMemory`]); 0 for other integrators.
+    pub mlt: u64,
+    /// The memory limit the estimate was checked against (`Limits::max_memory`).
+    pub limit: u64,
 }
 
 /// What a [`MemoryEstimate::charge`] is for.
@@ -141,6 +169,68 @@ pub(super) enum Charge {
     Film,
     Mesh,
     Grid,
+    Mlt,
+}
+
+/// The estimated memory of one MLT render's driver (`integrators::markov`), in bytes, by part.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MltMemory {
+    /// Bootstrap samples in all (`luminance_samples` × classes; classes = `max_depth` for
+    /// `mmlt`, else 1).
+    pub bootstrap_samples: u64,
+    /// Chains: the `chains` parameter, or the most the default picks ([`MAX_DEFAULT_CHAINS`]).
+    pub chains: u64,
+    /// Bytes of the bootstrap ([`MLT_BOOTSTRAP_BYTES_PER_SAMPLE`] each).
+    pub bootstrap: u64,
+    /// Bytes of the chains' states ([`MLT_CHAIN_BYTES`] + [`MLT_CHAIN_BYTES_PER_SEGMENT`] per
+    /// segment of `max_depth`, or of [`MLT_NOMINAL_DEPTH`] when unbounded).
+    pub chain_states: u64,
+    /// Bytes of the per-chain films and splat sums ([`MLT_FILM_BYTES_PER_PIXEL`]).
+    pub films: u64,
+}
+
+impl MltMemory {
+    /// The estimate for `settings` on a film of `pixels` pixels.
+    pub fn of(settings: &MltSettings, pixels: u64) -> MltMemory {
+        let classes = match settings.kind {
+            MltKind::Mmlt => u64::from(settings.max_depth),
+            _ => 1,
+        };
+        let bootstrap_samples = settings.luminance_samples.saturating_mul(classes);
+        let chains = settings.chains.map_or(MAX_DEFAULT_CHAINS, u64::from);
+        let depth = if settings.max_depth == u32::MAX {
+            MLT_NOMINAL_DEPTH
+        } else {
+            u64::from(settings.max_depth)
+        };
+        let per_chain = MLT_CHAIN_BYTES.saturating_add(depth * MLT_CHAIN_BYTES_PER_SEGMENT);
+        MltMemory {
+            bootstrap_samples,
+            chains,
+            bootstrap: bootstrap_samples.saturating_mul(MLT_BOOTSTRAP_BYTES_PER_SAMPLE),
+            chain_states: chains.saturating_mul(per_chain),
+            films: pixels.saturating_mul(MLT_FILM_BYTES_PER_PIXEL),
+        }
+    }
+
+    pub fn total(&self) -> u64 {
+        self.bootstrap
+            .saturating_add(self.chain_states)
+            .saturating_add(self.films)
+    }
+}
+
+/// Checks `integrator` (the one about to render `scene`, perhaps not the scene file's) against
+/// the scene's memory estimate and limit: for MLT, the scene's film, meshes and grids plus
+/// [`MltMemory`] must stay within the limit. The error names the integrator's line (the scene
+/// file's `<integrator>`, or the scene when it has none), the parts and how to raise the limit.
+pub fn check_integrator_memory(
+    scene: &crate::scene::Scene,
+    integrator: &Integrator,
+) -> Result<(), LoadError> {
+    let mut memory = scene.memory.clone();
+    memory.mlt = 0;
+    memory.charge_integrator(integrator, scene.film.width, scene.film.height)
 }
 
 impl MemoryEstimate {
@@ -148,11 +238,37 @@ impl MemoryEstimate {
         self.film
             .saturating_add(self.meshes)
             .saturating_add(self.grids)
+            .saturating_add(self.mlt)
+    }
+
+    /// Charges what `integrator` allocates beyond the film on a `width`×`height` film (only the
+    /// MLT driver allocates by its parameters) and refuses it if the total passes the limit.
+    pub(super) fn charge_integrator(
+        &mut self,
+        integrator: &Integrator,
+        width: u32,
+        height: u32,
+    ) -> Result<(), LoadError> {
+        let Integrator::Mlt(s) = integrator else {
+            return Ok(());
+        };
+        let m = MltMemory::of(s, u64::from(width) * u64::from(height));
+        let what = format!(
+            "integrator '{}' (bootstrap of {} samples: {}; {} chains: {}; chain films: {})",
+            s.name(),
+            m.bootstrap_samples,
+            format_bytes(m.bootstrap),
+            m.chains,
+            format_bytes(m.chain_states),
+            format_bytes(m.films)
+        );
+        let limit = self.limit;
+        self.charge(Charge::Mlt, m.total(), &what, limit, &s.location)
     }
 
     /// Adds `bytes` for `what` (described in the message) and refuses the scene at `loc` if the
     /// total passes `limit`.
-    pub fn charge(
+    pub(super) fn charge(
         &mut self,
         kind: Charge,
         bytes: u64,
@@ -164,6 +280,7 @@ impl MemoryEstimate {
             Charge::Film => &mut self.film,
             Charge::Mesh => &mut self.meshes,
             Charge::Grid => &mut self.grids,
+            Charge::Mlt => &mut self.mlt,
         };
         *slot = slot.saturating_add(bytes);
         if self.total() <= limit {
@@ -173,12 +290,13 @@ impl MemoryEstimate {
             loc,
             format!(
                 "{what} needs an estimated {}, bringing the scene to {} (film {}, meshes {}, \
-                 grids {}), over the memory limit of {}; {}",
+                 grids {}, MLT {}), over the memory limit of {}; {}",
                 format_bytes(bytes),
                 format_bytes(self.total()),
                 format_bytes(self.film),
                 format_bytes(self.meshes),
                 format_bytes(self.grids),
+                format_bytes(self.mlt),
                 format_bytes(limit),
                 Limit::Memory.how_to_raise()
             ),

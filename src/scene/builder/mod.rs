@@ -73,7 +73,10 @@ fn build_scene(root: &Node, path: &Path, limits: &Limits) -> Result<Scene, LoadE
     let mut b = Builder {
         root,
         limits: *limits,
-        memory: MemoryEstimate::default(),
+        memory: MemoryEstimate {
+            limit: limits.max_memory,
+            ..Default::default()
+        },
         bsdf_ids: HashMap::new(),
         textures: HashMap::new(),
         bsdfs: Vec::new(),
@@ -174,7 +177,10 @@ impl<'a> Builder<'a> {
         self.check_path_depth(&integrator)?;
         // Validate now, so an unknown integrator or parameter is reported at load time with
         // its line (the CLI may still override the integrator later).
-        crate::integrators::Integrator::from_spec(&integrator)?;
+        let parsed = crate::integrators::Integrator::from_spec(&integrator)?;
+        // The MLT driver's bootstrap, chains and films, before anything large is allocated.
+        self.memory
+            .charge_integrator(&parsed, film.width, film.height)?;
         // Scene-level BSDFs, textures and media that nothing referenced are legal, but Mitsuba
         // still instantiates them, so a bad parameter or a missing file in one is an error
         // there: build each once to report it, and keep none (an unused medium must not make
@@ -244,6 +250,7 @@ impl<'a> Builder<'a> {
             integrator,
             source: path.to_path_buf(),
             warnings: std::mem::take(&mut self.warnings),
+            memory: std::mem::take(&mut self.memory),
         })
     }
 }

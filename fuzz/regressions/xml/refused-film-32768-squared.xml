@@ -1,0 +1,1 @@
+<scene version="3.0.0"><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="32768"/><integer name="height" value="32768"/></film></sensor><shape type="sphere"><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape></scene>

@@ -1,0 +1,1 @@
+<scene version="3.0.0"><integrator type="mlt"><integer name="chains" value="1048576"/></integrator><sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor><shape type="sphere"><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape></scene>
