@@ -237,9 +237,10 @@ fn random_well_formed_scenes_load_and_render_finite() {
     }
 }
 
-/// Cases of the bdpt/MLT property test: 48 cases × 4 renders took 21.6 s in release on the
-/// shared 2-core machine (load ≈ 4).
-const CASES_BIDIR: u32 = 48;
+/// Cases of the bdpt/MLT property test (4 renders each): 128 cases took ≈ 18 s in release on
+/// the shared 2-core machine at load ≈ 8 (both tests of this file 37.2 s run one after the
+/// other; 48 cases alone measured 6.0 s); pssmlt rendered 94, mmlt 93, mlt 83 of the 128.
+const CASES_BIDIR: u32 = 128;
 
 /// What the MLT integrators are given beyond the scene's `max_depth`.
 #[derive(Clone, Debug)]
