@@ -338,7 +338,7 @@ fn random_well_formed_scenes_render_finite_with_bdpt_and_mlt() {
     let config = Config {
         cases: CASES_BIDIR,
         rng_algorithm: RngAlgorithm::ChaCha,
-        rng_seed: RngSeed::Fixed(0x0b1d_17),
+        rng_seed: RngSeed::Fixed(0x000b_1d17),
         failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
         ..Config::default()
     };
