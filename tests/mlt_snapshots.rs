@@ -122,7 +122,19 @@ fn mlt_last_snapshot_is_the_rendered_image() {
 /// (≥ 40 ms from the second call on), whatever the machine's load.
 fn observer_time_is_not_counted(name: &str) {
     let scene = scene();
-    let integrator = integrator(&scene, name);
+    // The bootstrap comes out of the 1 s budget before the first round (`mlt` runs 100 000
+    // large steps and as many BDPT samples by default, about 1 s at load); 10 000 leave most
+    // of the budget to the rounds this test watches.
+    let integrator = if name == "path" {
+        integrator(&scene, name)
+    } else {
+        let mut spec = scene.integrator.clone();
+        spec.name = name.to_string();
+        spec.params.retain(|k, _| k == "max_depth");
+        spec.params
+            .insert("luminance_samples".into(), "10000".into());
+        Integrator::from_spec(&spec).expect("integrator")
+    };
     let nap = Duration::from_millis(40);
     let opts = RenderOptions {
         budget: Budget::Time(1.0),
