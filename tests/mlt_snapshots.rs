@@ -29,9 +29,17 @@ fn scene() -> Scene {
 
 /// The scene's integrator renamed to `name`, keeping only `max_depth` (as `converge` does).
 fn integrator(scene: &Scene, name: &str) -> Integrator {
+    integrator_with(scene, name, &[])
+}
+
+/// [`integrator`] with the parameters `extra` added.
+fn integrator_with(scene: &Scene, name: &str, extra: &[(&str, &str)]) -> Integrator {
     let mut spec = scene.integrator.clone();
     spec.name = name.to_string();
     spec.params.retain(|k, _| k == "max_depth");
+    for (k, v) in extra {
+        spec.params.insert(k.to_string(), v.to_string());
+    }
     Integrator::from_spec(&spec).expect("integrator")
 }
 
@@ -128,12 +136,7 @@ fn observer_time_is_not_counted(name: &str) {
     let integrator = if name == "path" {
         integrator(&scene, name)
     } else {
-        let mut spec = scene.integrator.clone();
-        spec.name = name.to_string();
-        spec.params.retain(|k, _| k == "max_depth");
-        spec.params
-            .insert("luminance_samples".into(), "10000".into());
-        Integrator::from_spec(&spec).expect("integrator")
+        integrator_with(&scene, name, &[("luminance_samples", "10000")])
     };
     let nap = Duration::from_millis(40);
     let opts = RenderOptions {
