@@ -26,6 +26,9 @@
 //!
 //! A diagnostic, not a test: it asserts nothing.
 
+// `!(p > 0.0)` also rejects NaN, as in the library.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use pathspace::integrators::markov::bootstrap::run_bootstrap;
 use pathspace::integrators::mlt::large_step::{LargeStep, LargeStepTarget};
 use pathspace::integrators::path::tracer::PathCounters;
