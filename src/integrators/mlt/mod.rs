@@ -57,6 +57,9 @@ use large_step::{LargeStep, LargeStepTarget};
 /// Seed tag of the path-space chains' streams.
 const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
 
+/// Depth from which the BDPT samples that estimate b use Russian roulette (Mitsuba's default).
+const NORMALISATION_RR_DEPTH: u32 = 5;
+
 /// Seed tag of the BDPT samples that estimate b (apart from the large steps' bootstrap).
 const NORMALISATION_TAG: u64 = 0x6e6f_726d_616c_6973;
 
@@ -153,7 +156,16 @@ impl<'a> PathFamily<'a> {
                 scene,
                 large: LargeStep { max_segments },
             },
-            normalisation: BdptTarget::new(scene, settings),
+            // `mlt` has no rr_depth (its walks have none); BDPT for b takes Russian roulette
+            // from Mitsuba's default depth 5 (unbiased), else every sample in a closed furnace
+            // at max_depth 1000 would build 1000-vertex subpaths and 10⁶ connections.
+            normalisation: BdptTarget::new(
+                scene,
+                &MltSettings {
+                    rr_depth: settings.rr_depth.min(NORMALISATION_RR_DEPTH),
+                    ..settings.clone()
+                },
+            ),
             limits: WalkLimits {
                 max_vertices: max_segments.saturating_add(1),
                 rr_depth: u32::MAX,
