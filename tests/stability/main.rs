@@ -36,17 +36,16 @@
 //!   bit for bit, and that an altered record is not reproduced.
 //! - Stuck chains: `tests/mlt_monitor.rs` and `markov::monitor` unit tests (a trapped chain is
 //!   reported with its state and not moved; normal runs list their longest streaks).
-//! - Fuzzing: cargo-fuzz targets `fuzz/fuzz_targets/{xml,ply,obj,serialized,vol}.rs`; the
-//!   minimised corpus (`fuzz/corpus`: xml 1075, ply 860, obj 751, serialized 299, vol 21
-//!   files) and seeds are replayed in CI by `tests/fuzz_regressions.rs` (no panic, ≤ 5 s per
-//!   input). OPEN: the "at least 10 minutes per target" run is recorded nowhere (the corpus
-//!   commits say only "libFuzzer -merge=1 minimised"), and `fuzz/regressions/` does not exist.
-//! - Property tests: `tests/proptest_scenes.rs` (96 random well-formed scenes load and render
-//!   1 spp without NaN). GAP: only `path`/`volpath`, no meshes from files.
+//! - Fuzzing: cargo-fuzz targets `fuzz/fuzz_targets/{xml,ply,obj,serialized,vol}.rs`, each run
+//!   10 minutes (commands and execution counts in `fuzz/README.md`); the minimised corpus
+//!   (`fuzz/corpus`), the hand-written hostile-size seeds and the crash inputs
+//!   (`fuzz/regressions/`) are replayed in CI by `tests/fuzz_regressions.rs` (no panic, a typed
+//!   error naming the file, peak allocation bounded by a counting allocator).
+//! - Property tests: `tests/proptest_scenes.rs`: random well-formed scenes load and render
+//!   without NaN with `path`/`volpath`, and with `bdpt`, `pssmlt`, `mmlt` and `mlt`.
 //! - Limits: `tests/limits.rs` (film pixels, path depth, memory estimate of film + meshes +
-//!   grids; mesh/grid readers refuse counts the file cannot hold). GAP: the MLT bootstrap's
-//!   CDF (8 bytes × luminance_samples × classes, up to 10⁹ × max_depth for `mmlt`) is not in
-//!   the memory estimate.
+//!   grids + the MLT bootstrap, chains and chain films; mesh/grid readers refuse counts the
+//!   file cannot hold). The per-item sizes of the estimate are estimates, not measured.
 
 #[path = "../common/mod.rs"]
 mod common;
