@@ -118,7 +118,8 @@ fn furnace_agreement(rho: f32, le: f32, only: &[&str]) {
 /// Bootstrap samples (per class) and mutations per pixel of the furnace agreement runs.
 /// Measured (8 runs, ρ = 0.98): `pssmlt` at (4000, 1024) 4.83 ± 0.13, at (20 000, 1024)
 /// 4.967 ± 0.071 but 445 s (≈ 650 BDPT samples/s at depth 1000 with roulette from 5), so
-/// (4000, 256): its bootstrap dominates its error; `mlt` at (20 000, 1024) 8.8 s.
+/// (4000, 256): its bootstrap dominates its error; `mlt` at (20 000, 1024) took 8.8 s with its
+/// large-step b and 281 s with b from 20 000 BDPT samples (load ≈ 9).
 fn furnace_budget(integrator: &str) -> MltBudget {
     match integrator {
         "pssmlt" => MltBudget {
@@ -142,13 +143,14 @@ fn pssmlt_and_mmlt_furnace_agreement() {
     furnace_agreement(0.98, 0.1, &["pssmlt", "mmlt"]);
 }
 
-/// Open defect (fails today): `mlt` at ρ = 0.98 gives 1.72 ± 0.03 for 5.0 (1.25 ± 0.02 before
-/// its f was kept in f64). Its image sums to the bootstrap's b, estimated with its large step,
-/// whose path-length distribution falls as 2^{−(k−8)} beyond 8 segments while the furnace's
-/// contribution falls as ρ^k: f*/p_L's second moment grows as (2ρ²)^k, so b is heavy-tailed
-/// and a run sees lengths up to ≈ 20 only (Le Σ_{k<20} ρ^k = 1.66).
-/// `mlt_furnace_agreement_finite_variance` (ρ = 0.5, 2ρ² < 1: 0.2026 ± 0.0014 for 0.2)
-/// isolates this.
+/// `mlt` at ρ = 0.98, depth 1000: Le/(1 − ρ) = 5.0. Its image sums to b, which now comes from
+/// full BDPT samples with roulette from depth 5 (`PathFamily::normalisation`); measured
+/// 4.994 ± 0.104 (0.06σ, 281 s at load ≈ 9, December 2026). It failed with b from the large
+/// step (1.72 ± 0.03; 1.25 ± 0.02 before f was kept in f64): the large step's path-length
+/// distribution falls as 2^{−(k−8)} beyond 8 segments while the furnace's contribution falls
+/// as ρ^k, so f*/p_L's second moment grows as (2ρ²)^k and b was heavy-tailed.
+/// `mlt_furnace_agreement_finite_variance` (ρ = 0.5, where that second moment was finite)
+/// passed even then (0.2026 ± 0.0014; now 0.20008 ± 0.00004).
 #[test]
 #[ignore]
 fn mlt_furnace_agreement() {

@@ -20,7 +20,7 @@
 //! | `lights`: a point light inside a glass sphere | path, volpath, volpathmis exactly black (no chain reaches it); bdpt sees light; MLT = bdpt (ignored) | all seven |
 //! | `geometry`: degenerate triangles (zero area, repeated vertices) in a mesh and an emitter | clean film; bdpt, volpath = path; with = without; MLT = path (ignored, degenerate variant) | path, volpath, bdpt; pssmlt, mmlt, mlt |
 //! | `geometry`: the scene 10⁵ from the origin | path, bdpt: far = near; MLT far = path near (ignored) | path, bdpt; pssmlt, mmlt, mlt |
-//! | `long_paths`: furnace at max_depth 1000 | = Le/(1−ρ): path, volpath (rr_depth 1000: every path 1000 segments), bdpt (rr 5); MLT clean in CI; pssmlt (rr 5) = Le/(1−ρ), mmlt at max_depth 40 = Le(1−ρ⁴⁰)/(1−ρ) (ignored); mlt at ρ = 0.5 = Le/(1−ρ) (ignored); mlt at ρ = 0.98 (ignored) FAILS: open defect, see `long_paths.rs` | path, volpath, bdpt; pssmlt, mmlt (depth 40), mlt |
+//! | `long_paths`: furnace at max_depth 1000 | = Le/(1−ρ): path, volpath (rr_depth 1000: every path 1000 segments), bdpt (rr 5); MLT clean in CI; pssmlt (rr 5) = Le/(1−ρ), mmlt at max_depth 40 = Le(1−ρ⁴⁰)/(1−ρ) (ignored); mlt at ρ = 0.5 = Le/(1−ρ) (ignored); mlt at ρ = 0.98 (ignored; passes since b comes from full BDPT samples, see `long_paths.rs`) | path, volpath, bdpt; pssmlt, mmlt (depth 40), mlt |
 //!
 //! `volpathmis` runs on the media cases only (elsewhere it is `volpath`'s surface loop); `mmlt`
 //! needs a finite max_depth and bootstraps every length separately, so at 1000 it is not run.
