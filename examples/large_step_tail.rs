@@ -322,6 +322,7 @@ fn compare_unweighted(
                         let mut out = BdptOutput {
                             splats: &mut splats,
                             techniques: Some(&mut recs),
+                            connections: None,
                         };
                         sample_bdpt(
                             scene,

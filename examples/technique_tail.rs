@@ -230,6 +230,7 @@ fn run_sample(
     let mut out = BdptOutput {
         splats,
         techniques: Some(recs),
+        connections: None,
     };
     sample_bdpt(
         scene, settings, ray, &mut cam, &mut light, &mut conn, pc, scratch, &mut out,

@@ -346,6 +346,7 @@ fn sample_pixel(
             let mut out = BdptOutput {
                 splats: &mut state.splats,
                 techniques: None,
+                connections: None,
             };
             let l = sample_bdpt(
                 scene,

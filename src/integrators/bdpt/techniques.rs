@@ -64,6 +64,7 @@ pub fn render_techniques(
                     let mut out = BdptOutput {
                         splats: &mut splats,
                         techniques: Some(&mut local),
+                        connections: None,
                     };
                     let l = sample_bdpt(
                         scene,

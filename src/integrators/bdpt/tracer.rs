@@ -58,6 +58,9 @@ pub struct BdptOutput<'a> {
     pub splats: &'a mut Vec<Splat>,
     /// Per-technique records (appended) when the debug output is on.
     pub techniques: Option<&'a mut Vec<TechniqueSample>>,
+    /// Every contributing technique's (s, t) and connection as used (appended), from which
+    /// [`TechniqueResult::path`] builds its complete path: `mlt` starts its chains there.
+    pub connections: Option<&'a mut Vec<(usize, usize, TechniqueResult)>>,
 }
 
 /// Radiance estimate for the camera ray `ray` (the t ≥ 2 techniques); t = 1 contributions go to
@@ -154,6 +157,9 @@ pub fn sample_bdpt(
                     unweighted: c.l,
                     weighted,
                 });
+            }
+            if let Some(rec) = out.connections.as_deref_mut() {
+                rec.push((s, t, c));
             }
             match c.raster {
                 Some(raster) => out.splats.push(Splat {

@@ -86,6 +86,25 @@ pub fn bootstrap_seeds(seed: u64, index: u64) -> [u64; STREAMS] {
     std::array::from_fn(|s| derive_seed(seed ^ BOOT_TAG, index, s as u64))
 }
 
+/// Seed tag of a family's normalisation samples ([`super::ChainFamily::normalisation`] runs its
+/// bootstrap with `seed ^ NORMALISATION_TAG`), apart from the target's bootstrap.
+pub const NORMALISATION_TAG: u64 = 0x6e6f_726d_616c_6973;
+
+/// The class a chain started from a normalisation sample is recorded with (no class of any
+/// target: `mmlt`'s classes are path lengths, far below it).
+pub const NORMALISATION_CLASS: u32 = u32::MAX;
+
+/// The seeds of the streams of the sample a chain starts from: the target's bootstrap sample
+/// `index` of class `class`, or normalisation sample `index` for [`NORMALISATION_CLASS`]. The
+/// driver and the replay of a quarantined proposal both derive them here.
+pub fn start_seeds(seed: u64, class: u32, index: u64) -> [u64; STREAMS] {
+    if class == NORMALISATION_CLASS {
+        bootstrap_seeds(seed ^ NORMALISATION_TAG, index)
+    } else {
+        bootstrap_seeds(seed, index)
+    }
+}
+
 /// b and its standard error for one class.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ClassEstimate {

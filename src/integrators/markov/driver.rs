@@ -16,7 +16,7 @@
 //! mutations differently (the image stays b/M · Σ splats); `--spp` renders keep their 16
 //! equal rounds with or without an observer, so their bytes do not change.
 
-use super::bootstrap::{bootstrap_seeds, run_bootstrap, Bootstrap};
+use super::bootstrap::{run_bootstrap, start_seeds, Bootstrap, NORMALISATION_CLASS};
 use super::chain::{ratio, ChainStats, MltTarget, SplatSink};
 use super::continuation::{
     mlt_image_film, shard_chains, ChainSaver, MltCheckpoint, MltContinuation, MltRun, MltSnapshot,
@@ -182,14 +182,19 @@ pub fn run<F: ChainFamily>(
                 .into_par_iter()
                 .map(|c| {
                     let u = uniform_from(derive_seed(opts.seed ^ START_TAG, c, 0));
-                    // `check_bootstrap` made sure some sample has f* > 0.
-                    let (class, index) = boot.pick(u).unwrap_or((0, 0));
+                    // `check_bootstrap` made sure some sample has f* > 0. A family with its
+                    // own normalisation starts its chains from those samples (the ones b
+                    // weighs, so the start states' weights and b cancel).
+                    let (class, index) = match &norm {
+                        Some(n) => (NORMALISATION_CLASS, n.pick(u).map_or(0, |(_, i)| i)),
+                        None => boot.pick(u).unwrap_or((0, 0)),
+                    };
                     let mut pc = PathCounters::default();
                     let chain = family.start(
                         opts.seed,
                         c,
                         class,
-                        bootstrap_seeds(opts.seed, index),
+                        start_seeds(opts.seed, class, index),
                         &mut pc,
                     );
                     (chain, pc, ChainMonitor::new(c, Some((class, index))))

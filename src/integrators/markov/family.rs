@@ -69,7 +69,10 @@ pub trait ChainFamily: Sync {
     /// has a better one (`None`, the default: b is the target's bootstrap mean). `mlt`'s
     /// large step draws one technique per path, so its b is heavy-tailed where one technique
     /// alone reaches a path (light through specular chains into fog); a full BDPT sample
-    /// weighs every technique. The target's samples still pick the chains' start states.
+    /// weighs every technique. `seed` is the render's seed; the samples' streams must be
+    /// [`super::bootstrap::start_seeds`]`(seed, NORMALISATION_CLASS, index)`: the driver then
+    /// also picks the chains' start states among these samples (∝ their f*) and calls
+    /// [`ChainFamily::start`] with class [`super::bootstrap::NORMALISATION_CLASS`].
     fn normalisation(&self, n: u64, seed: u64, kernel: SmallStep) -> Option<Bootstrap> {
         let _ = (n, seed, kernel);
         None

@@ -334,7 +334,7 @@ pub fn replay_record(
                 seed,
                 rec.chain,
                 class,
-                super::bootstrap::bootstrap_seeds(seed, index),
+                super::bootstrap::start_seeds(seed, class, index),
                 &mut pc,
             );
             for _ in 0..rec.iteration {

@@ -1,8 +1,9 @@
 //! The large step of path-space MLT: an independent fresh BDPT path (Veach 1997 §11.4 needs
 //! some such move for ergodicity), and its density p_L(y) over path space, which is the large
-//! step's T(x→y) for every x. The same sampler draws the start states ([`LargeStepTarget`]:
-//! E[f*(y)/p_L(y)] = ∫ f* dµ = b, but heavy-tailed where one technique alone builds a path, so
-//! `mlt` takes b itself from full BDPT samples, `PathFamily::normalisation`).
+//! step's T(x→y) for every x. Its bootstrap ([`LargeStepTarget`]: E[f*(y)/p_L(y)] = ∫ f* dµ = b)
+//! only measures the large step's speed for `--time` plans: its weights are heavy-tailed where
+//! one technique alone builds a path, so `mlt` takes b and the chains' start states from full
+//! BDPT samples (`PathFamily::normalisation`, `PathFamily::start`).
 //!
 //! Sampling: a path length of k segments, P(k) ∝ 1 for k ≤ [`HEAD`] and ∝ 2^{−(k−HEAD)} beyond
 //! (truncated at `max_depth`; every allowed length has P > 0, which b needs, while long paths

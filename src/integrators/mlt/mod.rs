@@ -7,12 +7,14 @@
 //! * The driver (bootstrap, chains on rayon in fixed groups, expected-value splatting, budgets,
 //!   progress, Ctrl-C, statistics) is [`crate::integrators::markov`], the same code `pssmlt`
 //!   and `mmlt` run; this module plugs a [`PathFamily`] into it.
-//! * The large step ([`large_step`]) is a fresh BDPT path of a random length and technique;
-//!   its bootstrap samples (E[f*/p_L] = b) pick the chains' start states. b itself comes from
-//!   as many full BDPT samples ([`PathFamily::normalisation`]): the large step weighs one
-//!   technique per path, and where a single technique reaches a path (light through glass
-//!   and mirrors into fog, cornell-vol) its f*/p_L is heavy-tailed; BDPT evaluates every
-//!   technique of every sample.
+//! * The large step ([`large_step`]) is a fresh BDPT path of a random length and technique.
+//!   b comes from as many full BDPT samples ([`PathFamily::normalisation`]): the large step
+//!   weighs one technique per path, and where a single technique reaches a path (light
+//!   through glass and mirrors into fog, cornell-vol) its f*/p_L is heavy-tailed; BDPT
+//!   evaluates every technique of every sample. The chains start there as well: the driver
+//!   picks a BDPT sample ∝ its f* and [`PathFamily::start`] one of its techniques ∝ its
+//!   MIS-weighted share ([`BdptTarget::pick_technique`]), so the start states' weights and b
+//!   cancel (a large-step start put several chains on one rare caustic path).
 //! * The chain ([`chain`]) selects among the mutations built by [`build_mutations`], the one
 //!   place where mutations are registered and switched on or off for a scene.
 //! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
@@ -30,10 +32,13 @@ pub mod large_step;
 pub mod saved;
 
 use crate::analysis::effects::{surfaces_of, MediaEffects};
-use crate::integrators::markov::bootstrap::{run_bootstrap, Bootstrap};
+use crate::integrators::markov::bootstrap::{
+    run_bootstrap, Bootstrap, NORMALISATION_CLASS, NORMALISATION_TAG,
+};
 use crate::integrators::markov::chain::{ChainStats, SplatSink};
 use crate::integrators::markov::monitor::{ChainStateSummary, MAX_SUMMARY_VERTICES};
 use crate::integrators::markov::quarantine::{vertex_summary, InvalidProposal};
+use crate::integrators::markov::uniform_from;
 use crate::integrators::markov::{
     ChainFamily, ChainSaver, MltStats, MutationStats, MutationSwitch,
 };
@@ -46,10 +51,11 @@ use crate::mutations::lens_perturbation::LensPerturbation;
 use crate::mutations::lens_subpath::LensSubpathMutation;
 use crate::mutations::medium_perturbation::MediumPerturbation;
 use crate::mutations::multi_chain_perturbation::MultiChainPerturbation;
+use crate::mutations::subpaths::canonical_light_end;
 use crate::mutations::{ChainSampler, Mutation, MutationContext};
 use crate::path::walk::WalkLimits;
-use crate::samplers::derive_seed;
 use crate::samplers::primary_sample::{PrimarySample, SmallStep, STREAMS};
+use crate::samplers::{derive_seed, IndependentSampler};
 use crate::scene::Scene;
 use chain::{Kernel, PathChain, State};
 use large_step::{LargeStep, LargeStepTarget};
@@ -60,8 +66,8 @@ const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
 /// Depth from which the BDPT samples that estimate b use Russian roulette (Mitsuba's default).
 const NORMALISATION_RR_DEPTH: u32 = 5;
 
-/// Seed tag of the BDPT samples that estimate b (apart from the large steps' bootstrap).
-const NORMALISATION_TAG: u64 = 0x6e6f_726d_616c_6973;
+/// Seed tag of the number that picks a start state's technique within its BDPT sample.
+const START_TECHNIQUE_TAG: u64 = 0x0073_7461_7274_7465;
 
 /// Mutations with their selection weights.
 pub type WeightedMutations = Vec<(Box<dyn Mutation>, f32)>;
@@ -241,6 +247,29 @@ impl<'a> PathFamily<'a> {
     }
 }
 
+/// A chain state from a BDPT technique's path (light end first): its light end relabelled as
+/// the large step's are ([`canonical_light_end`]), f and the film position evaluated. None when
+/// it is no state of the chain (an emitter at infinity inside the path, or f = 0 off the film);
+/// the chain then starts empty and its first large step places it.
+pub fn start_path(
+    scene: &Scene,
+    mut vertices: Vec<crate::path::vertex::Vertex>,
+    sampler: &mut IndependentSampler,
+) -> Option<crate::mutations::MltPath> {
+    if vertices.len() < 2
+        || !canonical_light_end(scene, &mut vertices[0])
+        || vertices[1..].iter().any(|v| v.infinite)
+    {
+        return None;
+    }
+    let mut y = crate::mutations::MltPath {
+        vertices,
+        f: glam::DVec3::ZERO,
+        raster: glam::Vec2::ZERO,
+    };
+    y.evaluate(scene, sampler).then_some(y)
+}
+
 impl<'a> ChainFamily for PathFamily<'a> {
     type Target = LargeStepTarget<'a>;
     type Chain = PathChain;
@@ -252,12 +281,21 @@ impl<'a> ChainFamily for PathFamily<'a> {
         &self,
         seed: u64,
         c: u64,
-        _class: u32,
+        class: u32,
         start_seeds: [u64; STREAMS],
         counters: &mut PathCounters,
     ) -> PathChain {
         let mut ps = PrimarySample::new(start_seeds, Default::default());
-        let path = self.target.path(&mut ps, counters);
+        let path = if class == NORMALISATION_CLASS {
+            let u = uniform_from(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 0));
+            let mut sampler =
+                IndependentSampler::new(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 1));
+            self.normalisation
+                .pick_technique(&mut ps, u, counters)
+                .and_then(|c| start_path(self.scene, c.path, &mut sampler))
+        } else {
+            self.target.path(&mut ps, counters)
+        };
         self.chain_at(
             path,
             ChainSampler::new(derive_seed(seed ^ PATH_CHAIN_TAG, c, 0)),

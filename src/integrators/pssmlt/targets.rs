@@ -103,6 +103,98 @@ impl<'a> BdptTarget<'a> {
     }
 }
 
+/// One technique of a replayed BDPT sample ([`BdptTarget::techniques_of`]).
+#[derive(Clone, Debug)]
+pub struct TechniqueShare {
+    pub s: usize,
+    pub t: usize,
+    /// Its share of the sample's f*: the luminance of its MIS-weighted contribution, scaled as
+    /// splatted (the shares of a sample sum to its f*). 0 when it contributes nothing valid.
+    pub share: f64,
+    /// The technique's complete path, light end first.
+    pub path: Vec<crate::path::vertex::Vertex>,
+}
+
+impl BdptTarget<'_> {
+    /// Replays the BDPT sample of `ps` exactly as [`MltTarget::eval`] evaluates it (the same
+    /// random numbers in the same order) and returns every technique that contributed.
+    pub fn techniques_of(
+        &self,
+        ps: &mut PrimarySample,
+        counters: &mut PathCounters,
+    ) -> Vec<TechniqueShare> {
+        let (cam, light, conn) = ps.split();
+        let pos = self.frame.position(cam.next_2d());
+        let ray = ray_at(self.scene, pos, cam);
+        let mut scratch = BdptScratch::default();
+        let mut splats = Vec::new();
+        let mut connections = Vec::new();
+        sample_bdpt(
+            self.scene,
+            &self.settings,
+            ray,
+            cam,
+            light,
+            conn,
+            counters,
+            &mut scratch,
+            &mut BdptOutput {
+                splats: &mut splats,
+                techniques: None,
+                connections: Some(&mut connections),
+            },
+        );
+        connections
+            .iter()
+            .map(|(s, t, c)| {
+                let scale = if c.raster.is_some() {
+                    self.frame.full_area
+                } else {
+                    self.frame.area
+                };
+                let v = luminance(c.l * c.weight) as f64 * scale as f64;
+                TechniqueShare {
+                    s: *s,
+                    t: *t,
+                    share: if v.is_finite() && v > 0.0 { v } else { 0.0 },
+                    path: c.path(&scratch.light, &scratch.camera, *s, *t),
+                }
+            })
+            .collect()
+    }
+
+    /// One technique of the BDPT sample of `ps`, chosen at uniform `u` with probability
+    /// proportional to its share of the sample's f* ([`BdptTarget::techniques_of`]); None when
+    /// none contributes. `mlt` starts its chains there: a sample picked ∝ f* and then a
+    /// technique ∝ its share is a path drawn ∝ its MIS-weighted contribution, far less
+    /// heavy-tailed than one technique's unweighted f/p where that technique alone reaches
+    /// the path (a light seen through glass).
+    pub fn pick_technique(
+        &self,
+        ps: &mut PrimarySample,
+        u: f64,
+        counters: &mut PathCounters,
+    ) -> Option<TechniqueShare> {
+        let all = self.techniques_of(ps, counters);
+        let total: f64 = all.iter().map(|c| c.share).sum();
+        if !(total > 0.0) {
+            return None;
+        }
+        let x = u * total;
+        let mut acc = 0.0;
+        let mut chosen = None;
+        for c in all.into_iter().filter(|c| c.share > 0.0) {
+            acc += c.share;
+            let last = acc > x;
+            chosen = Some(c);
+            if last {
+                break;
+            }
+        }
+        chosen
+    }
+}
+
 impl MltTarget for BdptTarget<'_> {
     type Scratch = BdptTargetScratch;
 
@@ -135,6 +227,7 @@ impl MltTarget for BdptTarget<'_> {
             &mut BdptOutput {
                 splats: &mut scratch.splats,
                 techniques: Some(&mut scratch.techniques),
+                connections: None,
             },
         );
         scratch.per_length.clear();
