@@ -26,6 +26,7 @@ use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
 use crate::path::vertex::VertexKind;
 use crate::samplers::Sampler;
 use crate::scene::Scene;
+use glam::{Vec2, Vec3};
 
 /// The multi-chain perturbation (Mitsuba 0.6 name `multi_chain_perturbation`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,37 +110,52 @@ impl MultiChainPerturbation {
         }
         (ends.len() >= 2 && self.theta2 > self.theta1).then_some(ends)
     }
-}
 
-impl Mutation for MultiChainPerturbation {
-    fn name(&self) -> &'static str {
-        Self::NAME
-    }
-
-    fn suitability(&self, ctx: &MutationContext, path: &MltPath) -> f32 {
-        let (r1, r2) = self.lens().radii(ctx.scene);
-        if r2 > r1 && self.chain_ends(ctx.scene, path).is_some() {
-            1.0
-        } else {
-            0.0
-        }
-    }
-
-    fn propose(
+    /// The proposal for a given film offset `offset` (pixels) and new directions `dirs[i]`
+    /// (unit, world space) at the chain ends a_1 … a_{m−1} (the tests' change of variables, as
+    /// [`LensPerturbation::propose_with_offset`]); medium offsets come from `sampler`.
+    pub fn propose_with(
         &self,
         ctx: &MutationContext,
         current: &MltPath,
+        offset: Vec2,
+        dirs: &[Vec3],
+        sampler: &mut ChainSampler,
+    ) -> Option<(MltPath, MutationRecord)> {
+        let ends = self.chain_ends(ctx.scene, current)?;
+        let dirs: Vec<Vec3> = dirs
+            .iter()
+            .map(|d| d.try_normalize())
+            .collect::<Option<_>>()?;
+        if dirs.len() + 1 != ends.len() {
+            return None;
+        }
+        self.build(
+            ctx,
+            current,
+            offset,
+            &mut |i, _, _: &mut ChainSampler| dirs[i],
+            sampler,
+        )
+    }
+
+    /// Retraces the camera chain through film position `current.raster + offset`, then each
+    /// further chain from `direction(i, axis_i, sampler)` at a_{i+1}'s camera-side end (called
+    /// after chain i is retraced, so `propose` draws in the order offset, chain-0 medium
+    /// offsets, direction 1, …).
+    fn build(
+        &self,
+        ctx: &MutationContext,
+        current: &MltPath,
+        offset: Vec2,
+        direction: &mut dyn FnMut(usize, Vec3, &mut ChainSampler) -> Vec3,
         sampler: &mut ChainSampler,
     ) -> Option<(MltPath, MutationRecord)> {
         let scene = ctx.scene;
         let ends = self.chain_ends(scene, current)?;
-        let (r1, r2) = self.lens().radii(scene);
-        if !(r2 > r1) {
-            return None;
-        }
         let n = current.len();
         let size = film_size(scene);
-        let raster = current.raster + sample_image_offset(sampler.next_2d(), r1, r2);
+        let raster = current.raster + offset;
         if !(raster.x > 0.0 && raster.x < size.x && raster.y > 0.0 && raster.y < size.y) {
             return None;
         }
@@ -156,8 +172,7 @@ impl Mutation for MultiChainPerturbation {
             }
             let (a, b) = (ends[i], ends[i + 1]);
             let axis = x[a].direction_to(&x[a - 1])?;
-            let w =
-                sample_direction_perturbation(axis, sampler.next_2d(), self.theta1, self.theta2);
+            let w = direction(i, axis, sampler);
             ok = retrace(scene, x, &mut v, b, a - 1, false, w, 0.0, &mut |m| {
                 sample_distance_offset(sampler.next_2d(), medium_rate(scene, m, mult))
             });
@@ -187,6 +202,44 @@ impl Mutation for MultiChainPerturbation {
         }
         verify_unchanged(current, &y, &rec);
         Some((y, rec))
+    }
+}
+
+impl Mutation for MultiChainPerturbation {
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    fn suitability(&self, ctx: &MutationContext, path: &MltPath) -> f32 {
+        let (r1, r2) = self.lens().radii(ctx.scene);
+        if r2 > r1 && self.chain_ends(ctx.scene, path).is_some() {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    fn propose(
+        &self,
+        ctx: &MutationContext,
+        current: &MltPath,
+        sampler: &mut ChainSampler,
+    ) -> Option<(MltPath, MutationRecord)> {
+        let (r1, r2) = self.lens().radii(ctx.scene);
+        if !(r2 > r1) || self.chain_ends(ctx.scene, current).is_none() {
+            return None;
+        }
+        let offset = sample_image_offset(sampler.next_2d(), r1, r2);
+        let (t1, t2) = (self.theta1, self.theta2);
+        self.build(
+            ctx,
+            current,
+            offset,
+            &mut |_, axis, s: &mut ChainSampler| {
+                sample_direction_perturbation(axis, s.next_2d(), t1, t2)
+            },
+            sampler,
+        )
     }
 
     fn pdf_transition(
