@@ -15,6 +15,7 @@
 
 mod common;
 
+use common::perturb::{ctx, pearson};
 use glam::{Vec2, Vec3};
 use pathspace::geometry::Ray;
 use pathspace::integrators::path::tracer::PathCounters;
@@ -28,22 +29,12 @@ use pathspace::mutations::multi_chain_perturbation::MultiChainPerturbation;
 use pathspace::mutations::perturb_common::{
     film_size, pdf_distance_offset, pdf_image_offset, sample_image_offset,
 };
-use pathspace::mutations::{ChainSampler, MltPath, Mutation, MutationContext};
+use pathspace::mutations::{ChainSampler, MltPath, Mutation};
 use pathspace::path::walk::{camera_subpath, light_subpath, WalkLimits, WalkScratch};
 use pathspace::path::{Vertex, VertexKind};
 use pathspace::samplers::Sampler;
 use pathspace::scene::Scene;
 use std::f64::consts::PI;
-
-fn ctx(scene: &Scene) -> MutationContext<'_> {
-    MutationContext {
-        scene,
-        limits: WalkLimits {
-            max_vertices: 12,
-            rr_depth: 1000,
-        },
-    }
-}
 
 fn scene(rel: &str, defines: &[(&str, &str)]) -> Scene {
     common::load(&common::repo_path(rel), defines)
@@ -384,27 +375,6 @@ fn lens_subpath_mutation_detailed_balance_across_path_lengths() {
 
 // ---------------------------------------------------------------------------------------------
 // Proposal densities.
-
-/// Pearson's statistic with cells of expected count < 5 pooled; (statistic, dof).
-fn pearson(obs: &[f64], exp: &[f64]) -> (f64, usize) {
-    let (mut s, mut cells, mut po, mut pe) = (0.0, 0usize, 0.0, 0.0);
-    for (&o, &e) in obs.iter().zip(exp) {
-        if e < 5.0 {
-            po += o;
-            pe += e;
-        } else {
-            s += (o - e) * (o - e) / e;
-            cells += 1;
-        }
-    }
-    if pe >= 5.0 {
-        s += (po - pe) * (po - pe) / pe;
-        cells += 1;
-    } else if po > 0.0 && pe == 0.0 {
-        return (f64::INFINITY, cells.max(1));
-    }
-    (s, cells.saturating_sub(1).max(1))
-}
 
 /// Lens perturbation of a camera → floor ← light path at the film centre: the film offsets
 /// of 200 000 proposals over 10 (log r) × 8 (φ) cells against N·∫ T(x→y(o)) |dA_y/do| do, the

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod agreement;
+pub mod perturb;
 
 use glam::Vec3;
 use pathspace::film::Film;
