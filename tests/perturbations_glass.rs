@@ -33,6 +33,10 @@
 //! differences, Π D/d² the Dirac chain's conversion to f_j's measure, recomputed here).
 //!
 //! Chi-square tests: α = 0.01 Šidák-corrected over the 4 of this file. Seeds are fixed.
+//!
+//! Measured as a negative control (not committed): with the Jacobian factor removed from
+//! `retraced_density`, (b) fails (entering: ∫T·g/f dω = 0.434 = 1/J, χ² 73 755 / 79 dof) and so
+//! does (c) (ratio 1.0075 against 1.0130), while every test of tests/perturbations.rs passes.
 
 mod common;
 
