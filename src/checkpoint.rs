@@ -18,11 +18,15 @@
 //! exactly the numbers it stopped with. The estimator's state is a closed set
 //! ([`EstimatorState`]): the pixel driver's next sample index, or an MLT driver's chains.
 //!
-//! Versions. 1: pixel, `pssmlt` and `mmlt` states. 2 (this build): also path-space `mlt`
-//! chains (`integrators::mlt::saved`, floats as bit patterns). The byte layout is the same, so
-//! a version-1 file is read as before; a file of a later version (or version 0) is refused
-//! with both numbers named, and a build that reads only version 1 refuses a version-2 file
-//! rather than misreading an `mlt` state.
+//! Versions. 1: pixel, `pssmlt` and `mmlt` states. 2: also path-space `mlt` chains
+//! (`integrators::mlt::saved`, floats as bit patterns). 3 (this build): a state may stop
+//! inside a pass or round — the pixel driver's [`PartialPass`] (the tiles of the interrupted
+//! pass already in the film) and the MLT driver's `next_group`/`round_steps` (the chain groups
+//! of the interrupted round already run). The byte layout is the same, so version-1 and -2
+//! files are read as before (their states are at pass or round boundaries); a file of a later
+//! version (or version 0) is refused with both numbers named, and a build that reads only
+//! versions up to 2 refuses a version-3 file rather than ignoring the partial pass and
+//! counting its tiles' samples twice.
 //!
 //! Writes go to `<path>.tmp-<pid>`, are flushed to disk, then renamed over `path`: a process
 //! killed during a write leaves the previous file intact. For testing that, the environment
@@ -42,7 +46,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"PSSTATE\0";
 /// Format version written (see the module documentation).
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Oldest format version read; versions outside `OLDEST_VERSION..=VERSION` are refused.
 pub const OLDEST_VERSION: u32 = 1;
 
@@ -97,6 +101,40 @@ pub struct PixelState {
     pub shadow_rays: u64,
     pub media_loop_paths: u64,
     pub invalid: u64,
+    /// The pass `next_sample..partial_pass.end` was interrupted with some of its tiles done:
+    /// those are in the film too (format version 3; `None` in older files and at pass
+    /// boundaries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partial_pass: Option<PartialPass>,
+}
+
+/// The tiles of an interrupted pass that are in the film. Tiles are the pixel driver's 32×32
+/// tiles of the crop window, numbered row-major (`render::TILE`).
+///
+/// A tile's pixel sums belong to it alone, so any set of done tiles can be in the film. Its
+/// light-tracing splats (`bdpt`) land anywhere, and a render that runs through adds them tile
+/// after tile in index order; to keep that order, only the splats of the leading done tiles
+/// (`splats_through`) are in the film's splat sums and those of later done tiles wait in
+/// `pending` until the tiles before them are done.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PartialPass {
+    /// End (exclusive) of the pass's sample indices.
+    pub end: u32,
+    /// The done tiles, ascending.
+    pub done: Vec<u32>,
+    /// Tiles `0..splats_through` are all done and their splats are in the film.
+    pub splats_through: u32,
+    /// The splats of done tiles from `splats_through` on, by tile (ascending), in sample order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pending: Vec<PendingSplats>,
+}
+
+/// One done tile's light-tracing splats that are not yet in the film.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PendingSplats {
+    pub tile: u32,
+    /// (raster x, raster y, r, g, b) as `f32` bit patterns, in sample order.
+    pub splats: Vec<[u32; 5]>,
 }
 
 /// The estimator's state: a closed set, one variant per driver.
@@ -411,6 +449,15 @@ mod tests {
                 crop: (0, 0, 3, 2),
                 estimator: EstimatorState::Pixel(PixelState {
                     next_sample: 5,
+                    partial_pass: Some(PartialPass {
+                        end: 7,
+                        done: vec![0, 2, 3],
+                        splats_through: 1,
+                        pending: vec![PendingSplats {
+                            tile: 2,
+                            splats: vec![[0x3f80_0000, 1, u32::MAX, 0, 0x7f7f_ffff]],
+                        }],
+                    }),
                     ..Default::default()
                 }),
             },
@@ -433,8 +480,9 @@ mod tests {
         assert_eq!(bits(&g.film.sum_sq), bits(&f.film.sum_sq));
         assert_eq!(bits(&g.film.splat), bits(&f.film.splat));
         assert_eq!(g.film.count, f.film.count);
-        match g.header.estimator {
-            EstimatorState::Pixel(p) => assert_eq!(p.next_sample, 5),
+        match (g.header.estimator, f.header.estimator) {
+            // The interrupted pass's tiles and waiting splats (bit patterns) come back whole.
+            (EstimatorState::Pixel(p), EstimatorState::Pixel(q)) => assert_eq!(p, q),
             other => panic!("{other:?}"),
         }
     }
@@ -464,30 +512,32 @@ mod tests {
         b
     }
 
-    /// A version-1 file (same layout, written by the previous build) is read with the same
-    /// film and header; versions 0 and 3 are the typed `Version` error naming what is read.
+    /// Version-1 and -2 files (same layout, written by previous builds) are read with the
+    /// same film and header; versions 0 and 4 are the typed `Version` error naming what is read.
     #[test]
     fn older_versions_are_read_and_unknown_ones_refused() {
         let bytes = encode(&sample());
         assert_eq!(
             u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]),
-            2
+            3
         );
-        let old = decode(&with_version(&bytes, 1), Path::new("x")).unwrap();
-        assert_eq!(old.film.sum, sample().film.sum);
-        assert_eq!(old.header.seed, 7);
+        for v in [1, 2] {
+            let old = decode(&with_version(&bytes, v), Path::new("x")).unwrap();
+            assert_eq!(old.film.sum, sample().film.sum);
+            assert_eq!(old.header.seed, 7);
+        }
         for v in [0, VERSION + 1] {
             match decode(&with_version(&bytes, v), Path::new("x")) {
                 Err(
                     e @ CheckpointError::Version {
                         found,
                         oldest: 1,
-                        newest: 2,
+                        newest: 3,
                         ..
                     },
                 ) => {
                     assert_eq!(found, v);
-                    assert!(e.to_string().contains("reads versions 1 to 2"), "{e}");
+                    assert!(e.to_string().contains("reads versions 1 to 3"), "{e}");
                 }
                 other => panic!("version {v}: {:?}", other.map(|f| f.header)),
             }

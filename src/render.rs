@@ -6,11 +6,17 @@
 //! (seed, pixel index, k); a tile owns its pixels; tiles of a pass are merged in index order.
 //! So a fixed seed and sample count give bit-identical images for any thread count.
 //!
+//! Cancellation keeps every tile that finished its share of the interrupted pass (workers take
+//! tiles in index order and drop only the ones they were in the middle of): the final image and
+//! the final checkpoint hold them, the state names them ([`PartialPass`]), and a resumed render
+//! renders only the missing tiles of that pass before going on, adding everything in the order
+//! a render that ran through adds it (so an `--spp` render resumes to the same bytes).
+//!
 //! Non-finite or negative estimates never reach the film: they are counted (and reported in the
 //! statistics), the sample is recorded as zero radiance, and the first few are kept with their
 //! sampler state for `pathspace replay` (see [`crate::replay`]).
 
-use crate::checkpoint::PixelState;
+use crate::checkpoint::{PartialPass, PendingSplats, PixelState};
 use crate::film::Film;
 use crate::integrators::bdpt::techniques::camera_ray;
 use crate::integrators::bdpt::tracer::{sample_bdpt, BdptOutput, BdptScratch, Splat};
@@ -24,7 +30,8 @@ use crate::replay::{
 use crate::samplers::IndependentSampler;
 use crate::scene::Scene;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// Tile edge in pixels.
@@ -53,19 +60,63 @@ pub struct RenderOptions {
 #[derive(Default)]
 pub struct Continuation<'a> {
     /// Continue from this film and state (a checkpoint): samples `first_sample..next_sample`
-    /// are already in the film.
+    /// are already in the film, and those of the interrupted pass for its done tiles
+    /// ([`PixelState::partial_pass`], checked by [`check_partial_pass`]).
     pub resume: Option<(Film, PixelState)>,
     /// Render only the sample indices `range` of every pixel (a shard; `--spp` budgets only).
     /// Passes keep the boundaries of the whole render.
     pub range: Option<std::ops::Range<u32>>,
     /// Called at the end of every complete pass, and once more (with `true`) when the render
-    /// is cancelled, with the film holding exactly the samples the state names (a cancelled
-    /// pass's samples are not in it).
+    /// is cancelled, with the film holding exactly the samples the state names (of a cancelled
+    /// pass, the tiles in [`PixelState::partial_pass`]).
     pub on_checkpoint: Option<&'a mut CheckpointFn<'a>>,
+    /// Called from a worker each time a tile has finished its share of a pass (a test hook
+    /// cancels the render after a given number of tiles with it).
+    pub on_tile: Option<&'a (dyn Fn() + Sync + 'a)>,
 }
 
 /// Checkpoint observer: (film, state, final).
 pub type CheckpointFn<'a> = dyn FnMut(&Film, &PixelState, bool) + 'a;
+
+/// Checks a resumed state's [`PartialPass`] against the tiles of `scene`'s crop window:
+/// a message saying what does not fit, for a checkpoint that cannot belong to this render.
+pub fn check_partial_pass(scene: &Scene, state: &PixelState) -> Result<(), String> {
+    let Some(p) = &state.partial_pass else {
+        return Ok(());
+    };
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let n = tiles(cx, cy, cw, ch).len() as u64;
+    if p.end <= state.next_sample {
+        return Err(format!(
+            "interrupted pass ends at sample {} but starts at {}",
+            p.end, state.next_sample
+        ));
+    }
+    if !p.done.windows(2).all(|w| w[0] < w[1]) || p.done.last().is_some_and(|&t| t as u64 >= n) {
+        return Err(format!(
+            "done tiles {:?} are not ascending indices of the {n} tiles",
+            p.done
+        ));
+    }
+    let through = p.splats_through as usize;
+    if through > p.done.len() || (through > 0 && p.done[through - 1] as usize != through - 1) {
+        return Err(format!(
+            "splats of tiles 0..{through} are in the film, but those tiles are not all done"
+        ));
+    }
+    for q in &p.pending {
+        if q.tile < p.splats_through || p.done.binary_search(&q.tile).is_err() {
+            return Err(format!(
+                "pending splats of tile {}, which is not a done tile after {}",
+                q.tile, p.splats_through
+            ));
+        }
+    }
+    if !p.pending.windows(2).all(|w| w[0].tile < w[1].tile) {
+        return Err("pending splats are not in tile order".into());
+    }
+    Ok(())
+}
 
 /// The pass plan of an `--spp n` render: pass size (about 1/16 of the budget) and pass count.
 /// Shards and resumed renders keep these boundaries.
@@ -176,12 +227,22 @@ fn tiles(x0: u32, y0: u32, w: u32, h: u32) -> Vec<Tile> {
     out
 }
 
-#[derive(Default)]
+/// Work of the samples in the film (a tile's counts are added when its result is merged).
+#[derive(Clone, Copy, Default)]
 struct Counters {
-    rays: AtomicU64,
-    shadow_rays: AtomicU64,
-    media_loop_paths: AtomicU64,
-    invalid: AtomicU64,
+    rays: u64,
+    shadow_rays: u64,
+    media_loop_paths: u64,
+    invalid: u64,
+}
+
+impl Counters {
+    fn add(&mut self, o: &Counters) {
+        self.rays += o.rays;
+        self.shadow_rays += o.shadow_rays;
+        self.media_loop_paths += o.media_loop_paths;
+        self.invalid += o.invalid;
+    }
 }
 
 /// Per-tile state of estimators that need it (BDPT's subpath buffers), and the light-tracing
@@ -211,8 +272,7 @@ impl TileState {
 }
 
 /// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film; splats
-/// are returned in sample order.
-#[allow(clippy::too_many_arguments)]
+/// are returned in sample order. `None` if cancelled before the tile was done.
 fn render_tile(
     scene: &Scene,
     integrator: &Integrator,
@@ -220,9 +280,8 @@ fn render_tile(
     samples: std::ops::Range<u32>,
     seed: u64,
     cancel: &AtomicBool,
-    counters: &Counters,
     fault: Option<f32>,
-) -> TileResult {
+) -> Option<TileResult> {
     let mut film = Film::new(tile.w, tile.h);
     let mut pc = PathCounters::default();
     let mut invalid = 0u64;
@@ -231,9 +290,9 @@ fn render_tile(
         ..TileState::default()
     };
     let full_w = scene.film.width as u64;
-    'rows: for ty in 0..tile.h {
+    for ty in 0..tile.h {
         if cancel.load(Ordering::Relaxed) {
-            break 'rows;
+            return None;
         }
         for tx in 0..tile.w {
             let (px, py) = (tile.x0 + tx, tile.y0 + ty);
@@ -260,21 +319,46 @@ fn render_tile(
             }
         }
     }
-    counters.rays.fetch_add(pc.rays, Ordering::Relaxed);
-    counters
-        .shadow_rays
-        .fetch_add(pc.shadow_rays, Ordering::Relaxed);
-    counters
-        .media_loop_paths
-        .fetch_add(pc.media_loop_paths, Ordering::Relaxed);
-    counters
-        .invalid
-        .fetch_add(invalid + state.invalid_splats, Ordering::Relaxed);
-    (film, state.splats, state.records)
+    let counters = Counters {
+        rays: pc.rays,
+        shadow_rays: pc.shadow_rays,
+        media_loop_paths: pc.media_loop_paths,
+        invalid: invalid + state.invalid_splats,
+    };
+    Some(TileResult {
+        film,
+        splats: state.splats,
+        records: state.records,
+        counters,
+    })
 }
 
-/// A rendered tile: its film, its splats in sample order, its quarantined estimates.
-type TileResult = (Film, Vec<Splat>, Vec<InvalidSample>);
+/// A rendered tile: its film, its splats in sample order, its quarantined estimates, its work.
+struct TileResult {
+    film: Film,
+    splats: Vec<Splat>,
+    records: Vec<InvalidSample>,
+    counters: Counters,
+}
+
+/// A splat as the checkpoint keeps it (f32 bit patterns).
+fn pack_splat(s: &Splat) -> [u32; 5] {
+    [
+        s.raster.x.to_bits(),
+        s.raster.y.to_bits(),
+        s.value.x.to_bits(),
+        s.value.y.to_bits(),
+        s.value.z.to_bits(),
+    ]
+}
+
+fn unpack_splat(b: &[u32; 5]) -> Splat {
+    let f = f32::from_bits;
+    Splat {
+        raster: glam::Vec2::new(f(b[0]), f(b[1])),
+        value: Rgb::new(f(b[2]), f(b[3]), f(b[4])),
+    }
+}
 
 /// Re-runs sample `sample` of pixel (px, py) exactly as the render driver ran it with `seed`
 /// (same streams, same code, same fault injection `fault`), for `pathspace replay`.
@@ -419,8 +503,10 @@ pub fn render_observed(
 }
 
 /// The pixel driver (every integrator but MLT), resumable and restricted to a range of sample
-/// indices by `cont`. A resumed render takes the same passes as one that ran through, so with
-/// an `--spp` budget it gives the same bytes.
+/// indices by `cont`. A resumed render takes the same passes as one that ran through (first
+/// the missing tiles of an interrupted pass), so with an `--spp` budget it gives the same bytes.
+/// Under a time budget the resumed render counts the checkpoint's seconds: it stops when the
+/// total reaches the budget (after finishing an interrupted pass).
 pub fn render_pixels(
     scene: &Scene,
     integrator: &Integrator,
@@ -444,25 +530,30 @@ pub fn render_pixels(
     let threads = pool.current_num_threads();
     let (cx, cy, cw, ch) = scene.film.crop;
     let tile_list = tiles(cx, cy, cw, ch);
-    let counters = Counters::default();
+    let n_tiles = tile_list.len();
+    let mut counters = Counters::default();
     let (first, end) = match (&cont.range, opts.budget) {
         (Some(r), _) => (r.start, r.end),
         (None, Budget::Spp(n)) => (0, n),
         (None, Budget::Time(_)) => (0, u32::MAX),
     };
-    let (mut film, mut done, offset) = match cont.resume.take() {
+    let (mut film, mut done, offset, mut carried) = match cont.resume.take() {
         Some((film, st)) => {
-            counters.rays.store(st.rays, Ordering::Relaxed);
-            counters
-                .shadow_rays
-                .store(st.shadow_rays, Ordering::Relaxed);
-            counters
-                .media_loop_paths
-                .store(st.media_loop_paths, Ordering::Relaxed);
-            counters.invalid.store(st.invalid, Ordering::Relaxed);
-            (film, st.next_sample, st.seconds)
+            counters = Counters {
+                rays: st.rays,
+                shadow_rays: st.shadow_rays,
+                media_loop_paths: st.media_loop_paths,
+                invalid: st.invalid,
+            };
+            let carried = st.partial_pass.filter(|p| p.end > st.next_sample);
+            (film, st.next_sample, st.seconds, carried)
         }
-        None => (Film::new(scene.film.width, scene.film.height), first, 0.0),
+        None => (
+            Film::new(scene.film.width, scene.film.height),
+            first,
+            0.0,
+            None,
+        ),
     };
     let fault = crate::replay::fault_from_env();
     let mut records: Vec<InvalidSample> = Vec::new();
@@ -470,15 +561,17 @@ pub fn render_pixels(
     // Seconds spent in `on_pass`, left out of the clock (see [`PassFn`]).
     let observed = std::cell::Cell::new(0.0f64);
     let clock = || offset + start.elapsed().as_secs_f64() - observed.get();
-    let state_at = |done: u32, elapsed: f64| PixelState {
-        first_sample: first,
-        next_sample: done,
-        seconds: elapsed,
-        rays: counters.rays.load(Ordering::Relaxed),
-        shadow_rays: counters.shadow_rays.load(Ordering::Relaxed),
-        media_loop_paths: counters.media_loop_paths.load(Ordering::Relaxed),
-        invalid: counters.invalid.load(Ordering::Relaxed),
-    };
+    let state_at =
+        |c: &Counters, done: u32, elapsed: f64, partial_pass: Option<PartialPass>| PixelState {
+            first_sample: first,
+            next_sample: done,
+            seconds: elapsed,
+            rays: c.rays,
+            shadow_rays: c.shadow_rays,
+            media_loop_paths: c.media_loop_paths,
+            invalid: c.invalid,
+            partial_pass,
+        };
     let mut partial = false;
     let mut deadline: Option<f64> = None;
     let target = match opts.budget {
@@ -487,16 +580,19 @@ pub fn render_pixels(
     };
     loop {
         let elapsed = clock();
+        // An interrupted pass of a resumed render is finished first, whatever the budget says.
+        let carried_pass = carried.take();
         // Plan the next pass: about 1/16 of the sample budget, or, under a time budget, as many
         // samples as fit in a quarter of the remaining time at the measured rate.
-        let pass = match opts.budget {
-            Budget::Spp(n) => {
+        let pass = match (&carried_pass, opts.budget) {
+            (Some(p), _) => p.end - done,
+            (None, Budget::Spp(n)) => {
                 if done >= end {
                     break;
                 }
                 spp_passes(n).0.min(end - done)
             }
-            Budget::Time(t) => {
+            (None, Budget::Time(t)) => {
                 if done > first && elapsed >= t {
                     break;
                 }
@@ -521,48 +617,127 @@ pub fn render_pixels(
                 }
             }
         };
-        let (s0, s1) = (done, done + pass);
-        let results: Vec<TileResult> = pool.install(|| {
-            tile_list
-                .par_iter()
-                .map(|t| {
-                    render_tile(
-                        scene,
-                        integrator,
-                        t,
-                        s0..s1,
-                        opts.seed,
-                        cancel,
-                        &counters,
-                        fault,
-                    )
-                })
-                .collect()
-        });
-        // The state before a cancelled pass is the last one a resume can continue from.
-        let cancelled = cancel.load(Ordering::Relaxed);
-        if cancelled {
+        if carried_pass.is_none() && cancel.load(Ordering::Relaxed) {
+            // Cancelled between passes: the state is the last complete pass.
             if let Some(f) = cont.on_checkpoint.as_mut() {
-                f(&film, &state_at(done, clock()), true);
+                f(&film, &state_at(&counters, done, clock(), None), true);
+            }
+            partial = true;
+            break;
+        }
+        let (s0, s1) = (done, done + pass);
+        // Tiles of this pass already in the film (a resumed interrupted pass), the leading
+        // ones of them whose splats are in it too, and the splats of the others.
+        let mut before = vec![false; n_tiles];
+        let mut splats_through = 0usize;
+        let mut pending: std::collections::BTreeMap<u32, Vec<Splat>> = Default::default();
+        if let Some(p) = carried_pass {
+            for &i in &p.done {
+                if let Some(b) = before.get_mut(i as usize) {
+                    *b = true;
+                }
+            }
+            splats_through = p.splats_through as usize;
+            for q in p.pending {
+                pending.insert(q.tile, q.splats.iter().map(unpack_splat).collect());
             }
         }
-        // Tiles in index order, splats in sample order within a tile: deterministic sums.
-        for (t, (f, splats, recs)) in tile_list.iter().zip(&results) {
-            let room = MAX_RECORDS - records.len().min(MAX_RECORDS);
-            records.extend(recs.iter().take(room));
-            film.merge_tile(t.x0, t.y0, f);
-            for sp in splats {
-                film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
+        // Workers take tiles in index order, so a cancel leaves done tiles mostly as a prefix
+        // (few splat lists wait in `pending`); a tile cancelled half-way is dropped.
+        let slots: Vec<Mutex<Option<TileResult>>> =
+            (0..n_tiles).map(|_| Mutex::new(None)).collect();
+        let next = AtomicUsize::new(0);
+        let on_tile = cont.on_tile;
+        pool.install(|| {
+            (0..threads).into_par_iter().for_each(|_| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= n_tiles || cancel.load(Ordering::Relaxed) {
+                    break;
+                }
+                if before[i] {
+                    continue;
+                }
+                let r = render_tile(
+                    scene,
+                    integrator,
+                    &tile_list[i],
+                    s0..s1,
+                    opts.seed,
+                    cancel,
+                    fault,
+                );
+                if let Some(r) = r {
+                    *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+                    if let Some(f) = on_tile {
+                        f();
+                    }
+                }
+            })
+        });
+        // Tiles in index order, splats in sample order within a tile: deterministic sums. The
+        // splats of a done tile after a missing one wait (`held`) so that they are never added
+        // before the missing tile's.
+        let mut done_tiles: Vec<u32> = Vec::new();
+        let mut held: Vec<(u32, Vec<Splat>)> = Vec::new();
+        let mut prefix = true;
+        for (i, (t, slot)) in tile_list.iter().zip(slots).enumerate() {
+            let result = slot.into_inner().unwrap_or_else(|e| e.into_inner());
+            let splats = if before[i] {
+                if i < splats_through {
+                    Vec::new()
+                } else {
+                    pending.remove(&(i as u32)).unwrap_or_default()
+                }
+            } else if let Some(r) = result {
+                let room = MAX_RECORDS - records.len().min(MAX_RECORDS);
+                records.extend(r.records.into_iter().take(room));
+                counters.add(&r.counters);
+                film.merge_tile(t.x0, t.y0, &r.film);
+                r.splats
+            } else {
+                prefix = false;
+                continue;
+            };
+            done_tiles.push(i as u32);
+            if prefix {
+                for sp in &splats {
+                    film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
+                }
+                splats_through = i + 1;
+            } else if !splats.is_empty() {
+                held.push((i as u32, splats));
             }
         }
-        if cancelled {
+        if done_tiles.len() < n_tiles {
+            // Cancelled inside the pass: the done tiles stay, named in the state.
+            let partial_pass = (!done_tiles.is_empty()).then(|| PartialPass {
+                end: s1,
+                done: done_tiles,
+                splats_through: splats_through as u32,
+                pending: held
+                    .iter()
+                    .map(|(tile, sp)| PendingSplats {
+                        tile: *tile,
+                        splats: sp.iter().map(pack_splat).collect(),
+                    })
+                    .collect(),
+            });
+            if let Some(f) = cont.on_checkpoint.as_mut() {
+                f(&film, &state_at(&counters, s0, clock(), partial_pass), true);
+            }
+            // The image so far has the waiting splats too (after the checkpoint's copy).
+            for (_, splats) in &held {
+                for sp in splats {
+                    film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
+                }
+            }
             partial = true;
             break;
         }
         done = s1;
         let elapsed = clock();
         if let Some(f) = cont.on_checkpoint.as_mut() {
-            f(&film, &state_at(done, elapsed), false);
+            f(&film, &state_at(&counters, done, elapsed, None), false);
         }
         progress(done as u64, target, elapsed);
         let t0 = Instant::now();
@@ -583,8 +758,8 @@ pub fn render_pixels(
         (if lo == u32::MAX { 0 } else { lo }, hi)
     };
     let samples: u64 = film.count.iter().map(|&c| c as u64).sum();
-    let rays = counters.rays.load(Ordering::Relaxed);
-    let shadow_rays = counters.shadow_rays.load(Ordering::Relaxed);
+    let rays = counters.rays;
+    let shadow_rays = counters.shadow_rays;
     let stats = RenderStats {
         seconds,
         spp_min: lo,
@@ -592,10 +767,10 @@ pub fn render_pixels(
         samples,
         rays,
         shadow_rays,
-        media_loop_paths: counters.media_loop_paths.load(Ordering::Relaxed),
+        media_loop_paths: counters.media_loop_paths,
         samples_per_second: samples as f64 / seconds.max(1e-9),
         rays_per_second: (rays + shadow_rays) as f64 / seconds.max(1e-9),
-        invalid_samples: counters.invalid.load(Ordering::Relaxed),
+        invalid_samples: counters.invalid,
         invalid_records: records,
         partial,
         threads,

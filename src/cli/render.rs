@@ -1,6 +1,9 @@
 //! `pathspace render`: load a scene, apply command-line overrides, render with a progress bar,
 //! write EXR + PNG + optional stats JSON. Ctrl-C stops the render and still writes what exists
-//! (marked `partial` in the statistics).
+//! (marked `partial` in the statistics), with the tiles (MLT: chain groups) of the interrupted
+//! pass that were done. A resumed `--time` render runs until the total seconds, the
+//! checkpoint's included, reach the budget; the time budget's seconds are not in the settings
+//! a checkpoint must match (its kind is).
 
 use super::state;
 use clap::Args;
@@ -42,7 +45,8 @@ pub struct RenderArgs {
     /// Samples per pixel (overrides the scene's sampler).
     #[arg(long, conflicts_with = "time")]
     pub spp: Option<u32>,
-    /// Render for this many seconds instead of a sample count.
+    /// Render for this many seconds instead of a sample count (with --resume: in total, the
+    /// checkpoint's seconds included).
     #[arg(long)]
     pub time: Option<f64>,
     /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, pssmlt, mmlt, mlt, or
@@ -312,14 +316,23 @@ pub fn render_job(
             ));
         }
     }
+    // A time budget is a total (checkpoint's seconds + this run), so a checkpoint of a
+    // `--time` render continues under any `--time`: the hash names the kind, not the seconds.
+    let settings_with = |budget: &str| {
+        format!(
+            "integrator={integrator:?}; budget={budget}; seed={}; shards={}",
+            args.seed,
+            shard.map_or(1, |s| s.1)
+        )
+    };
+    let budget_key = match budget {
+        Budget::Spp(n) => format!("Spp({n})"),
+        Budget::Time(_) => "Time".to_string(),
+    };
     let identity = state::Identity::new(
         &args.scene,
         &defines,
-        format!(
-            "integrator={integrator:?}; budget={budget:?}; seed={}; shards={}",
-            args.seed,
-            shard.map_or(1, |s| s.1)
-        ),
+        settings_with(&budget_key),
         args.seed,
         integrator.name(),
         scene.film.crop,
@@ -328,8 +341,23 @@ pub fn render_job(
     let resumed = match &args.resume {
         Some(path) => {
             let file = read_state(path).map_err(|e| e.to_string())?;
-            check_hash(path, &file, identity.hash, &identity.settings)
-                .map_err(|e| e.to_string())?;
+            // Checkpoints of earlier builds hashed a time budget with its seconds.
+            let legacy = match budget {
+                Budget::Time(_) => Some(state::Identity::new(
+                    &args.scene,
+                    &defines,
+                    settings_with(&format!("{budget:?}")),
+                    args.seed,
+                    integrator.name(),
+                    scene.film.crop,
+                )?),
+                Budget::Spp(_) => None,
+            };
+            let legacy_ok = legacy.is_some_and(|l| check_hash(path, &file, l.hash, "").is_ok());
+            if !legacy_ok {
+                check_hash(path, &file, identity.hash, &identity.settings)
+                    .map_err(|e| e.to_string())?;
+            }
             if file.header.kind != FileKind::Checkpoint {
                 return Err(format!(
                     "{}: a partial film of a finished shard, not a checkpoint (combine it with `pathspace merge`)",
@@ -353,6 +381,22 @@ pub fn render_job(
         }
         None => None,
     };
+    // What the render continued from, for the statistics: the checkpoint, its seconds and its
+    // samples (MLT: mutations).
+    let resumed_info = resumed.as_ref().map(|f| {
+        let (seconds, work) = match &f.header.estimator {
+            EstimatorState::Pixel(st) => (
+                serde_json::json!(st.seconds),
+                serde_json::json!(f.film.count.iter().map(|&c| c as u64).sum::<u64>()),
+            ),
+            EstimatorState::Pssmlt(v) => (v["seconds"].clone(), v["mutations"].clone()),
+        };
+        serde_json::json!({
+            "from": args.resume.as_deref().unwrap_or(Path::new("")).display().to_string(),
+            "seconds": seconds,
+            "samples": work,
+        })
+    });
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = args
             .scene
@@ -376,6 +420,21 @@ pub fn render_job(
         seed: args.seed,
         threads: args.threads,
     };
+    // Test hook (`PATHSPACE_TEST_CANCEL_AFTER_TILES=k`): raise the cancel flag, as a Ctrl-C
+    // would, once k tiles (MLT: groups of chains) have finished their share of a pass or round,
+    // to interrupt a render inside a pass.
+    let cancel_after_tiles = std::env::var("PATHSPACE_TEST_CANCEL_AFTER_TILES")
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .map(|k| {
+            let n = std::sync::atomic::AtomicU64::new(0);
+            let cancel = cancel.clone();
+            move || {
+                if n.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1 == k {
+                    cancel.store(true, std::sync::atomic::Ordering::SeqCst);
+                }
+            }
+        });
     if !args.quiet {
         eprintln!(
             "pathspace: {} ({}x{}, {} shapes, {} emitters) with '{}', {}, loaded in {:.2} s",
@@ -564,6 +623,7 @@ pub fn render_job(
                 shard,
                 on_checkpoint: Some(&mut on_checkpoint),
                 on_round: None,
+                on_group: cancel_after_tiles.as_ref().map(|f| f as &(dyn Fn() + Sync)),
             };
             let run = render_mlt_resumable(&scene, settings, &opts, cont, &cancel, &mlt_progress)
                 .map_err(|e| {
@@ -632,7 +692,15 @@ pub fn render_job(
         }
         _ => {
             let resume = match resumed.map(|f| (f.film, f.header.estimator)) {
-                Some((film, EstimatorState::Pixel(st))) => Some((film, st)),
+                Some((film, EstimatorState::Pixel(st))) => {
+                    pathspace::render::check_partial_pass(&scene, &st).map_err(|e| {
+                        format!(
+                            "{}: {e}",
+                            args.resume.as_deref().unwrap_or(Path::new("")).display()
+                        )
+                    })?;
+                    Some((film, st))
+                }
                 Some(_) => {
                     return Err(format!(
                         "{}: a checkpoint of an MLT render, not of '{}'",
@@ -655,6 +723,7 @@ pub fn render_job(
                     _ => None,
                 },
                 on_checkpoint: Some(&mut on_checkpoint),
+                on_tile: cancel_after_tiles.as_ref().map(|f| f as &(dyn Fn() + Sync)),
             };
             let (film, stats) = render_pixels(
                 &scene,
@@ -676,6 +745,7 @@ pub fn render_job(
                     shadow_rays: stats.shadow_rays,
                     media_loop_paths: stats.media_loop_paths,
                     invalid: stats.invalid_samples,
+                    partial_pass: None,
                 }));
             }
             (film, stats)
@@ -795,6 +865,7 @@ pub fn render_job(
             "analysis_seconds": analysis_seconds,
             "effects": effects,
             "decisions": decisions,
+            "resumed": resumed_info,
             "stats": stats,
         });
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;

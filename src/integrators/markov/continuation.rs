@@ -44,6 +44,15 @@ pub struct MltSnapshot {
     pub planned: u64,
     /// Rounds completed.
     pub round: u64,
+    /// Chain groups ([`super::GROUP`] chains each, counted from the range's first chain) that
+    /// have already run round `round`, which was interrupted; their splats are in the sums.
+    /// 0 at a round boundary (and in files before format version 3).
+    #[serde(default)]
+    pub next_group: u64,
+    /// Under a time budget, the mutations per chain of the interrupted round (so that its
+    /// remaining groups run as many as the others did).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub round_steps: Option<u64>,
     /// Mutations done by the chains of `chain_range`.
     pub mutations: u64,
     /// Seconds of rendering so far (continued by a time budget).
@@ -116,8 +125,12 @@ pub struct MltContinuation<'a> {
     /// Run only shard (i, n) of the chains (see the module header). Needs an `--spp` budget.
     pub shard: Option<(u32, u32)>,
     /// Called after every complete round, and once with `true` when cancelled (then with the
-    /// state at the start of the cancelled round, whose splats are not in the sums).
+    /// state after the last group of chains that finished its share of the cancelled round:
+    /// `next_group` names how far the round got).
     pub on_checkpoint: Option<&'a mut MltCheckpointFn<'a>>,
+    /// Called after each group of chains has finished its share of a round (a test hook
+    /// cancels the render after a given number of groups with it).
+    pub on_group: Option<&'a (dyn Fn() + Sync + 'a)>,
     /// Shown the image after every complete round ([`MltRoundFn`]). Needs no saved chains.
     pub on_round: Option<&'a mut MltRoundFn<'a>>,
 }

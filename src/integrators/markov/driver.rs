@@ -6,6 +6,13 @@
 //! after every round, and the final image and statistics. See the module header of
 //! [`super`] for the whole algorithm.
 //!
+//! Cancellation: groups run one after another, so when a round is cancelled the groups before
+//! the running one have finished it; the running group is put back to its state before the
+//! round (a copy taken before it ran) and its splats are dropped. The final checkpoint and the
+//! image then hold every finished group (`MltSnapshot::next_group`), and a resumed render runs
+//! the round's remaining groups before the next round: the same steps on the same states,
+//! with the splats added in the same order, so an `--spp` render resumes to the same bytes.
+//!
 //! Snapshots (`MltContinuation::on_round`, [`super::MltRoundFn`]): after every complete round
 //! the observer sees the image the render would return if it stopped there (the final film's
 //! function of the same sums), and its time is left out of the clock. Under `--time` an
@@ -141,6 +148,13 @@ pub fn run<F: ChainFamily>(
             } else {
                 (lo..hi).map(|c| ChainMonitor::new(c, None)).collect()
             };
+            let n_groups = (hi - lo).div_ceil(GROUP as u64);
+            if snap.next_group > 0 && snap.next_group >= n_groups {
+                return Err(bad(format!(
+                    "round {} interrupted after group {} of {n_groups}",
+                    snap.round, snap.next_group
+                )));
+            }
             let offset = snap.seconds;
             let pixels = w as usize * h as usize;
             // Without the groups (an older checkpoint) there is no variance estimate.
@@ -215,6 +229,8 @@ pub fn run<F: ChainFamily>(
                 chain_range,
                 planned,
                 round: 0,
+                next_group: 0,
+                round_steps: None,
                 mutations: 0,
                 seconds: 0.0,
                 rays: counters.rays,
@@ -264,7 +280,17 @@ pub fn run<F: ChainFamily>(
     loop {
         // Mutations of chain c in this round.
         let round = snap.round;
+        // Groups of an interrupted round (of a resumed render) that have already run it.
+        let first_group = std::mem::take(&mut snap.next_group) as usize;
+        let carried_steps = snap.round_steps.take().filter(|_| first_group > 0);
+        let mut round_steps = None;
         let steps: Box<dyn Fn(u64) -> u64 + Sync> = match opts.budget {
+            Budget::Time(_) if carried_steps.is_some() => {
+                // Finish the interrupted round whatever the clock says.
+                let k = carried_steps.unwrap_or(1);
+                round_steps = Some(k);
+                Box::new(move |_| k)
+            }
             Budget::Spp(_) => {
                 if round >= ROUNDS {
                     break;
@@ -303,33 +329,31 @@ pub fn run<F: ChainFamily>(
                         None => k,
                     }
                 };
+                round_steps = Some(k);
                 Box::new(move |_| k)
             }
         };
-        // The state at the round's start, kept only for a final checkpoint on cancellation.
-        let saved = match (saver, cont.on_checkpoint.is_some()) {
-            (Some(saver), true) => Some((
-                chains.iter().map(|c| saver.copy(c)).collect::<Vec<_>>(),
-                acc.clone(),
-                snap.rays,
-                snap.shadow_rays,
-                monitors.clone(),
-                invalid_records.clone(),
-                groups.clone(),
-            )),
-            _ => None,
-        };
+        // Groups of this round that have run it (their splats are in `acc`).
+        let mut groups_done = first_group;
         for (g, (group, group_monitors)) in chains
             .chunks_mut(GROUP)
             .zip(monitors.chunks_mut(GROUP))
             .enumerate()
+            .skip(first_group)
         {
             if cancel.load(Ordering::Relaxed) {
                 partial = true;
                 break;
             }
             let first = lo + (g * GROUP) as u64;
-            let results: Vec<(PathCounters, Vec<MltInvalidRecord>)> = group
+            // The group's state before the round, to put back if the round is cancelled in it.
+            let before = saver.map(|saver| {
+                (
+                    group.iter().map(|c| saver.copy(c)).collect::<Vec<_>>(),
+                    group_monitors.to_vec(),
+                )
+            });
+            let results: Vec<(PathCounters, Vec<MltInvalidRecord>, bool)> = group
                 .par_iter_mut()
                 .zip(group_monitors.par_iter_mut())
                 .zip(films.par_iter_mut())
@@ -342,8 +366,10 @@ pub fn run<F: ChainFamily>(
                     let mut scratch = F::Scratch::default();
                     let mut pc = PathCounters::default();
                     let mut records = Vec::new();
+                    let mut finished = true;
                     for k in 0..steps(first + i as u64) {
                         if k % 256 == 0 && cancel.load(Ordering::Relaxed) {
+                            finished = false;
                             break;
                         }
                         let before = *F::stats(chain);
@@ -367,10 +393,28 @@ pub fn run<F: ChainFamily>(
                             }
                         }
                     }
-                    (pc, records)
+                    (pc, records, finished)
                 })
                 .collect();
-            for (i, (film, (pc, records))) in films.iter().zip(results).enumerate() {
+            let unfinished = results.iter().any(|r| !r.2);
+            if unfinished {
+                partial = true;
+                if let Some((chains0, monitors0)) = before {
+                    // Cancelled inside the group: back to its state before the round.
+                    for (c, c0) in group.iter_mut().zip(chains0) {
+                        *c = c0;
+                    }
+                    group_monitors.clone_from_slice(&monitors0);
+                    break;
+                }
+                // A family without saved states keeps the group's partial work in the image.
+            } else {
+                groups_done = g + 1;
+                if let Some(f) = cont.on_group {
+                    f();
+                }
+            }
+            for (i, (film, (pc, records, _))) in films.iter().zip(results).enumerate() {
                 if let Some(g) = groups.as_mut() {
                     g.add(first + i as u64, n_chains, &film.splat);
                 }
@@ -382,6 +426,9 @@ pub fn run<F: ChainFamily>(
                         a[c] += s[c];
                     }
                 }
+            }
+            if unfinished {
+                break;
             }
         }
         // The first records over all chains, by (iteration, chain): each chain's first ones
@@ -402,29 +449,26 @@ pub fn run<F: ChainFamily>(
             acceptance: total_stats.acceptance(),
             elapsed: elapsed_now(),
         });
-        if partial || cancel.load(Ordering::Relaxed) {
-            partial = true;
-            if let (
-                Some(f),
-                Some(saver),
-                Some((chains0, acc0, rays0, shadow0, monitors0, invalid0, groups0)),
-            ) = (cont.on_checkpoint.as_mut(), saver, saved)
-            {
+        // `partial`: cancelled before or inside a group of this round (a cancel that came after
+        // its last group leaves the round complete; the next round's first group sees it).
+        if partial {
+            if let (Some(f), Some(saver)) = (cont.on_checkpoint.as_mut(), saver) {
+                // The finished groups are in the state; the others are at the round's start.
                 let mut s = snap.clone();
-                s.monitors = monitors0;
-                s.invalid_records = invalid0;
-                s.mutations = chains0.iter().map(|c| F::stats(c).mutations()).sum();
+                s.next_group = groups_done as u64;
+                s.round_steps = round_steps.filter(|_| groups_done > 0);
+                s.mutations = done;
                 s.seconds = elapsed_now();
-                s.rays = rays0;
-                s.shadow_rays = shadow0;
-                let chains_json = || save_all(saver, &chains0);
-                let groups0 = groups0.unwrap_or_default();
+                s.monitors = monitors.clone();
+                s.invalid_records = invalid_records.clone();
+                let chains_json = || save_all(saver, &chains);
+                let no_groups = variance::GroupSums::default();
                 f(
-                    &acc0,
+                    &acc,
                     &MltCheckpoint {
                         state: &s,
                         chains: &chains_json,
-                        groups: &groups0,
+                        groups: groups.as_ref().unwrap_or(&no_groups),
                     },
                     true,
                 );
