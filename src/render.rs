@@ -7,8 +7,10 @@
 //! So a fixed seed and sample count give bit-identical images for any thread count.
 //!
 //! Cancellation keeps every tile that finished its share of the interrupted pass (workers take
-//! tiles in index order and drop only the ones they were in the middle of): the final image and
-//! the final checkpoint hold them, the state names them ([`PartialPass`]), and a resumed render
+//! tiles in index order; a tile a worker was in the middle of stops after its current row): the
+//! final image and the final checkpoint hold them, the state names them ([`PartialPass`]; the
+//! image also has the finished rows of the stopped tiles, which a resume renders again, the
+//! checkpoint does not), and a resumed render
 //! renders only the missing tiles of that pass before going on, adding everything in the order
 //! a render that ran through adds it (so an `--spp` render resumes to the same bytes).
 //!
@@ -272,7 +274,7 @@ impl TileState {
 }
 
 /// Renders the sample indices `samples` of every pixel of `tile` into a tile-sized film; splats
-/// are returned in sample order. `None` if cancelled before the tile was done.
+/// are returned in sample order. Cancelled, it stops after the current row (`complete` false).
 fn render_tile(
     scene: &Scene,
     integrator: &Integrator,
@@ -281,7 +283,7 @@ fn render_tile(
     seed: u64,
     cancel: &AtomicBool,
     fault: Option<f32>,
-) -> Option<TileResult> {
+) -> TileResult {
     let mut film = Film::new(tile.w, tile.h);
     let mut pc = PathCounters::default();
     let mut invalid = 0u64;
@@ -290,9 +292,11 @@ fn render_tile(
         ..TileState::default()
     };
     let full_w = scene.film.width as u64;
+    let mut complete = true;
     for ty in 0..tile.h {
         if cancel.load(Ordering::Relaxed) {
-            return None;
+            complete = false;
+            break;
         }
         for tx in 0..tile.w {
             let (px, py) = (tile.x0 + tx, tile.y0 + ty);
@@ -325,12 +329,13 @@ fn render_tile(
         media_loop_paths: pc.media_loop_paths,
         invalid: invalid + state.invalid_splats,
     };
-    Some(TileResult {
+    TileResult {
         film,
         splats: state.splats,
         records: state.records,
         counters,
-    })
+        complete,
+    }
 }
 
 /// A rendered tile: its film, its splats in sample order, its quarantined estimates, its work.
@@ -339,6 +344,8 @@ struct TileResult {
     splats: Vec<Splat>,
     records: Vec<InvalidSample>,
     counters: Counters,
+    /// Every pixel has every sample of the pass (not stopped by a cancel).
+    complete: bool,
 }
 
 /// A splat as the checkpoint keeps it (f32 bit patterns).
@@ -666,11 +673,10 @@ pub fn render_pixels(
                     cancel,
                     fault,
                 );
-                if let Some(r) = r {
-                    *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
-                    if let Some(f) = on_tile {
-                        f();
-                    }
+                let complete = r.complete;
+                *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+                if let (true, Some(f)) = (complete, on_tile) {
+                    f();
                 }
             })
         });
@@ -679,9 +685,14 @@ pub fn render_pixels(
         // before the missing tile's.
         let mut done_tiles: Vec<u32> = Vec::new();
         let mut held: Vec<(u32, Vec<Splat>)> = Vec::new();
+        // Tiles stopped half-way: only the image so far has their finished rows.
+        let mut halves: Vec<(usize, TileResult)> = Vec::new();
         let mut prefix = true;
         for (i, (t, slot)) in tile_list.iter().zip(slots).enumerate() {
-            let result = slot.into_inner().unwrap_or_else(|e| e.into_inner());
+            let mut result = slot.into_inner().unwrap_or_else(|e| e.into_inner());
+            if let Some(r) = result.take_if(|r| !r.complete) {
+                halves.push((i, r));
+            }
             let splats = if before[i] {
                 if i < splats_through {
                     Vec::new()
@@ -725,9 +736,20 @@ pub fn render_pixels(
             if let Some(f) = cont.on_checkpoint.as_mut() {
                 f(&film, &state_at(&counters, s0, clock(), partial_pass), true);
             }
-            // The image so far has the waiting splats too (after the checkpoint's copy).
+            // The image so far (after the checkpoint's copy) has the waiting splats too, and
+            // the finished rows of the tiles stopped half-way, which a resume renders again.
             for (_, splats) in &held {
                 for sp in splats {
+                    film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
+                }
+            }
+            for (i, r) in halves {
+                let t = &tile_list[i];
+                let room = MAX_RECORDS - records.len().min(MAX_RECORDS);
+                records.extend(r.records.into_iter().take(room));
+                counters.add(&r.counters);
+                film.merge_tile(t.x0, t.y0, &r.film);
+                for sp in &r.splats {
                     film.add_splat(&scene.film.filter, scene.film.crop, sp.raster, sp.value);
                 }
             }

@@ -126,12 +126,18 @@ fn inside_a_pass_then_resume(integrator: &str, js: &[u32]) {
                 assert_eq!(n, want, "{integrator}: pixel ({x}, {y}) of tile {tile}");
             }
         }
-        // The image written at the interruption has them too: more samples than the last
+        // The image written at the interruption has them too (and the finished rows of the
+        // tiles stopped half-way, which the checkpoint leaves out): more samples than the last
         // complete pass, and the done tiles' pixels differ from the boundary image.
         let s = stats(&st);
         assert_eq!(s["stats"]["partial"], true);
         let samples = s["stats"]["samples"].as_u64().unwrap();
-        assert_eq!(samples, 64 * 64 * 10 + 32 * 32 * 2 * pass.done.len() as u64);
+        let in_checkpoint = 64 * 64 * 10 + 32 * 32 * 2 * pass.done.len() as u64;
+        assert_eq!(
+            c.film.count.iter().map(|&n| n as u64).sum::<u64>(),
+            in_checkpoint
+        );
+        assert!(samples >= in_checkpoint, "{samples} samples in the image");
         let (_, _, img) = read_exr(&out).unwrap();
         let (_, _, at_boundary) = read_exr(&boundary).unwrap();
         let tile0 = pass.done[0];
@@ -144,21 +150,6 @@ fn inside_a_pass_then_resume(integrator: &str, js: &[u32]) {
             differs > 512,
             "{integrator}: {differs} of the 1024 pixels of done tile {tile0} changed"
         );
-        if integrator == "path" {
-            // Without light tracing a missing tile's pixels are the boundary's exactly.
-            for t in (0..4).filter(|t| !pass.done.contains(t)) {
-                let (tx, ty) = ((t % 2) * 32, (t / 2) * 32);
-                for y in ty..ty + 32 {
-                    for x in tx..tx + 32 {
-                        let i = (y * 64 + x) as usize;
-                        assert_eq!(
-                            img[i], at_boundary[i],
-                            "pixel ({x}, {y}) of missing tile {t}"
-                        );
-                    }
-                }
-            }
-        }
         let ck = ckpt(&out);
         ok(&render(
             &out,
@@ -225,11 +216,12 @@ fn inside_a_round_then_resume(integrator: &str) {
     let groups = n_chains.div_ceil(8);
     assert!(groups > 3, "{n_chains} chains: too few groups for the test");
     let out = dir.path().join("int.exr");
+    let st = dir.path().join("int.json");
     interrupted(&render(
         &out,
         integrator,
         32,
-        &spp,
+        &[&spp[..], &["--stats", st.to_str().unwrap()]].concat(),
         &[(
             "PATHSPACE_TEST_CANCEL_AFTER_TILES",
             &(5 * groups + 3).to_string(),
@@ -250,6 +242,9 @@ fn inside_a_round_then_resume(integrator: &str) {
         bv["mutations"].as_u64().unwrap() + extra,
         "{integrator}"
     );
+    // The image also has the interrupted group's partial work (the checkpoint does not).
+    let image_mutations = stats(&st)["stats"]["samples"].as_u64().unwrap();
+    assert!(image_mutations >= v["mutations"].as_u64().unwrap());
     assert_ne!(
         c.film.splat, b.film.splat,
         "the done groups' splats are in the checkpoint"

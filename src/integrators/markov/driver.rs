@@ -7,9 +7,10 @@
 //! [`super`] for the whole algorithm.
 //!
 //! Cancellation: groups run one after another, so when a round is cancelled the groups before
-//! the running one have finished it; the running group is put back to its state before the
-//! round (a copy taken before it ran) and its splats are dropped. The final checkpoint and the
-//! image then hold every finished group (`MltSnapshot::next_group`), and a resumed render runs
+//! the running one have finished it; in the final checkpoint the running group is at its state
+//! before the round (a copy taken before it ran) without its splats, and the image (returned
+//! after the checkpoint is offered) adds its partial work. The checkpoint thus holds every
+//! finished group (`MltSnapshot::next_group`), and a resumed render runs
 //! the round's remaining groups before the next round: the same steps on the same states,
 //! with the splats added in the same order, so an `--spp` render resumes to the same bytes.
 //!
@@ -335,6 +336,9 @@ pub fn run<F: ChainFamily>(
         };
         // Groups of this round that have run it (their splats are in `acc`).
         let mut groups_done = first_group;
+        // A group cancelled inside the round: (its first chain's index in `chains`, its
+        // advanced chains and monitors, its results; its splats are still in `films`).
+        let mut interrupted = None;
         for (g, (group, group_monitors)) in chains
             .chunks_mut(GROUP)
             .zip(monitors.chunks_mut(GROUP))
@@ -400,11 +404,16 @@ pub fn run<F: ChainFamily>(
             if unfinished {
                 partial = true;
                 if let Some((chains0, monitors0)) = before {
-                    // Cancelled inside the group: back to its state before the round.
-                    for (c, c0) in group.iter_mut().zip(chains0) {
-                        *c = c0;
-                    }
+                    // Cancelled inside the group: the state goes back to before the round; the
+                    // advanced chains and their splats wait for the image (below).
+                    let advanced: Vec<F::Chain> = group
+                        .iter_mut()
+                        .zip(chains0)
+                        .map(|(c, c0)| std::mem::replace(c, c0))
+                        .collect();
+                    let advanced_monitors = group_monitors.to_vec();
                     group_monitors.clone_from_slice(&monitors0);
+                    interrupted = Some((g * GROUP, advanced, advanced_monitors, results));
                     break;
                 }
                 // A family without saved states keeps the group's partial work in the image.
@@ -414,19 +423,13 @@ pub fn run<F: ChainFamily>(
                     f();
                 }
             }
-            for (i, (film, (pc, records, _))) in films.iter().zip(results).enumerate() {
-                if let Some(g) = groups.as_mut() {
-                    g.add(first + i as u64, n_chains, &film.splat);
-                }
-                invalid_records.extend(records);
-                snap.rays += pc.rays;
-                snap.shadow_rays += pc.shadow_rays;
-                for (a, s) in acc.iter_mut().zip(&film.splat) {
-                    for c in 0..3 {
-                        a[c] += s[c];
-                    }
-                }
-            }
+            let sums = Sums {
+                acc: &mut acc,
+                groups: groups.as_mut(),
+                records: &mut invalid_records,
+                snap: &mut snap,
+            };
+            add_group(sums, &films, results, first, n_chains);
             if unfinished {
                 break;
             }
@@ -472,6 +475,28 @@ pub fn run<F: ChainFamily>(
                     },
                     true,
                 );
+            }
+            if let Some((base, advanced, advanced_monitors, results)) = interrupted.take() {
+                // The image so far keeps the interrupted group's work, which the checkpoint
+                // does not hold (it is redone on resume).
+                for (k, (c, m)) in advanced.into_iter().zip(advanced_monitors).enumerate() {
+                    chains[base + k] = c;
+                    monitors[base + k] = m;
+                }
+                let sums = Sums {
+                    acc: &mut acc,
+                    groups: groups.as_mut(),
+                    records: &mut invalid_records,
+                    snap: &mut snap,
+                };
+                add_group(sums, &films, results, lo + base as u64, n_chains);
+                invalid_records.sort_by_key(|r| (r.iteration, r.chain));
+                invalid_records.truncate(MAX_RECORDS);
+                total_stats = ChainStats::default();
+                for c in &chains {
+                    total_stats.merge(F::stats(c));
+                }
+                done = total_stats.mutations();
             }
             break;
         }
@@ -593,6 +618,43 @@ pub fn run<F: ChainFamily>(
         splats: acc,
         snapshot: snap,
     })
+}
+
+/// The sums a finished (or interrupted) group of chains is added to.
+struct Sums<'a> {
+    acc: &'a mut [[f64; 3]],
+    groups: Option<&'a mut variance::GroupSums>,
+    records: &'a mut Vec<MltInvalidRecord>,
+    snap: &'a mut MltSnapshot,
+}
+
+/// Adds a group's splat films (chains `first..`, in chain order), records and ray counts.
+fn add_group(
+    sums: Sums,
+    films: &[Film],
+    results: Vec<(PathCounters, Vec<MltInvalidRecord>, bool)>,
+    first: u64,
+    n_chains: u64,
+) {
+    let Sums {
+        acc,
+        mut groups,
+        records,
+        snap,
+    } = sums;
+    for (i, (film, (pc, recs, _))) in films.iter().zip(results).enumerate() {
+        if let Some(g) = groups.as_deref_mut() {
+            g.add(first + i as u64, n_chains, &film.splat);
+        }
+        records.extend(recs);
+        snap.rays += pc.rays;
+        snap.shadow_rays += pc.shadow_rays;
+        for (a, s) in acc.iter_mut().zip(&film.splat) {
+            for c in 0..3 {
+                a[c] += s[c];
+            }
+        }
+    }
 }
 
 /// Mutations per batch-means group (`n_groups` of them; none if 0) from the chains' own
