@@ -241,7 +241,7 @@ impl BidirectionalMutation {
             if s > 0 {
                 // l ≥ 1 here (split_range forbids s > 0 at a kept light end).
                 let mut walk = vec![v[l - 1], v[l]];
-                extend_subpath(
+                extend_subpath::<true>(
                     scene,
                     TransportMode::Importance,
                     exact(2 + s),
@@ -269,7 +269,7 @@ impl BidirectionalMutation {
             let m = del.m;
             if t > 0 {
                 let mut walk = vec![v[m + 1], v[m]];
-                extend_subpath(
+                extend_subpath::<true>(
                     scene,
                     TransportMode::Radiance,
                     exact(2 + t),

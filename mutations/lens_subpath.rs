@@ -201,7 +201,7 @@ impl LensSubpathMutation {
         // Free-flight factors are exact in homogeneous media (no random numbers used).
         let mut dummy = crate::samplers::IndependentSampler::new(0);
         for k in (first..n - 1).rev() {
-            let c = connect(scene, &p[k], &p[k + 1], &mut segs, &mut dummy, &mut pc);
+            let c = connect::<true>(scene, &p[k], &p[k + 1], &mut segs, &mut dummy, &mut pc);
             let prev = if k + 2 < n { Some(&p[k + 2]) } else { None };
             let pdf = p[k + 1].pdf_solid_angle(scene, prev, &p[k], TransportMode::Radiance);
             t *= p[k + 1].convert_density(pdf, &p[k], c.rev) as f64;

@@ -42,7 +42,7 @@ pub fn fresh_light_subpath(
     scratch: &mut WalkScratch,
 ) -> Option<Vec<Vertex>> {
     let mut light = Vec::with_capacity(s);
-    light_subpath(scene, exact(s), &mut light, sampler, counters, scratch);
+    light_subpath::<true>(scene, exact(s), &mut light, sampler, counters, scratch);
     if light.len() != s {
         return None;
     }
@@ -67,7 +67,7 @@ pub fn fresh_camera_subpath(
         scene.camera.generate_ray(pos)
     };
     let mut cam = Vec::with_capacity(t);
-    camera_subpath(scene, ray, exact(t), &mut cam, sampler, counters, scratch);
+    camera_subpath::<true>(scene, ray, exact(t), &mut cam, sampler, counters, scratch);
     (cam.len() == t).then_some(cam)
 }
 

@@ -348,7 +348,7 @@ fn next_event_estimation_without_a_light_subpath() {
             max_vertices: 6,
             rr_depth: settings.rr_depth,
         };
-        camera_subpath(
+        camera_subpath::<true>(
             &scene,
             ray,
             limits,
@@ -358,7 +358,7 @@ fn next_event_estimation_without_a_light_subpath() {
             &mut scratch.walk,
         );
         for t in 2..=scratch.camera.len() {
-            let Some(c) = connect_bdpt(
+            let Some(c) = connect_bdpt::<true>(
                 &scene,
                 &settings,
                 &[],

@@ -438,3 +438,212 @@ fn cli_auto_prints_and_records_the_choice() {
     assert_eq!(json["stats"]["media_loop_paths"], json["stats"]["samples"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `name` with the scene's `max_depth` and `extra` parameters, `force_media_code` when asked.
+fn integrator(scene: &Scene, name: &str, extra: &[(&str, &str)], force: bool) -> Integrator {
+    let mut spec: IntegratorSpec = scene.integrator.clone();
+    spec.name = name.into();
+    spec.params.retain(|k, _| k == "max_depth");
+    for (k, v) in extra {
+        spec.params.insert(k.to_string(), v.to_string());
+    }
+    if force {
+        spec.params.insert("force_media_code".into(), "true".into());
+    }
+    Integrator::from_spec(&spec).expect("integrator spec")
+}
+
+/// The film's image as bit patterns (byte identity, not closeness).
+fn image_bits(f: &Film) -> Vec<[u32; 3]> {
+    f.image()
+        .iter()
+        .map(|p| p.to_array().map(f32::to_bits))
+        .collect()
+}
+
+/// A media-free scene with a thin-dielectric panel between the light and the wall: the
+/// surface-only connections cross a null lobe (no any-hit shortcut there).
+fn thin_panel_scene() -> Scene {
+    let body = r#"
+    <shape type="sphere">
+        <point name="center" x="0" y="1.2" z="0.5"/><float name="radius" value="0.3"/>
+        <emitter type="area"><rgb name="radiance" value="8"/></emitter>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="1.5"/><translate z="-0.5"/></transform>
+        <bsdf type="thindielectric"/>
+    </shape>"#;
+    let (scene, e) = synthetic("thin-panel", body);
+    assert!(!e.media.present() && scene.has_null_interfaces);
+    scene
+}
+
+/// On media-free scenes the surface-only instance of every specialised estimator gives the
+/// same bytes as the forced general instance (same seed, same budget): the specialisation
+/// removes work, never changes a number. The pixel estimators also show which loop ran: no
+/// path entered the general loop in the first render, every one in the second. Scenes: the
+/// shipped cornell-glass (dielectric, no null interface: any-hit connections), the synthetic
+/// thin panel (null-lobe crossings) and, when present, ../shared cbox.
+#[test]
+fn media_free_scenes_give_the_same_bytes_in_both_loop_instances() {
+    let mut scenes = vec![
+        (
+            "cornell-glass",
+            load(&repo_path("scenes/cornell-glass.xml"), &[("res", "24")]),
+        ),
+        ("thin-panel", thin_panel_scene()),
+    ];
+    if let Some(shared) = shared_dir() {
+        scenes.push((
+            "cbox",
+            load(&shared.join("scenes/cbox/cbox.xml"), &[("res", "24")]),
+        ));
+    }
+    // MLT budgets are small (a few mutations per pixel, a short bootstrap): identity needs no
+    // convergence.
+    let mlt = [("luminance_samples", "2000"), ("chains", "4")];
+    let pssmlt_uni = [
+        ("luminance_samples", "2000"),
+        ("chains", "4"),
+        ("bidirectional", "false"),
+    ];
+    let mmlt = [
+        ("luminance_samples", "2000"),
+        ("chains", "4"),
+        ("max_depth", "5"),
+    ];
+    let cases: [(&str, &[(&str, &str)], bool); 5] = [
+        ("volpath", &[], true),
+        ("bdpt", &[], true),
+        ("pssmlt", &mlt, false),
+        ("pssmlt", &pssmlt_uni, false),
+        ("mmlt", &mmlt, false),
+    ];
+    for (label, scene) in &scenes {
+        let e = Effects::of(scene);
+        assert!(!e.media.present(), "{label} has media");
+        for (name, extra, pixel_driver) in cases {
+            let auto = integrator(scene, name, extra, false);
+            let forced = integrator(scene, name, extra, true);
+            let mut chosen = auto.clone();
+            let choice = decisions::apply_media_loop(&mut chosen, &e.media, false);
+            assert_eq!(
+                (choice.media_loop, choice.forced),
+                ("surface_only", false),
+                "{label} {name}: {}",
+                choice.reason
+            );
+            let mut chosen = forced.clone();
+            let choice = decisions::apply_media_loop(&mut chosen, &e.media, false);
+            assert_eq!((choice.media_loop, choice.forced), ("general", true));
+            let (fa, sa) = render_stats(scene, &auto, 4, 7);
+            let (fb, sb) = render_stats(scene, &forced, 4, 7);
+            let (ia, ib) = (image_bits(&fa), image_bits(&fb));
+            let lit = fa.image().iter().filter(|p| p.max_element() > 0.0).count();
+            println!("{label} {name} {extra:?}: {lit} lit pixels");
+            assert!(lit > 0, "{label} {name}: a black image shows nothing");
+            let differ = ia.iter().zip(&ib).filter(|(a, b)| a != b).count();
+            assert_eq!(
+                differ, 0,
+                "{label} {name} {extra:?}: {differ} pixels differ"
+            );
+            if pixel_driver {
+                assert_eq!(sa.media_loop_paths, 0, "{label} {name}: surface-only ran");
+                assert_eq!(
+                    sb.media_loop_paths, sb.samples,
+                    "{label} {name}: general ran"
+                );
+            }
+        }
+    }
+}
+
+/// The bdpt family's loop is decided like volpath's and reported: surface-only on a
+/// media-free scene, general on a scene with media, general when forced; path-space `mlt`
+/// always reports its general loop (no surface-only instance yet).
+#[test]
+fn bdpt_family_loop_choice_is_decided_and_recorded() {
+    let glass = load(&repo_path("scenes/cornell-glass.xml"), &[("res", "16")]);
+    let fog = load(&repo_path("scenes/cornell-fog.xml"), &[("res", "16")]);
+    let mlt = [("luminance_samples", "100")];
+    for (name, extra) in [("bdpt", &[][..]), ("pssmlt", &mlt[..]), ("mmlt", &mlt[..])] {
+        for (scene, force, expect) in [
+            (&glass, false, "surface_only"),
+            (&glass, true, "general"),
+            (&fog, false, "general"),
+            (&fog, true, "general"),
+        ] {
+            let e = Effects::of(scene);
+            let mut integ = integrator(scene, name, extra, force);
+            let choice = decisions::apply_media_loop(&mut integ, &e.media, false);
+            assert_eq!(choice.family, "bdpt", "{name}");
+            assert_eq!(choice.media_loop, expect, "{name}: {}", choice.reason);
+            assert_eq!(choice.forced, force, "{name}");
+            let d = decisions::record(&e, &integ, "flag", choice);
+            assert_eq!(d.bdpt_loop.media_loop, expect, "{name}");
+            // The same flag through the command line's argument instead of the parameter.
+            let mut integ = integrator(scene, name, extra, false);
+            let choice = decisions::apply_media_loop(&mut integ, &e.media, force);
+            assert_eq!(
+                (choice.media_loop, choice.forced),
+                (expect, force),
+                "{name}"
+            );
+            let specialised = pathspace::analysis::specialise(scene, &integ);
+            let runs = match &specialised {
+                Integrator::Bdpt(s) => s.media_loop,
+                Integrator::Mlt(s) => s.media_loop,
+                _ => unreachable!("{name} is not a bdpt-family integrator"),
+            };
+            let want = if expect == "general" {
+                MediaLoop::General
+            } else {
+                MediaLoop::SurfaceOnly
+            };
+            assert_eq!(runs, want, "{name}");
+        }
+    }
+    let e = Effects::of(&glass);
+    let mut integ = integrator(&glass, "mlt", &mlt, false);
+    let choice = decisions::apply_media_loop(&mut integ, &e.media, false);
+    assert_eq!((choice.family, choice.media_loop), ("mlt", "general"));
+}
+
+/// `render --integrator bdpt` records the bdpt loop in the stats JSON and its counters show
+/// it ran; `--force-media-code` flips both.
+#[test]
+fn cli_records_the_bdpt_loop() {
+    let dir = std::env::temp_dir().join(format!("pathspace-effects-bdpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("glass.exr");
+    let stats = dir.join("glass.json");
+    for (force, expect) in [(false, "surface_only"), (true, "general")] {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_pathspace"));
+        cmd.args(["render", "--integrator", "bdpt", "--quiet"]);
+        if force {
+            cmd.arg("--force-media-code");
+        }
+        let run = cmd
+            .args(["--spp", "1", "-D", "res=16", "-o"])
+            .arg(&out)
+            .arg("--stats")
+            .arg(&stats)
+            .arg(repo_path("scenes/cornell-glass.xml"))
+            .output()
+            .expect("run pathspace");
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        assert_eq!(json["decisions"]["bdpt_loop"]["media_loop"], expect);
+        assert_eq!(json["decisions"]["bdpt_loop"]["forced"], force);
+        let general_paths = json["stats"]["media_loop_paths"].as_u64().unwrap();
+        let samples = json["stats"]["samples"].as_u64().unwrap();
+        assert!(samples > 0);
+        assert_eq!(general_paths, if force { samples } else { 0 });
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

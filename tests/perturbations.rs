@@ -68,8 +68,8 @@ fn random_paths(scene: &Scene, count: usize, seed: u64) -> Vec<MltPath> {
         let q = s.next_2d() * size;
         let u = s.next_2d();
         let ray = scene.camera.generate_ray_lens(q, u);
-        camera_subpath(scene, ray, limits, &mut cam, &mut s, &mut pc, &mut scratch);
-        light_subpath(scene, limits, &mut light, &mut s, &mut pc, &mut scratch);
+        camera_subpath::<true>(scene, ray, limits, &mut cam, &mut s, &mut pc, &mut scratch);
+        light_subpath::<true>(scene, limits, &mut light, &mut s, &mut pc, &mut scratch);
         for t in 1..=cam.len() {
             for sl in 0..=light.len() {
                 if sl + t < 3 {

@@ -1,7 +1,8 @@
 //! What the renderer does with the scene analysis: which estimator `--integrator auto` picks,
-//! and which instance of the volumetric path loop runs. This is the single place where those
-//! choices are made; every one can be overridden (`--integrator NAME`, `--force-media-code` or
-//! the `volpath`/`volpathmis` parameter `force_media_code`).
+//! and which instance of the path loops runs (surface-only or general). This is the single
+//! place where those choices are made; every one can be overridden (`--integrator NAME`,
+//! `--force-media-code` or the integrator parameter `force_media_code` of `volpath`,
+//! `volpathmis`, `bdpt`, `pssmlt`, `mmlt`).
 //!
 //! Estimator choice (in this order; the first rule that applies wins):
 //! 1. a delta light whose light meets only specular surfaces first (reachable only through
@@ -19,11 +20,14 @@
 //! Every choice is unbiased for the effects it is chosen for except rule 1 with media, where
 //! the alternatives are worse (`volpath` misses the light entirely).
 //!
-//! Loop choice: `volpath` runs its surface-only instance exactly when the scene has no medium
-//! and the camera sits in none ([`MediaEffects::present`]), unless forced to the general loop.
+//! Loop choice: `volpath`, `bdpt` and the primary-sample MLTs over them (`pssmlt`, `mmlt`) run
+//! their surface-only instance exactly when the scene has no medium and the camera sits in none
+//! ([`MediaEffects::present`]), unless forced to the general loop. Path-space `mlt` always runs
+//! the general walks and connections: its mutations have no surface-only instance yet.
 
 use super::effects::MediaEffects;
 use super::Effects;
+use crate::integrators::pssmlt::settings::MltKind;
 use crate::integrators::volpath::settings::MediaLoop;
 use crate::integrators::Integrator;
 use serde::Serialize;
@@ -43,9 +47,12 @@ pub struct IntegratorChoice {
     pub reason: String,
 }
 
-/// The loop instance a `volpath`/`volpathmis` render runs, and why.
+/// The loop instance a render runs, and why.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LoopChoice {
+    /// The estimators it applies to: `volpath` (`volpath`, `volpathmis`, `pssmlt` with
+    /// `bidirectional` = false), `bdpt` (`bdpt`, `pssmlt`, `mmlt`), `mlt` or `path`.
+    pub family: &'static str,
     /// `surface_only` or `general`.
     pub media_loop: &'static str,
     /// True when the general loop was forced by a flag or parameter.
@@ -62,15 +69,19 @@ pub struct Decisions {
     pub integrator: String,
     /// How `integrator` was chosen: `auto`, `flag` (`--integrator NAME`) or `scene`.
     pub integrator_from: &'static str,
+    /// The loop `volpath`/`volpathmis` runs (or would run with the same flags).
     pub volpath_loop: LoopChoice,
-    /// What the other estimators do about media (they have no per-scene instances yet).
+    /// The loop `bdpt`, `pssmlt` and `mmlt` run (or would run with the same flags): their
+    /// subpath walks and connections.
+    pub bdpt_loop: LoopChoice,
+    /// What the other estimators do about media (they have no per-scene instances).
     pub other_loops: &'static str,
 }
 
 /// Notes for the report on estimators without a specialised instance.
 const OTHER_LOOPS: &str = "path: surfaces only by definition (Mitsuba's path ignores media); \
-bdpt: branches at run time on the scene having media (src/path/walk.rs), not yet routed \
-through this analysis";
+mlt (path-space): general walks and connections always (its mutations and large step have \
+no surface-only instance yet)";
 
 /// Rule-based estimator choice (see the module header).
 pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
@@ -138,8 +149,18 @@ pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
     }
 }
 
-/// The volpath loop instance for a scene with these media.
+/// The loop instance for a scene with these media (the same rule for every specialised
+/// estimator); the choice is labelled for the `volpath` family (see [`choose_loop_for`]).
 pub fn choose_media_loop(media: &MediaEffects, force_general: bool) -> (MediaLoop, LoopChoice) {
+    choose_loop_for("volpath", media, force_general)
+}
+
+/// [`choose_media_loop`] for the estimator family `family` (`volpath` or `bdpt`).
+pub fn choose_loop_for(
+    family: &'static str,
+    media: &MediaEffects,
+    force_general: bool,
+) -> (MediaLoop, LoopChoice) {
     let (l, reason) = if force_general {
         (
             MediaLoop::General,
@@ -163,6 +184,7 @@ pub fn choose_media_loop(media: &MediaEffects, force_general: bool) -> (MediaLoo
     (
         l,
         LoopChoice {
+            family,
             media_loop: match l {
                 MediaLoop::SurfaceOnly => "surface_only",
                 MediaLoop::General | MediaLoop::Auto => "general",
@@ -173,36 +195,71 @@ pub fn choose_media_loop(media: &MediaEffects, force_general: bool) -> (MediaLoo
     )
 }
 
-/// Resolves an undecided (`Auto`) volpath loop of `integrator` for a scene with `media`;
-/// returns the choice made (or the one already fixed by `force_media_code`).
+/// Resolves an undecided (`Auto`) loop of `integrator` for a scene with `media`; returns the
+/// choice made for the estimator that runs (or the one already fixed by `force_media_code`).
+/// `path` has one loop (surfaces only); its choice carries the volpath rule's values.
 pub fn apply_media_loop(
     integrator: &mut Integrator,
     media: &MediaEffects,
     force: bool,
 ) -> LoopChoice {
+    let decide = |family: &'static str, media_loop: &mut MediaLoop| -> LoopChoice {
+        let forced = force || *media_loop == MediaLoop::General;
+        let (l, choice) = choose_loop_for(family, media, forced);
+        *media_loop = l;
+        choice
+    };
     match integrator {
-        Integrator::VolPath(s) => {
-            let forced = force || s.media_loop == MediaLoop::General;
-            let (l, choice) = choose_media_loop(media, forced);
-            s.media_loop = l;
-            choice
-        }
-        _ => choose_media_loop(media, force).1,
+        Integrator::VolPath(s) => decide("volpath", &mut s.media_loop),
+        Integrator::Bdpt(s) => decide("bdpt", &mut s.media_loop),
+        Integrator::Mlt(s) => match s.kind {
+            MltKind::Pssmlt {
+                bidirectional: false,
+            } => decide("volpath", &mut s.media_loop),
+            MltKind::Pssmlt { .. } | MltKind::Mmlt => decide("bdpt", &mut s.media_loop),
+            MltKind::PathSpace(_) => {
+                // The normalisation's BDPT samples follow the chains: general too.
+                let forced = force || s.media_loop == MediaLoop::General;
+                s.media_loop = MediaLoop::General;
+                LoopChoice {
+                    family: "mlt",
+                    media_loop: "general",
+                    forced,
+                    reason: "path-space mlt has no surface-only instance yet (mutations, large \
+                             step and normalisation run the general walks and connections)"
+                        .into(),
+                }
+            }
+        },
+        Integrator::Path(_) => LoopChoice {
+            family: "path",
+            ..choose_media_loop(media, force).1
+        },
     }
 }
 
-/// The decisions record for a render of `integrator` (already specialised), for the report.
+/// The decisions record for a render of `integrator` (already specialised), for the report;
+/// `choice` is what [`apply_media_loop`] returned for it. The family that does not run gets
+/// the choice it would make with the same forcing.
 pub fn record(
     e: &Effects,
     integrator: &Integrator,
     integrator_from: &'static str,
-    volpath_loop: LoopChoice,
+    choice: LoopChoice,
 ) -> Decisions {
+    let forced = choice.forced;
+    let other = |family| choose_loop_for(family, &e.media, forced).1;
+    let (volpath_loop, bdpt_loop) = match choice.family {
+        "volpath" => (choice, other("bdpt")),
+        "bdpt" => (other("volpath"), choice),
+        _ => (other("volpath"), other("bdpt")),
+    };
     Decisions {
         auto_integrator: choose_integrator(e),
         integrator: integrator.name().to_string(),
         integrator_from,
         volpath_loop,
+        bdpt_loop,
         other_loops: OTHER_LOOPS,
     }
 }

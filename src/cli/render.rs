@@ -49,8 +49,8 @@ pub struct RenderArgs {
     /// auto (chosen from the scene analysis; the reason is printed and written to the stats).
     #[arg(long)]
     pub integrator: Option<String>,
-    /// Run the general (medium-aware) loop of volpath/volpathmis even on a scene without
-    /// media (as the integrator parameter force_media_code=true).
+    /// Run the general (medium-aware) loop of volpath/volpathmis/bdpt/pssmlt/mmlt even on a
+    /// scene without media (as the integrator parameter force_media_code=true).
     #[arg(long)]
     pub force_media_code: bool,
     /// Define a scene parameter, as Mitsuba's -D name=value (repeatable).
@@ -265,6 +265,11 @@ pub fn render_job(
     check_integrator_memory(&scene, &integrator).map_err(|e| e.to_string())?;
     let loop_choice =
         decisions::apply_media_loop(&mut integrator, &effects.media, args.force_media_code);
+    let (loop_family, loop_media, loop_reason) = (
+        loop_choice.family,
+        loop_choice.media_loop,
+        loop_choice.reason.clone(),
+    );
     let decisions = decisions::record(&effects, &integrator, integrator_from, loop_choice);
     let budget = match (args.spp, args.time) {
         (_, Some(t)) if !(t > 0.0 && t.is_finite()) => {
@@ -399,16 +404,19 @@ pub fn render_job(
             decisions.auto_integrator.name,
             decisions.auto_integrator.reason
         );
-        if matches!(integrator, Integrator::VolPath(_)) {
-            eprintln!(
-                "decisions: volpath loop {}: {}",
-                decisions.volpath_loop.media_loop, decisions.volpath_loop.reason
-            );
-        } else if args.force_media_code {
-            eprintln!(
-                "warning: --force-media-code only affects volpath/volpathmis ({})",
+        match loop_family {
+            "volpath" | "bdpt" | "mlt" => {
+                eprintln!(
+                    "decisions: {loop_family} loop {}: {}",
+                    loop_media, loop_reason
+                )
+            }
+            _ if args.force_media_code => eprintln!(
+                "warning: --force-media-code affects volpath, volpathmis, bdpt, pssmlt and \
+                 mmlt only ({})",
                 decisions.other_loops
-            );
+            ),
+            _ => {}
         }
     }
     let tty = std::io::stderr().is_terminal();

@@ -97,7 +97,7 @@ pub fn dirac_jacobian(scene: &Scene, v: &Vertex, light_side: &Vertex, camera_sid
 fn segment(scene: &Scene, a: &Vertex, b: &Vertex, sampler: &mut impl Sampler) -> (Rgb, f32, f32) {
     let mut segs = SubSegments::default();
     let mut pc = PathCounters::default();
-    let c = connect(scene, a, b, &mut segs, sampler, &mut pc);
+    let c = connect::<true>(scene, a, b, &mut segs, sampler, &mut pc);
     (c.tr, c.fwd, c.rev)
 }
 

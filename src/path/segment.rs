@@ -16,6 +16,15 @@
 //! factor 1 in both directions. That makes the densities stored for such paths a surrogate used
 //! only in MIS weights (still a partition of unity); throughputs stay unbiased because they are
 //! products of the tracking weights.
+//!
+//! **Media policy** (issue 10: a media-free scene runs no medium code): [`connect`] and
+//! [`free_flight_factors`] are monomorphised on `const MEDIA: bool`. The `false` instance is
+//! for scenes without media and without a camera medium (the caller's load-time choice,
+//! [`crate::analysis::decisions`]): no medium bookkeeping, no transmittance, and the free-flight
+//! factors reduce to the null-lobe probabilities (every vacuum pass probability is exactly 1,
+//! so the product is the same number); when moreover no surface is a null interface
+//! (`Scene::has_null_interfaces`), a connection is one any-hit occlusion query. Both instances
+//! return bit-identical values on a media-free scene, so images do not depend on the instance.
 
 use crate::geometry::offset::spawn_origin;
 use crate::geometry::Ray;
@@ -76,14 +85,16 @@ fn stop(scene: &Scene, medium: Option<u32>, len: f32) -> f32 {
 /// Free-flight factors (forward, reverse) of a segment whose sub-segments are listed in the
 /// forward direction; `start_in_medium`/`end_in_medium` say whether the segment's first/last
 /// vertex is a medium vertex (a stop rather than a pass there).
-pub fn free_flight_factors(
+pub fn free_flight_factors<const MEDIA: bool>(
     scene: &Scene,
     segs: &SubSegments,
     start_in_medium: bool,
     end_in_medium: bool,
 ) -> (f32, f32) {
     let n = segs.parts.len();
-    if n == 0 {
+    // Without media every sub-segment is vacuum (pass probability exactly 1) and no vertex is
+    // a medium vertex, so the products are the null-lobe probability alone.
+    if !MEDIA || n == 0 {
         return (segs.null_prob, segs.null_prob);
     }
     let mut fwd = segs.null_prob;
@@ -118,7 +129,8 @@ pub struct Connection {
 /// Traces the straight segment between vertex `a` (light side) and vertex `b` (camera side;
 /// either may be at infinity, not both), through null interfaces, accumulating transmittance (ratio tracking in heterogeneous
 /// media, exact in homogeneous ones) and the free-flight factors. `segs` is scratch space.
-pub fn connect(
+/// `MEDIA = false` only for scenes without media (see the module header).
+pub fn connect<const MEDIA: bool>(
     scene: &Scene,
     a: &Vertex,
     b: &Vertex,
@@ -142,7 +154,11 @@ pub fn connect(
         return BLOCKED;
     };
     segs.clear();
-    let mut medium = from.medium_towards(scene, dir);
+    let mut medium = if MEDIA {
+        from.medium_towards(scene, dir)
+    } else {
+        None
+    };
     let mut o = if from.is_on_surface() {
         spawn_origin(from.p, from.ng, dir)
     } else {
@@ -162,6 +178,38 @@ pub fn connect(
     } else {
         1.0
     };
+    const OPEN: Connection = Connection {
+        tr: Rgb::ONE,
+        fwd: 1.0,
+        rev: 1.0,
+    };
+    if !MEDIA && !scene.has_null_interfaces {
+        // Surfaces only, none of them lets light through: the first surface on the way blocks,
+        // so one any-hit query answers, and the free-flight factors are 1 (no crossing).
+        let ray = match target {
+            Some(t) => Ray {
+                o,
+                d: t - o,
+                tmin: 0.0,
+                tmax: tmax_frac,
+            },
+            None => Ray {
+                o,
+                d: dir,
+                tmin: 0.0,
+                tmax: f32::INFINITY,
+            },
+        };
+        if !(ray.d.length() > 0.0) {
+            return OPEN;
+        }
+        counters.shadow_rays += 1;
+        return if scene.accel.occluded(&ray) {
+            BLOCKED
+        } else {
+            OPEN
+        };
+    }
     let mut tr = Rgb::ONE;
     let mut done = false;
     // Free-flight lengths between vertex and crossing positions (as the walks measure them).
@@ -186,25 +234,31 @@ pub fn connect(
         };
         counters.shadow_rays += 1;
         let hit = scene.intersect(&ray);
-        let seg_len = hit.as_ref().map_or(tmax, |h| h.t) * len;
-        if let Some(m) = medium {
-            tr *= scene.media[m as usize].transmittance(&Ray::new(o, dir), seg_len, sampler);
-            if tr == Rgb::ZERO {
-                return BLOCKED;
+        if MEDIA {
+            if let Some(m) = medium {
+                let seg_len = hit.as_ref().map_or(tmax, |h| h.t) * len;
+                tr *= scene.media[m as usize].transmittance(&Ray::new(o, dir), seg_len, sampler);
+                if tr == Rgb::ZERO {
+                    return BLOCKED;
+                }
             }
         }
         let Some(si) = hit else {
-            let len = if to.infinite {
-                f32::INFINITY
-            } else {
-                (to.p - seg_from).length()
-            };
-            segs.parts.push((medium, len));
+            if MEDIA {
+                let len = if to.infinite {
+                    f32::INFINITY
+                } else {
+                    (to.p - seg_from).length()
+                };
+                segs.parts.push((medium, len));
+            }
             done = true;
             break;
         };
-        segs.parts.push((medium, (si.p - seg_from).length()));
-        seg_from = si.p;
+        if MEDIA {
+            segs.parts.push((medium, (si.p - seg_from).length()));
+            seg_from = si.p;
+        }
         let shape = &scene.shapes[si.shape as usize];
         let bsdf = &scene.bsdfs[shape.bsdf as usize];
         let wo_local = si.frame.to_local(-dir);
@@ -214,7 +268,7 @@ pub fn connect(
         }
         tr *= nt;
         segs.null_prob *= bsdf.null_lobe_probability(wo_local);
-        if shape.is_medium_transition() {
+        if MEDIA && shape.is_medium_transition() {
             medium = shape.target_medium(dir, si.ng);
         }
         o = spawn_origin(si.p, si.ng, dir);
@@ -222,7 +276,7 @@ pub fn connect(
     if !done {
         return BLOCKED;
     }
-    let (f, r) = free_flight_factors(
+    let (f, r) = free_flight_factors::<MEDIA>(
         scene,
         segs,
         from.kind == VertexKind::Medium,

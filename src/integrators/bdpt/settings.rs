@@ -7,8 +7,13 @@
 //!   vertex (next-event estimation); false connects to the light subpath's first vertex instead.
 //!   Mitsuba 0.6's camelCase spellings (`maxDepth`, `rrDepth`, `lightImage`, `sampleDirect`)
 //!   are upgraded by the loader.
+//! - `force_media_code` (pathspace's own, default false; as for `volpath`): run the general
+//!   walks and connections even on a scene without media (otherwise
+//!   [`crate::analysis::decisions`] picks the surface-only instance there). Speed only: the
+//!   image is the same to the byte.
 
 use crate::integrators::path::settings::depth_from_mitsuba;
+use crate::integrators::volpath::settings::MediaLoop;
 use crate::integrators::{spec_check_known, spec_param, IntegratorSpec};
 use crate::loader::LoadError;
 
@@ -19,6 +24,8 @@ pub struct BdptSettings {
     pub rr_depth: u32,
     pub light_image: bool,
     pub sample_direct: bool,
+    /// Loop instance (surface-only or general); `Auto` until the analysis decides.
+    pub media_loop: MediaLoop,
 }
 
 impl Default for BdptSettings {
@@ -28,6 +35,7 @@ impl Default for BdptSettings {
             rr_depth: 5,
             light_image: true,
             sample_direct: true,
+            media_loop: MediaLoop::Auto,
         }
     }
 }
@@ -39,7 +47,13 @@ impl BdptSettings {
     pub fn from_spec(spec: &IntegratorSpec) -> Result<Self, LoadError> {
         spec_check_known(
             spec,
-            &["max_depth", "rr_depth", "light_image", "sample_direct"],
+            &[
+                "max_depth",
+                "rr_depth",
+                "light_image",
+                "sample_direct",
+                "force_media_code",
+            ],
         )?;
         let max_depth =
             depth_from_mitsuba(spec_param(spec, "max_depth", -1i64)?, "max_depth", spec)?;
@@ -55,6 +69,7 @@ impl BdptSettings {
             rr_depth: rr.min(u32::MAX as i64) as u32,
             light_image: spec_param(spec, "light_image", true)?,
             sample_direct: spec_param(spec, "sample_direct", true)?,
+            media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
         })
     }
 

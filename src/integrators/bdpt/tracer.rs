@@ -9,6 +9,14 @@
 //! Random numbers: the camera subpath draws from the caller's camera stream (which also gave
 //! the film position), the light subpath from the light stream and the connections from the
 //! connection stream, so primary-sample MLT can mutate one without shifting the others.
+//!
+//! **No media work without media** (issue 10): [`sample_bdpt`] dispatches once per sample to
+//! an instance monomorphised on `const MEDIA: bool`, as `settings.media_loop` says (decided at
+//! load time by [`crate::analysis::decisions`]: `SurfaceOnly` for a scene without media and
+//! without a camera medium, unless `force_media_code`). The `false` instance runs the
+//! surface-only walks and connections of [`crate::path`], in which no medium code exists; it
+//! gives the same bytes as the general one on such a scene. [`connect_bdpt`] is generic the
+//! same way for the callers that evaluate one technique (`mmlt`).
 
 use super::settings::BdptSettings;
 use crate::bsdfs::TransportMode;
@@ -61,7 +69,7 @@ pub struct BdptOutput<'a> {
 }
 
 /// Radiance estimate for the camera ray `ray` (the t ≥ 2 techniques); t = 1 contributions go to
-/// `out.splats`.
+/// `out.splats`. Runs the loop instance `settings.media_loop` names (module header).
 #[allow(clippy::too_many_arguments)]
 pub fn sample_bdpt(
     scene: &Scene,
@@ -74,8 +82,49 @@ pub fn sample_bdpt(
     scratch: &mut BdptScratch,
     out: &mut BdptOutput,
 ) -> Rgb {
+    if settings.media_loop.runs_media_code(scene) {
+        counters.media_loop_paths += 1;
+        sample::<true>(
+            scene,
+            settings,
+            ray,
+            cam_sampler,
+            light_sampler,
+            conn_sampler,
+            counters,
+            scratch,
+            out,
+        )
+    } else {
+        sample::<false>(
+            scene,
+            settings,
+            ray,
+            cam_sampler,
+            light_sampler,
+            conn_sampler,
+            counters,
+            scratch,
+            out,
+        )
+    }
+}
+
+/// [`sample_bdpt`] in one loop instance.
+#[allow(clippy::too_many_arguments)]
+fn sample<const MEDIA: bool>(
+    scene: &Scene,
+    settings: &BdptSettings,
+    ray: Ray,
+    cam_sampler: &mut impl Sampler,
+    light_sampler: &mut impl Sampler,
+    conn_sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut BdptScratch,
+    out: &mut BdptOutput,
+) -> Rgb {
     let rr_depth = settings.rr_depth;
-    camera_subpath(
+    camera_subpath::<MEDIA>(
         scene,
         ray,
         WalkLimits {
@@ -87,7 +136,7 @@ pub fn sample_bdpt(
         counters,
         &mut scratch.walk,
     );
-    light_subpath(
+    light_subpath::<MEDIA>(
         scene,
         WalkLimits {
             max_vertices: settings.max_light_vertices(),
@@ -117,7 +166,7 @@ pub fn sample_bdpt(
             if t == 1 && !settings.light_image {
                 continue;
             }
-            let Some(c) = connect_bdpt(
+            let Some(c) = connect_bdpt::<MEDIA>(
                 scene,
                 settings,
                 &scratch.light,
@@ -206,9 +255,10 @@ impl TechniqueResult {
 
 /// Evaluates technique (s, t) on the given subpaths: the contribution C*_{s,t} (path
 /// contribution over its density) and its power-heuristic weight. None if the technique
-/// contributes nothing to this pair of subpaths.
+/// contributes nothing to this pair of subpaths. `MEDIA = false` only for scenes without media
+/// (the subpaths must come from walks of the same instance).
 #[allow(clippy::too_many_arguments)]
-pub fn connect_bdpt(
+pub fn connect_bdpt<const MEDIA: bool>(
     scene: &Scene,
     settings: &BdptSettings,
     light: &[Vertex],
@@ -247,7 +297,7 @@ pub fn connect_bdpt(
         }
         let mut cam = Vertex::new(VertexKind::Camera, is.p);
         cam.medium = scene.camera_medium;
-        let c = connect(scene, &qs, &cam, segs, sampler, counters);
+        let c = connect::<MEDIA>(scene, &qs, &cam, segs, sampler, counters);
         if c.tr == Rgb::ZERO {
             return None;
         }
@@ -289,7 +339,7 @@ pub fn connect_bdpt(
         if let crate::emitters::Emitter::Area(a) = emitter {
             q.shape = a.shape;
         }
-        let c = connect(scene, &q, &pt, segs, sampler, counters);
+        let c = connect::<MEDIA>(scene, &q, &pt, segs, sampler, counters);
         if c.tr == Rgb::ZERO {
             return None;
         }
@@ -305,7 +355,7 @@ pub fn connect_bdpt(
         if !qs.is_connectible(scene) || !pt.is_connectible(scene) {
             return None;
         }
-        let c = connect(scene, &qs, &pt, segs, sampler, counters);
+        let c = connect::<MEDIA>(scene, &qs, &pt, segs, sampler, counters);
         if c.tr == Rgb::ZERO {
             return None;
         }

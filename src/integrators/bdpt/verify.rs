@@ -172,7 +172,7 @@ pub fn check_random_paths(
             max_vertices: m,
             rr_depth: settings.rr_depth,
         };
-        camera_subpath(
+        camera_subpath::<true>(
             scene,
             ray,
             limits(settings.max_camera_vertices()),
@@ -181,7 +181,7 @@ pub fn check_random_paths(
             &mut pc,
             &mut scratch.walk,
         );
-        light_subpath(
+        light_subpath::<true>(
             scene,
             limits(settings.max_light_vertices()),
             &mut scratch.light,
@@ -194,7 +194,7 @@ pub fn check_random_paths(
                 if s + t < 2 || (s + t - 1) as u64 > settings.max_depth as u64 {
                     continue;
                 }
-                let Some(c) = connect_bdpt(
+                let Some(c) = connect_bdpt::<true>(
                     scene,
                     settings,
                     &scratch.light,

@@ -54,6 +54,16 @@ pub fn render_mlt_resumable(
         .expect("rayon pool with default settings");
     let threads = pool.current_num_threads();
     let fault = crate::replay::fault_from_env();
+    // The loop instance left undecided by the caller (surface-only without media) is decided
+    // here, once per render, as the pixel driver does.
+    let specialised = match crate::analysis::specialise(
+        scene,
+        &crate::integrators::Integrator::Mlt(settings.clone()),
+    ) {
+        crate::integrators::Integrator::Mlt(s) => s,
+        _ => settings.clone(),
+    };
+    let settings = &specialised;
     let mut r = pool.install(|| match settings.kind {
         MltKind::Pssmlt {
             bidirectional: true,

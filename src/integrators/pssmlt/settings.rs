@@ -19,10 +19,14 @@
 //!   [`crate::integrators::markov::monitor::DEFAULT_STUCK_REJECTIONS`] = 10 000; also for
 //!   `mlt`): a chain rejecting more than this many consecutive proposals is reported as stuck
 //!   in the statistics (never force-accepted).
+//! - `force_media_code` (pathspace's own, default false; all MLT integrators, as for `volpath`
+//!   and `bdpt`): run the general walks and connections (media code) even on a scene without
+//!   media; otherwise [`crate::analysis::decisions`] picks the surface-only instance there.
+//!   Speed only: the image is the same to the byte.
 
 use crate::integrators::bdpt::settings::BdptSettings;
 use crate::integrators::path::settings::depth_from_mitsuba;
-use crate::integrators::volpath::settings::{VolPathSettings, VolPathVariant};
+use crate::integrators::volpath::settings::{MediaLoop, VolPathSettings, VolPathVariant};
 use crate::integrators::{spec_check_known, spec_param, IntegratorSpec};
 use crate::loader::{LoadError, Location};
 use crate::samplers::primary_sample::SmallStep;
@@ -79,6 +83,9 @@ pub struct MltSettings {
     /// N of the stuck-chain report: a chain rejecting more than N consecutive proposals is
     /// listed as stuck ([`crate::integrators::markov::monitor`]).
     pub stuck_rejections: u64,
+    /// Loop instance of the underlying sampler (surface-only or general); `Auto` until the
+    /// analysis decides.
+    pub media_loop: MediaLoop,
     /// Where the integrator was declared (for errors found while rendering).
     pub location: Location,
 }
@@ -119,6 +126,7 @@ impl MltSettings {
             "chains",
             "sigma",
             "stuck_rejections",
+            "force_media_code",
         ];
         if !mmlt {
             known.push("bidirectional");
@@ -193,6 +201,7 @@ impl MltSettings {
             chains,
             kernel,
             stuck_rejections: stuck_rejections(spec)?,
+            media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             location: spec.location.clone(),
         })
     }
@@ -223,6 +232,7 @@ impl MltSettings {
             "luminance_samples",
             "chains",
             "stuck_rejections",
+            "force_media_code",
         ];
         known.extend(PATH_MUTATION_NAMES);
         known.extend(weight_names.iter().map(|s| s.as_str()));
@@ -265,6 +275,7 @@ impl MltSettings {
             chains,
             kernel: SmallStep::default(),
             stuck_rejections: stuck_rejections(spec)?,
+            media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             location: spec.location.clone(),
         })
     }
@@ -289,6 +300,7 @@ impl MltSettings {
             },
             light_image: true,
             sample_direct: true,
+            media_loop: self.media_loop,
         }
     }
 
@@ -299,7 +311,7 @@ impl MltSettings {
             rr_depth: self.rr_depth,
             hide_emitters: false,
             variant: VolPathVariant::VolPath,
-            media_loop: crate::integrators::volpath::settings::MediaLoop::Auto,
+            media_loop: self.media_loop,
         }
     }
 }

@@ -18,6 +18,11 @@
 //!   length (t = k + 2 − s vertices on the camera side), subpaths of exactly s and t vertices
 //!   are traced (no Russian roulette) and the MIS-weighted contribution is multiplied by the
 //!   number of techniques (the inverse of the selection probability).
+//!
+//! Every target runs the loop instance its settings' `media_loop` names (decided at load
+//! time; the surface-only walks and connections on a scene without media, issue 10): the BDPT
+//! and volpath targets through their tracers' dispatch, the `mmlt` target by dispatching once
+//! per sample to [`MmltTarget::eval_in`].
 
 use super::chain::MltTarget;
 use super::settings::MltSettings;
@@ -262,6 +267,25 @@ impl MltTarget for MmltTarget<'_> {
         counters: &mut PathCounters,
         out: &mut Vec<Splat>,
     ) {
+        if self.settings.media_loop.runs_media_code(self.scene) {
+            counters.media_loop_paths += 1;
+            self.eval_in::<true>(class, ps, scratch, counters, out);
+        } else {
+            self.eval_in::<false>(class, ps, scratch, counters, out);
+        }
+    }
+}
+
+impl MmltTarget<'_> {
+    /// One sample of class `class` in one loop instance (`MEDIA = false` only without media).
+    fn eval_in<const MEDIA: bool>(
+        &self,
+        class: u32,
+        ps: &mut PrimarySample,
+        scratch: &mut BdptScratch,
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
         let k = class as usize + 1;
         let (cam, light, conn) = ps.split();
         // Paths of k segments have k + 1 vertices: s light-side and t = k + 1 − s camera-side
@@ -272,7 +296,7 @@ impl MltTarget for MmltTarget<'_> {
         let pos = self.frame.position(cam.next_2d());
         let ray = ray_at(self.scene, pos, cam);
         let no_rr = u32::MAX;
-        camera_subpath(
+        camera_subpath::<MEDIA>(
             self.scene,
             ray,
             WalkLimits {
@@ -289,7 +313,7 @@ impl MltTarget for MmltTarget<'_> {
         }
         scratch.light.clear();
         if s > 0 {
-            light_subpath(
+            light_subpath::<MEDIA>(
                 self.scene,
                 WalkLimits {
                     max_vertices: s,
@@ -304,7 +328,7 @@ impl MltTarget for MmltTarget<'_> {
                 return;
             }
         }
-        let Some(c) = connect_bdpt(
+        let Some(c) = connect_bdpt::<MEDIA>(
             self.scene,
             &self.settings,
             &scratch.light,

@@ -38,6 +38,25 @@ pub enum MediaLoop {
     General,
 }
 
+impl MediaLoop {
+    /// The undecided loop, or the general one when `force_media_code` asks for it.
+    pub fn from_force(force_media_code: bool) -> MediaLoop {
+        if force_media_code {
+            MediaLoop::General
+        } else {
+            MediaLoop::Auto
+        }
+    }
+
+    /// Whether the instance with medium code runs on `scene`: always, except `SurfaceOnly`
+    /// on a scene without media. The media check guards against a hand-made `SurfaceOnly`
+    /// on a scene with media, which would silently drop them.
+    #[inline]
+    pub fn runs_media_code(self, scene: &crate::scene::Scene) -> bool {
+        !(self == MediaLoop::SurfaceOnly && !scene.has_media())
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct VolPathSettings {
     /// Maximum number of real interactions + 1; `u32::MAX` when unbounded.
@@ -80,11 +99,7 @@ impl VolPathSettings {
             rr_depth: rr.min(u32::MAX as i64) as u32,
             hide_emitters: spec_param(spec, "hide_emitters", false)?,
             variant,
-            media_loop: if spec_param(spec, "force_media_code", false)? {
-                MediaLoop::General
-            } else {
-                MediaLoop::Auto
-            },
+            media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
         })
     }
 }
