@@ -210,7 +210,11 @@ fn compare_b(
     let mut spec = spec.clone();
     spec.name = "mlt".into();
     let settings = MltSettings::from_spec_path_space(&spec).unwrap_or_else(|e| panic!("{e}"));
-    let ls = LargeStepTarget { scene, large };
+    let ls = LargeStepTarget {
+        scene,
+        large,
+        media: true,
+    };
     let bd = BdptTarget::new(scene, &settings);
     let kernel = SmallStep::default();
     let (mut a, mut b) = (Vec::new(), Vec::new());

@@ -44,7 +44,7 @@ use super::subpaths::{
 use super::{ChainSampler, Mutation, MutationContext, MutationRecord};
 use crate::bsdfs::TransportMode;
 use crate::integrators::path::tracer::PathCounters;
-use crate::path::measure::densities;
+use crate::path::measure::densities_for;
 use crate::path::vertex::Vertex;
 use crate::path::walk::{extend_subpath, WalkScratch};
 use crate::samplers::{IndependentSampler, Sampler};
@@ -216,7 +216,7 @@ impl BidirectionalMutation {
 
     /// Builds the proposal for a chosen deletion, ka and split s'.
     #[allow(clippy::too_many_arguments)]
-    fn regenerate(
+    fn regenerate<const MEDIA: bool>(
         scene: &Scene,
         x: &MltPath,
         del: Deletion,
@@ -233,7 +233,8 @@ impl BidirectionalMutation {
         let mut light: Vec<Vertex> = Vec::new();
         if del.l < 0 {
             if s > 0 {
-                light = fresh_light_subpath(scene, s, sampler, &mut counters, &mut scratch)?;
+                light =
+                    fresh_light_subpath::<MEDIA>(scene, s, sampler, &mut counters, &mut scratch)?;
             }
         } else {
             let l = del.l as usize;
@@ -241,7 +242,7 @@ impl BidirectionalMutation {
             if s > 0 {
                 // l ≥ 1 here (split_range forbids s > 0 at a kept light end).
                 let mut walk = vec![v[l - 1], v[l]];
-                extend_subpath::<true>(
+                extend_subpath::<MEDIA>(
                     scene,
                     TransportMode::Importance,
                     exact(2 + s),
@@ -262,14 +263,15 @@ impl BidirectionalMutation {
         // Camera side, in path order (light end first).
         let mut camera: Vec<Vertex> = Vec::new();
         if del.m == n {
-            let mut cam = fresh_camera_subpath(scene, t, sampler, &mut counters, &mut scratch)?;
+            let mut cam =
+                fresh_camera_subpath::<MEDIA>(scene, t, sampler, &mut counters, &mut scratch)?;
             cam.reverse();
             camera = cam;
         } else {
             let m = del.m;
             if t > 0 {
                 let mut walk = vec![v[m + 1], v[m]];
-                extend_subpath::<true>(
+                extend_subpath::<MEDIA>(
                     scene,
                     TransportMode::Radiance,
                     exact(2 + t),
@@ -314,7 +316,7 @@ impl BidirectionalMutation {
             f: glam::DVec3::ZERO,
             raster: glam::Vec2::ZERO,
         };
-        y.evaluate(scene, sampler).then_some(y)
+        y.evaluate_for(MEDIA, scene, sampler).then_some(y)
     }
 }
 
@@ -348,7 +350,7 @@ pub fn split_terms(
     let (lo, hi) = split_range(n, del, ka)?;
     // Densities are deterministic except in heterogeneous media (surrogates there).
     let mut rng = IndependentSampler::new(0);
-    let d = densities(ctx.scene, &to.vertices, &mut rng);
+    let d = densities_for(ctx.media, ctx.scene, &to.vertices, &mut rng);
     let first = rec.first;
     let end = rec.end_proposed;
     let count = (hi - lo + 1) as f64;
@@ -407,7 +409,12 @@ impl Mutation for BidirectionalMutation {
         let (lo, hi) = split_range(n, del, ka)?;
         let count = hi - lo + 1;
         let s = lo + ((sampler.next_1d() * count as f32) as usize).min(count - 1);
-        let y = Self::regenerate(ctx.scene, current, del, ka, s, sampler)?;
+        // One dispatch per proposal on the loop decision (see `MutationContext::media`).
+        let y = if ctx.media {
+            Self::regenerate::<true>(ctx.scene, current, del, ka, s, sampler)?
+        } else {
+            Self::regenerate::<false>(ctx.scene, current, del, ka, s, sampler)?
+        };
         let first = (del.l + 1) as usize;
         let rec = MutationRecord {
             mutation: self.name(),

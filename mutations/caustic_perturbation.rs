@@ -137,7 +137,9 @@ impl CausticPerturbation {
             detail: 0,
         };
         // The angle the pdf will see (from positions) must lie in its support.
-        if self.pdf_transition(ctx, current, &y, &rec) == 0.0 || !y.evaluate(scene, sampler) {
+        if self.pdf_transition(ctx, current, &y, &rec) == 0.0
+            || !y.evaluate_for(ctx.media, scene, sampler)
+        {
             return None;
         }
         verify_unchanged(current, &y, &rec);

@@ -117,7 +117,7 @@ impl LensPerturbation {
             f: glam::DVec3::ZERO,
             raster,
         };
-        if !y.evaluate(scene, sampler) {
+        if !y.evaluate_for(ctx.media, scene, sampler) {
             return None;
         }
         // Keep the sampled film position (evaluate recomputes it from the direction, ≈ 1e-4

@@ -190,8 +190,9 @@ impl LensSubpathMutation {
         }
     }
 
-    /// Density of `path[first..]` as a lens subpath (see the module docs).
-    pub fn pdf_subpath(scene: &Scene, path: &MltPath, first: usize) -> f64 {
+    /// Density of `path[first..]` as a lens subpath (see the module docs), its connections
+    /// in loop instance `MEDIA` (false only without media).
+    pub fn pdf_subpath<const MEDIA: bool>(scene: &Scene, path: &MltPath, first: usize) -> f64 {
         let p = &path.vertices;
         let n = p.len();
         let lens = scene.camera.lens_area();
@@ -201,7 +202,7 @@ impl LensSubpathMutation {
         // Free-flight factors are exact in homogeneous media (no random numbers used).
         let mut dummy = crate::samplers::IndependentSampler::new(0);
         for k in (first..n - 1).rev() {
-            let c = connect::<true>(scene, &p[k], &p[k + 1], &mut segs, &mut dummy, &mut pc);
+            let c = connect::<MEDIA>(scene, &p[k], &p[k + 1], &mut segs, &mut dummy, &mut pc);
             let prev = if k + 2 < n { Some(&p[k + 2]) } else { None };
             let pdf = p[k + 1].pdf_solid_angle(scene, prev, &p[k], TransportMode::Radiance);
             t *= p[k + 1].convert_density(pdf, &p[k], c.rev) as f64;
@@ -240,7 +241,7 @@ impl Mutation for LensSubpathMutation {
             f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
-        if !y.evaluate(scene, sampler) {
+        if !y.evaluate_for(ctx.media, scene, sampler) {
             return None;
         }
         let rec = MutationRecord {
@@ -271,7 +272,11 @@ impl Mutation for LensSubpathMutation {
         {
             return 0.0;
         }
-        let t = Self::pdf_subpath(scene, to, rec.first);
+        let t = if ctx.media {
+            Self::pdf_subpath::<true>(scene, to, rec.first)
+        } else {
+            Self::pdf_subpath::<false>(scene, to, rec.first)
+        };
         if t.is_finite() && t > 0.0 {
             t
         } else {

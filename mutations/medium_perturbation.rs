@@ -136,7 +136,9 @@ impl Mutation for MediumPerturbation {
             end_proposed: i + 1,
             detail: i as u32,
         };
-        if self.pdf_transition(ctx, current, &y, &rec) == 0.0 || !y.evaluate(scene, sampler) {
+        if self.pdf_transition(ctx, current, &y, &rec) == 0.0
+            || !y.evaluate_for(ctx.media, scene, sampler)
+        {
             return None;
         }
         verify_unchanged(current, &y, &rec);

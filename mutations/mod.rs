@@ -88,12 +88,18 @@ impl MutationRecord {
     }
 }
 
-/// What every mutation may read: the scene and the chain's path-length limits.
+/// What every mutation may read: the scene, the chain's path-length limits and the loop
+/// instance.
 #[derive(Clone, Copy)]
 pub struct MutationContext<'a> {
     pub scene: &'a Scene,
     /// Longest path the chain may hold (Mitsuba's `max_depth`; −1 = unbounded) as vertex limits.
     pub limits: WalkLimits,
+    /// The loop instance decided at load time (issue 10): true runs the general walks,
+    /// connections and f_j; false (only on a scene without media) their surface-only
+    /// instances, dispatched once per proposal (the bidirectional mutation's regeneration,
+    /// every evaluation of f_j and of the densities). Both give the same bytes there.
+    pub media: bool,
 }
 
 /// A mutation strategy over paths (Veach 1997 §11.4; Mitsuba 0.6 `MutatorBase`).

@@ -177,7 +177,7 @@ impl Mutation for MultiChainPerturbation {
             end_proposed: n - 1,
             detail: 0,
         };
-        if !y.evaluate(scene, sampler) {
+        if !y.evaluate_for(ctx.media, scene, sampler) {
             return None;
         }
         // Keep the sampled film position (see the lens perturbation).

@@ -9,7 +9,7 @@
 //! transmittance is a ratio-tracking estimate drawn from the sampler (a pseudo-marginal chain:
 //! the estimate is kept with the state, not recomputed).
 
-use crate::path::measure::contribution;
+use crate::path::measure::contribution_for;
 use crate::path::vertex::{Vertex, VertexKind};
 use crate::samplers::Sampler;
 use crate::scene::Scene;
@@ -80,6 +80,12 @@ impl MltPath {
     /// path is not a light-to-camera path, lands off the film, or f is zero; true with a NaN,
     /// infinite or negative f, which the caller must check ([`crate::replay::is_valid`]).
     pub fn evaluate(&mut self, scene: &Scene, sampler: &mut impl Sampler) -> bool {
+        self.evaluate_for(true, scene, sampler)
+    }
+
+    /// [`MltPath::evaluate`] with f_j from the loop instance `media` names (true: general;
+    /// false only on scenes without media, where both give the same bytes).
+    pub fn evaluate_for(&mut self, media: bool, scene: &Scene, sampler: &mut impl Sampler) -> bool {
         self.f = glam::DVec3::ZERO;
         let n = self.vertices.len();
         if n < 2 || self.vertices[n - 1].kind != VertexKind::Camera {
@@ -93,7 +99,7 @@ impl MltPath {
             return false;
         };
         self.raster = raster;
-        let f = contribution(scene, &self.vertices, sampler);
+        let f = contribution_for(media, scene, &self.vertices, sampler);
         if f == glam::DVec3::ZERO {
             return false;
         }

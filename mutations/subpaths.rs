@@ -33,8 +33,8 @@ pub fn exact(vertices: usize) -> WalkLimits {
 }
 
 /// A light subpath of exactly `s` ≥ 1 vertices (light end first, canonical), or None when the
-/// walk ended early.
-pub fn fresh_light_subpath(
+/// walk ended early. `MEDIA = false` only on scenes without media (see [`crate::path::walk`]).
+pub fn fresh_light_subpath<const MEDIA: bool>(
     scene: &Scene,
     s: usize,
     sampler: &mut impl Sampler,
@@ -42,7 +42,7 @@ pub fn fresh_light_subpath(
     scratch: &mut WalkScratch,
 ) -> Option<Vec<Vertex>> {
     let mut light = Vec::with_capacity(s);
-    light_subpath::<true>(scene, exact(s), &mut light, sampler, counters, scratch);
+    light_subpath::<MEDIA>(scene, exact(s), &mut light, sampler, counters, scratch);
     if light.len() != s {
         return None;
     }
@@ -52,7 +52,7 @@ pub fn fresh_light_subpath(
 
 /// A camera subpath of exactly `t` ≥ 1 vertices (camera first) through a film position uniform
 /// over the full film, or None when the walk ended early.
-pub fn fresh_camera_subpath(
+pub fn fresh_camera_subpath<const MEDIA: bool>(
     scene: &Scene,
     t: usize,
     sampler: &mut impl Sampler,
@@ -67,7 +67,7 @@ pub fn fresh_camera_subpath(
         scene.camera.generate_ray(pos)
     };
     let mut cam = Vec::with_capacity(t);
-    camera_subpath::<true>(scene, ray, exact(t), &mut cam, sampler, counters, scratch);
+    camera_subpath::<MEDIA>(scene, ray, exact(t), &mut cam, sampler, counters, scratch);
     (cam.len() == t).then_some(cam)
 }
 

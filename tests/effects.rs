@@ -1,7 +1,8 @@
 //! The scene analysis (`pathspace::analysis`) on the shipped scenes, on `../shared` scenes
 //! (skipped with a printed reason when absent) and on small synthetic scenes written here, and
-//! the decisions it drives: the surface-only volpath loop on media-free scenes, the forced
-//! general loop, and `render --integrator auto`.
+//! the decisions it drives: the surface-only loops of volpath and of the bdpt family (bdpt,
+//! pssmlt, mmlt, mlt) on media-free scenes (the same bytes as the forced general loop), the
+//! reported choice, and `render --integrator auto`.
 
 mod common;
 
@@ -512,12 +513,13 @@ fn media_free_scenes_give_the_same_bytes_in_both_loop_instances() {
         ("chains", "4"),
         ("max_depth", "5"),
     ];
-    let cases: [(&str, &[(&str, &str)], bool); 5] = [
+    let cases: [(&str, &[(&str, &str)], bool); 6] = [
         ("volpath", &[], true),
         ("bdpt", &[], true),
         ("pssmlt", &mlt, false),
         ("pssmlt", &pssmlt_uni, false),
         ("mmlt", &mmlt, false),
+        ("mlt", &mlt, false),
     ];
     for (label, scene) in &scenes {
         let e = Effects::of(scene);
@@ -558,15 +560,21 @@ fn media_free_scenes_give_the_same_bytes_in_both_loop_instances() {
     }
 }
 
-/// The bdpt family's loop is decided like volpath's and reported: surface-only on a
-/// media-free scene, general on a scene with media, general when forced; path-space `mlt`
-/// always reports its general loop (no surface-only instance yet).
+/// The bdpt family's loop (`bdpt`, `pssmlt`, `mmlt`, path-space `mlt`) is decided like
+/// volpath's and reported: surface-only on a media-free scene, general on a scene with media,
+/// general when forced (by the parameter or by the command line's flag).
 #[test]
 fn bdpt_family_loop_choice_is_decided_and_recorded() {
     let glass = load(&repo_path("scenes/cornell-glass.xml"), &[("res", "16")]);
     let fog = load(&repo_path("scenes/cornell-fog.xml"), &[("res", "16")]);
     let mlt = [("luminance_samples", "100")];
-    for (name, extra) in [("bdpt", &[][..]), ("pssmlt", &mlt[..]), ("mmlt", &mlt[..])] {
+    let families = [
+        ("bdpt", &[][..]),
+        ("pssmlt", &mlt[..]),
+        ("mmlt", &mlt[..]),
+        ("mlt", &mlt[..]),
+    ];
+    for (name, extra) in families {
         for (scene, force, expect) in [
             (&glass, false, "surface_only"),
             (&glass, true, "general"),
@@ -603,10 +611,6 @@ fn bdpt_family_loop_choice_is_decided_and_recorded() {
             assert_eq!(runs, want, "{name}");
         }
     }
-    let e = Effects::of(&glass);
-    let mut integ = integrator(&glass, "mlt", &mlt, false);
-    let choice = decisions::apply_media_loop(&mut integ, &e.media, false);
-    assert_eq!((choice.family, choice.media_loop), ("mlt", "general"));
 }
 
 /// `render --integrator bdpt` records the bdpt loop in the stats JSON and its counters show

@@ -42,6 +42,8 @@ fn ctx(scene: &Scene) -> MutationContext<'_> {
             max_vertices: 12,
             rr_depth: 1000,
         },
+        // The general walks and connections (these tests also run scenes with media).
+        media: true,
     }
 }
 

@@ -2,7 +2,7 @@
 //! and which instance of the path loops runs (surface-only or general). This is the single
 //! place where those choices are made; every one can be overridden (`--integrator NAME`,
 //! `--force-media-code` or the integrator parameter `force_media_code` of `volpath`,
-//! `volpathmis`, `bdpt`, `pssmlt`, `mmlt`).
+//! `volpathmis`, `bdpt`, `pssmlt`, `mmlt`, `mlt`).
 //!
 //! Estimator choice (in this order; the first rule that applies wins):
 //! 1. a delta light whose light meets only specular surfaces first (reachable only through
@@ -22,8 +22,11 @@
 //!
 //! Loop choice: `volpath`, `bdpt` and the primary-sample MLTs over them (`pssmlt`, `mmlt`) run
 //! their surface-only instance exactly when the scene has no medium and the camera sits in none
-//! ([`MediaEffects::present`]), unless forced to the general loop. Path-space `mlt` always runs
-//! the general walks and connections: its mutations have no surface-only instance yet.
+//! ([`MediaEffects::present`]), unless forced to the general loop. Path-space `mlt` follows the
+//! `bdpt` choice for what it shares with `bdpt` (subpath walks, connections, f_j and the
+//! densities: large step, bidirectional mutation, every evaluation); the perturbations' own
+//! retracing (`mutations/perturb_common.rs` `trace_to`, the lens subpath's walk) has one
+//! instance, whose medium bookkeeping is an `Option` test per segment (none without media).
 
 use super::effects::MediaEffects;
 use super::Effects;
@@ -51,7 +54,7 @@ pub struct IntegratorChoice {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LoopChoice {
     /// The estimators it applies to: `volpath` (`volpath`, `volpathmis`, `pssmlt` with
-    /// `bidirectional` = false), `bdpt` (`bdpt`, `pssmlt`, `mmlt`), `mlt` or `path`.
+    /// `bidirectional` = false), `bdpt` (`bdpt`, `pssmlt`, `mmlt`, `mlt`) or `path`.
     pub family: &'static str,
     /// `surface_only` or `general`.
     pub media_loop: &'static str,
@@ -71,8 +74,8 @@ pub struct Decisions {
     pub integrator_from: &'static str,
     /// The loop `volpath`/`volpathmis` runs (or would run with the same flags).
     pub volpath_loop: LoopChoice,
-    /// The loop `bdpt`, `pssmlt` and `mmlt` run (or would run with the same flags): their
-    /// subpath walks and connections.
+    /// The loop `bdpt`, `pssmlt`, `mmlt` and `mlt` run (or would run with the same flags):
+    /// their subpath walks and connections.
     pub bdpt_loop: LoopChoice,
     /// What the other estimators do about media (they have no per-scene instances).
     pub other_loops: &'static str,
@@ -80,8 +83,7 @@ pub struct Decisions {
 
 /// Notes for the report on estimators without a specialised instance.
 const OTHER_LOOPS: &str = "path: surfaces only by definition (Mitsuba's path ignores media); \
-mlt (path-space): general walks and connections always (its mutations and large step have \
-no surface-only instance yet)";
+mlt: follows bdpt_loop except its perturbations' retracing (one instance)";
 
 /// Rule-based estimator choice (see the module header).
 pub fn choose_integrator(e: &Effects) -> IntegratorChoice {
@@ -216,19 +218,10 @@ pub fn apply_media_loop(
             MltKind::Pssmlt {
                 bidirectional: false,
             } => decide("volpath", &mut s.media_loop),
-            MltKind::Pssmlt { .. } | MltKind::Mmlt => decide("bdpt", &mut s.media_loop),
-            MltKind::PathSpace(_) => {
-                // The normalisation's BDPT samples follow the chains: general too.
-                let forced = force || s.media_loop == MediaLoop::General;
-                s.media_loop = MediaLoop::General;
-                LoopChoice {
-                    family: "mlt",
-                    media_loop: "general",
-                    forced,
-                    reason: "path-space mlt has no surface-only instance yet (mutations, large \
-                             step and normalisation run the general walks and connections)"
-                        .into(),
-                }
+            // Path-space mlt runs the same walks and connections (large step, bidirectional
+            // mutation, f_j and densities, its BDPT normalisation).
+            MltKind::Pssmlt { .. } | MltKind::Mmlt | MltKind::PathSpace(_) => {
+                decide("bdpt", &mut s.media_loop)
             }
         },
         Integrator::Path(_) => LoopChoice {

@@ -49,7 +49,7 @@ pub struct RenderArgs {
     /// auto (chosen from the scene analysis; the reason is printed and written to the stats).
     #[arg(long)]
     pub integrator: Option<String>,
-    /// Run the general (medium-aware) loop of volpath/volpathmis/bdpt/pssmlt/mmlt even on a
+    /// Run the general (medium-aware) loop of volpath/volpathmis/bdpt/pssmlt/mmlt/mlt even on a
     /// scene without media (as the integrator parameter force_media_code=true).
     #[arg(long)]
     pub force_media_code: bool,
@@ -405,15 +405,15 @@ pub fn render_job(
             decisions.auto_integrator.reason
         );
         match loop_family {
-            "volpath" | "bdpt" | "mlt" => {
+            "volpath" | "bdpt" => {
                 eprintln!(
                     "decisions: {loop_family} loop {}: {}",
                     loop_media, loop_reason
                 )
             }
             _ if args.force_media_code => eprintln!(
-                "warning: --force-media-code affects volpath, volpathmis, bdpt, pssmlt and \
-                 mmlt only ({})",
+                "warning: --force-media-code affects volpath, volpathmis, bdpt and the MLT \
+                 integrators only ({})",
                 decisions.other_loops
             ),
             _ => {}

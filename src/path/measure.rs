@@ -19,6 +19,11 @@
 //! * Transmittance and free-flight factors come from [`super::segment::connect`]: exact in
 //!   homogeneous media; a ratio-tracking estimate (and a surrogate density) in heterogeneous
 //!   ones, where these functions are therefore not deterministic references.
+//! * Media policy: [`contribution_in`] and [`densities_in`] are monomorphised on
+//!   `const MEDIA: bool` like the walks and connections they use (`false` only for scenes
+//!   without media, where both instances give the same numbers); [`contribution`] and
+//!   [`densities`] are the general instances, [`contribution_for`] and [`densities_for`]
+//!   dispatch once per path on a loop decision.
 
 use super::segment::{connect, SubSegments};
 use super::vertex::{Vertex, VertexKind};
@@ -94,10 +99,15 @@ pub fn dirac_jacobian(scene: &Scene, v: &Vertex, light_side: &Vertex, camera_sid
 }
 
 /// Segment transport (τ, free-flight factor towards `b`, towards `a`) between path vertices.
-fn segment(scene: &Scene, a: &Vertex, b: &Vertex, sampler: &mut impl Sampler) -> (Rgb, f32, f32) {
+fn segment<const MEDIA: bool>(
+    scene: &Scene,
+    a: &Vertex,
+    b: &Vertex,
+    sampler: &mut impl Sampler,
+) -> (Rgb, f32, f32) {
     let mut segs = SubSegments::default();
     let mut pc = PathCounters::default();
-    let c = connect::<true>(scene, a, b, &mut segs, sampler, &mut pc);
+    let c = connect::<MEDIA>(scene, a, b, &mut segs, sampler, &mut pc);
     (c.tr, c.fwd, c.rev)
 }
 
@@ -112,8 +122,31 @@ fn d_factor(scene: &Scene, v: &Vertex, w: glam::Vec3) -> f32 {
 }
 
 /// f_j(x̄) for `path` (x_0 = light end … x_{n−1} = camera), full-film importance, in f64
-/// (products along long paths underflow f32).
+/// (products along long paths underflow f32). The general instance of [`contribution_in`].
 pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> DVec3 {
+    contribution_in::<true>(scene, path, sampler)
+}
+
+/// [`contribution_in`] in the instance `media` names (true: the general one).
+pub fn contribution_for(
+    media: bool,
+    scene: &Scene,
+    path: &[Vertex],
+    sampler: &mut impl Sampler,
+) -> DVec3 {
+    if media {
+        contribution_in::<true>(scene, path, sampler)
+    } else {
+        contribution_in::<false>(scene, path, sampler)
+    }
+}
+
+/// [`contribution`] in one loop instance (`MEDIA = false` only without media).
+pub fn contribution_in<const MEDIA: bool>(
+    scene: &Scene,
+    path: &[Vertex],
+    sampler: &mut impl Sampler,
+) -> DVec3 {
     let n = path.len();
     if n < 2 {
         return DVec3::ZERO;
@@ -124,7 +157,7 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
         let Some(w) = a.direction_to(b) else {
             return DVec3::ZERO;
         };
-        let (tr, _, _) = segment(scene, a, b, sampler);
+        let (tr, _, _) = segment::<MEDIA>(scene, a, b, sampler);
         let g = if a.infinite {
             d_factor(scene, b, w)
         } else {
@@ -172,8 +205,32 @@ pub fn contribution(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) 
     f * we as f64
 }
 
-/// Every vertex's density from both ends, recomputed from the geometry.
+/// Every vertex's density from both ends, recomputed from the geometry. The general instance
+/// of [`densities_in`].
 pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> PathDensities {
+    densities_in::<true>(scene, path, sampler)
+}
+
+/// [`densities_in`] in the instance `media` names (true: the general one).
+pub fn densities_for(
+    media: bool,
+    scene: &Scene,
+    path: &[Vertex],
+    sampler: &mut impl Sampler,
+) -> PathDensities {
+    if media {
+        densities_in::<true>(scene, path, sampler)
+    } else {
+        densities_in::<false>(scene, path, sampler)
+    }
+}
+
+/// [`densities`] in one loop instance (`MEDIA = false` only without media).
+pub fn densities_in<const MEDIA: bool>(
+    scene: &Scene,
+    path: &[Vertex],
+    sampler: &mut impl Sampler,
+) -> PathDensities {
     let n = path.len();
     let mut a = vec![0.0f32; n];
     let mut b = vec![0.0f32; n];
@@ -187,7 +244,7 @@ pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> 
     }
     a[0] = path[0].pdf_light_origin(scene, &path[1]);
     for k in 1..n {
-        let (_, fwd, _) = segment(scene, &path[k - 1], &path[k], sampler);
+        let (_, fwd, _) = segment::<MEDIA>(scene, &path[k - 1], &path[k], sampler);
         a[k] = if k == 1 {
             path[0].pdf_light(scene, &path[1], fwd)
         } else {
@@ -206,7 +263,7 @@ pub fn densities(scene: &Scene, path: &[Vertex], sampler: &mut impl Sampler) -> 
     let lens = scene.camera.lens_area();
     b[n - 1] = if lens > 0.0 { 1.0 / lens } else { 1.0 };
     for k in (0..n - 1).rev() {
-        let (_, _, rev) = segment(scene, &path[k], &path[k + 1], sampler);
+        let (_, _, rev) = segment::<MEDIA>(scene, &path[k], &path[k + 1], sampler);
         let prev = if k + 2 < n { Some(&path[k + 2]) } else { None };
         let pdf = path[k + 1].pdf_solid_angle(scene, prev, &path[k], TransportMode::Radiance);
         b[k] = path[k + 1].convert_density(pdf, &path[k], rev);

@@ -210,19 +210,25 @@ impl Kernel<'_> {
         let (index, outcome, proposal) = if large {
             chain.stats.large_proposed += 1;
             let mut scratch = WalkScratch::default();
-            match self
-                .large
-                .sample(self.ctx.scene, &mut chain.sampler, counters, &mut scratch)
-            {
+            match self.large.sample_for(
+                self.ctx.media,
+                self.ctx.scene,
+                &mut chain.sampler,
+                counters,
+                &mut scratch,
+            ) {
                 None => (0, Outcome::Failed, None),
                 Some(mut y) => {
                     let bad = self.quarantine(chain, &mut y, "large_step");
                     let mut s_y = State::new(&self.ctx, Some(y));
-                    let t_xy = self.large.pdf(self.ctx.scene, &s_y.path);
+                    let t_xy = self
+                        .large
+                        .pdf_for(self.ctx.media, self.ctx.scene, &s_y.path);
                     s_y.p_large = Some(t_xy);
                     let t_yx = if chain.state.f_star > 0.0 {
                         *chain.state.p_large.get_or_insert_with(|| {
-                            self.large.pdf(self.ctx.scene, &chain.state.path)
+                            let media = self.ctx.media;
+                            self.large.pdf_for(media, self.ctx.scene, &chain.state.path)
                         })
                     } else {
                         0.0

@@ -30,7 +30,7 @@ use crate::mutations::path::MltPath;
 use crate::mutations::subpaths::{
     canonical_light_end, fresh_camera_subpath, fresh_light_subpath, split_possible,
 };
-use crate::path::measure::densities;
+use crate::path::measure::{densities_for, densities_in};
 use crate::path::walk::WalkScratch;
 use crate::samplers::primary_sample::PrimarySample;
 use crate::samplers::{IndependentSampler, Sampler};
@@ -92,8 +92,35 @@ impl LargeStep {
         self.max_segments.min(k)
     }
 
-    /// Draws a path (None when the subpaths ended early, the connection is impossible or f = 0).
+    /// Draws a path (None when the subpaths ended early, the connection is impossible or f = 0),
+    /// in the general loop instance.
     pub fn sample(
+        &self,
+        scene: &Scene,
+        sampler: &mut impl Sampler,
+        counters: &mut PathCounters,
+        scratch: &mut WalkScratch,
+    ) -> Option<MltPath> {
+        self.sample_for(true, scene, sampler, counters, scratch)
+    }
+
+    /// [`LargeStep::sample`] in the loop instance `media` names (false only without media).
+    pub fn sample_for(
+        &self,
+        media: bool,
+        scene: &Scene,
+        sampler: &mut impl Sampler,
+        counters: &mut PathCounters,
+        scratch: &mut WalkScratch,
+    ) -> Option<MltPath> {
+        if media {
+            self.sample_in::<true>(scene, sampler, counters, scratch)
+        } else {
+            self.sample_in::<false>(scene, sampler, counters, scratch)
+        }
+    }
+
+    fn sample_in<const MEDIA: bool>(
         &self,
         scene: &Scene,
         sampler: &mut impl Sampler,
@@ -105,11 +132,11 @@ impl LargeStep {
         let s = ((sampler.next_1d() * n as f32) as usize).min(n - 1);
         let t = n - s;
         let light = if s > 0 {
-            fresh_light_subpath(scene, s, sampler, counters, scratch)?
+            fresh_light_subpath::<MEDIA>(scene, s, sampler, counters, scratch)?
         } else {
             Vec::new()
         };
-        let camera = fresh_camera_subpath(scene, t, sampler, counters, scratch)?;
+        let camera = fresh_camera_subpath::<MEDIA>(scene, t, sampler, counters, scratch)?;
         let mut vertices = light;
         vertices.extend(camera.iter().rev().copied());
         if s == 0 && !canonical_light_end(scene, &mut vertices[0]) {
@@ -124,7 +151,7 @@ impl LargeStep {
         // The density is recomputed from positions; a Dirac lobe not recognised there (term 0,
         // see the module header) makes the sample impossible, so the sampler's density is
         // exactly the formula of [`LargeStep::pdf`].
-        let d = densities(scene, &vertices, &mut IndependentSampler::new(0));
+        let d = densities_in::<MEDIA>(scene, &vertices, &mut IndependentSampler::new(0));
         if !(d.technique(s) > 0.0) {
             return None;
         }
@@ -133,11 +160,16 @@ impl LargeStep {
             f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
-        y.evaluate(scene, sampler).then_some(y)
+        y.evaluate_for(MEDIA, scene, sampler).then_some(y)
     }
 
-    /// p_L(y) (see the module header).
+    /// p_L(y) (see the module header), in the general loop instance.
     pub fn pdf(&self, scene: &Scene, y: &MltPath) -> f64 {
+        self.pdf_for(true, scene, y)
+    }
+
+    /// [`LargeStep::pdf`] in the loop instance `media` names (false only without media).
+    pub fn pdf_for(&self, media: bool, scene: &Scene, y: &MltPath) -> f64 {
         let n = y.len();
         if n < 2 {
             return 0.0;
@@ -147,7 +179,7 @@ impl LargeStep {
             return 0.0;
         }
         let mut rng = IndependentSampler::new(0);
-        let d = densities(scene, &y.vertices, &mut rng);
+        let d = densities_for(media, scene, &y.vertices, &mut rng);
         let sum: f64 = (0..n)
             .filter(|&s| split_possible(scene, &y.vertices, s.checked_sub(1)))
             .map(|s| d.technique(s))
@@ -173,6 +205,8 @@ pub fn state_value(scene: &Scene, y: &MltPath) -> Option<glam::DVec3> {
 pub struct LargeStepTarget<'a> {
     pub scene: &'a Scene,
     pub large: LargeStep,
+    /// The loop instance (see [`crate::mutations::MutationContext::media`]).
+    pub media: bool,
 }
 
 impl LargeStepTarget<'_> {
@@ -180,8 +214,13 @@ impl LargeStepTarget<'_> {
     /// by a chain's start).
     pub fn path(&self, ps: &mut PrimarySample, counters: &mut PathCounters) -> Option<MltPath> {
         let mut scratch = WalkScratch::default();
-        self.large
-            .sample(self.scene, &mut ps.streams[0], counters, &mut scratch)
+        self.large.sample_for(
+            self.media,
+            self.scene,
+            &mut ps.streams[0],
+            counters,
+            &mut scratch,
+        )
     }
 }
 
@@ -204,7 +243,7 @@ impl MltTarget for LargeStepTarget<'_> {
         if !in_crop(self.scene, y.raster) {
             return;
         }
-        let p = self.large.pdf(self.scene, &y);
+        let p = self.large.pdf_for(self.media, self.scene, &y);
         if p > 0.0 {
             // In f64: f and p may both be far below f32's range while their ratio is not.
             let k = self.scene.film.width as f64 * self.scene.film.height as f64 / p;

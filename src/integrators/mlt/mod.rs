@@ -17,13 +17,18 @@
 //!   place where mutations are registered and switched on or off for a scene.
 //! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
 //!   as for `pssmlt` and `mmlt`.
+//! * Media policy (issue 10): `settings.media_loop`, decided at load time like `bdpt`'s, picks
+//!   the instance of the subpath walks, connections, f_j and densities that the large step,
+//!   the bidirectional mutation, every evaluation and the normalisation's BDPT run
+//!   ([`crate::mutations::MutationContext::media`]; dispatched once per proposal). The
+//!   surface-only one on a media-free scene gives the same bytes as the general one.
 //!
 //! Parameters ([`crate::integrators::pssmlt::settings::MltSettings::from_spec_path_space`]):
 //! `max_depth` (−1), `luminance_samples` (100 000), `p_large`
 //! ([`crate::integrators::pssmlt::settings::MLT_P_LARGE`]), `chains`, the mutation booleans
 //! `bidirectional_mutation`, `lens_perturbation`, `caustic_perturbation`,
 //! `multi_chain_perturbation`, `medium_perturbation`, `lens_subpath_mutation` (default true)
-//! and their selection weights `<name>_weight` (default 1).
+//! and their selection weights `<name>_weight` (default 1); pathspace's `force_media_code`.
 
 pub mod chain;
 pub mod large_step;
@@ -150,11 +155,14 @@ impl<'a> PathFamily<'a> {
             settings.max_depth as usize
         };
         let (mutations, switches) = build_mutations(settings, scene);
+        // The loop instance decided at load time (`media_loop`, see `analysis::decisions`).
+        let media = settings.media_loop.runs_media_code(scene);
         PathFamily {
             scene,
             target: LargeStepTarget {
                 scene,
                 large: LargeStep { max_segments },
+                media,
             },
             // `mlt` has no rr_depth (its walks have none); BDPT for b takes Russian roulette
             // from Mitsuba's default depth 5 (unbiased), else every sample in a closed furnace
@@ -188,6 +196,7 @@ impl<'a> PathFamily<'a> {
         MutationContext {
             scene: self.scene,
             limits: self.limits,
+            media: self.target.media,
         }
     }
 
