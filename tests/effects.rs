@@ -513,7 +513,9 @@ fn media_free_scenes_give_the_same_bytes_in_both_loop_instances() {
         ("chains", "4"),
         ("max_depth", "5"),
     ];
-    let cases: [(&str, &[(&str, &str)], bool); 6] = [
+    // (integrator, extra parameters, rendered by the pixel driver: its counters are checked)
+    type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], bool);
+    let cases: [Case; 6] = [
         ("volpath", &[], true),
         ("bdpt", &[], true),
         ("pssmlt", &mlt, false),

@@ -53,7 +53,7 @@ impl MediaLoop {
     /// on a scene with media, which would silently drop them.
     #[inline]
     pub fn runs_media_code(self, scene: &crate::scene::Scene) -> bool {
-        !(self == MediaLoop::SurfaceOnly && !scene.has_media())
+        self != MediaLoop::SurfaceOnly || scene.has_media()
     }
 }
 
