@@ -279,7 +279,10 @@ pub const MLT_STABLE: MltBudget = MltBudget {
 /// (40 000, 16) 0.6–1.9 %. On the cases, `pssmlt` at (40 000, 16) and `mmlt` at (50 000, 64)
 /// left the blue channel (little of f* = luminance, so the chains' colour noise) at 2.2–2.9 %
 /// of the brightest channel, above the 2 % power bound; the mutations were quadrupled
-/// (`pssmlt` ×8: its bootstrap still dominates its cost).
+/// (`pssmlt` ×8: its bootstrap still dominates its cost). The first full run of the ignored
+/// suite (December 2026, 1565 s) passed 14 of 15 cases; in the 15th, σ_t = (2, 0, 2), `mmlt` at
+/// (50 000, 256) left red at σ = 0.00347 (2.1 % of the brightest channel, 0.7σ from the
+/// reference): too noisy to test, so `mmlt`'s mutations were doubled again.
 pub fn agreement_budget(integrator: &str) -> MltBudget {
     match integrator {
         "pssmlt" => MltBudget {
@@ -288,7 +291,7 @@ pub fn agreement_budget(integrator: &str) -> MltBudget {
         },
         "mmlt" => MltBudget {
             luminance_samples: 50_000,
-            mpp: 256,
+            mpp: 512,
         },
         _ => MltBudget {
             luminance_samples: 20_000,
