@@ -282,7 +282,9 @@ pub const MLT_STABLE: MltBudget = MltBudget {
 /// (`pssmlt` ×8: its bootstrap still dominates its cost). The first full run of the ignored
 /// suite (December 2026, 1565 s) passed 14 of 15 cases; in the 15th, σ_t = (2, 0, 2), `mmlt` at
 /// (50 000, 256) left red at σ = 0.00347 (2.1 % of the brightest channel, 0.7σ from the
-/// reference): too noisy to test, so `mmlt`'s mutations were doubled again.
+/// reference): too noisy to test, so `mmlt`'s mutations were doubled again. Re-run, `mmlt`
+/// gave σ = 0.00224 there, and `mlt` at (20 000, 64), never reached before, σ = 0.00429 (the
+/// red channel again): its mutations were quadrupled.
 pub fn agreement_budget(integrator: &str) -> MltBudget {
     match integrator {
         "pssmlt" => MltBudget {
@@ -295,7 +297,7 @@ pub fn agreement_budget(integrator: &str) -> MltBudget {
         },
         _ => MltBudget {
             luminance_samples: 20_000,
-            mpp: 64,
+            mpp: 256,
         },
     }
 }
