@@ -53,12 +53,23 @@ impl MltPath {
         }
         let mut vertices: Vec<Vertex> = light[..s].to_vec();
         vertices.extend(camera[..t].iter().rev().copied());
+        MltPath::evaluated(true, scene, vertices, sampler)
+    }
+
+    /// The path through `vertices` (light end first) with f and the film position evaluated
+    /// by the loop instance `media` names ([`MltPath::evaluate_for`]); None when that fails.
+    pub fn evaluated(
+        media: bool,
+        scene: &Scene,
+        vertices: Vec<Vertex>,
+        sampler: &mut impl Sampler,
+    ) -> Option<MltPath> {
         let mut p = MltPath {
             vertices,
             f: glam::DVec3::ZERO,
             raster: Vec2::ZERO,
         };
-        p.evaluate(scene, sampler).then_some(p)
+        p.evaluate_for(media, scene, sampler).then_some(p)
     }
 
     /// Number of vertices.

@@ -156,12 +156,7 @@ impl LargeStep {
         if !(d.technique(s) > 0.0) {
             return None;
         }
-        let mut y = MltPath {
-            vertices,
-            f: glam::DVec3::ZERO,
-            raster: Vec2::ZERO,
-        };
-        y.evaluate_for(MEDIA, scene, sampler).then_some(y)
+        MltPath::evaluated(MEDIA, scene, vertices, sampler)
     }
 
     /// p_L(y) (see the module header), in the general loop instance.

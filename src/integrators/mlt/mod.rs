@@ -257,10 +257,12 @@ impl<'a> PathFamily<'a> {
 }
 
 /// A chain state from a BDPT technique's path (light end first): its light end relabelled as
-/// the large step's are ([`canonical_light_end`]), f and the film position evaluated. None when
-/// it is no state of the chain (an emitter at infinity inside the path, or f = 0 off the film);
-/// the chain then starts empty and its first large step places it.
+/// the large step's are ([`canonical_light_end`]), f (by the loop instance `media` names) and
+/// the film position evaluated. None when it is no state of the chain (an emitter at infinity
+/// inside the path, or f = 0 off the film); the chain then starts empty and its first large
+/// step places it.
 pub fn start_path(
+    media: bool,
     scene: &Scene,
     mut vertices: Vec<crate::path::vertex::Vertex>,
     sampler: &mut IndependentSampler,
@@ -271,12 +273,7 @@ pub fn start_path(
     {
         return None;
     }
-    let mut y = crate::mutations::MltPath {
-        vertices,
-        f: glam::DVec3::ZERO,
-        raster: glam::Vec2::ZERO,
-    };
-    y.evaluate(scene, sampler).then_some(y)
+    crate::mutations::MltPath::evaluated(media, scene, vertices, sampler)
 }
 
 impl<'a> ChainFamily for PathFamily<'a> {
@@ -301,7 +298,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
                 IndependentSampler::new(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 1));
             self.normalisation
                 .pick_technique(&mut ps, u, counters)
-                .and_then(|c| start_path(self.scene, c.path, &mut sampler))
+                .and_then(|c| start_path(self.context().media, self.scene, c.path, &mut sampler))
         } else {
             self.target.path(&mut ps, counters)
         };

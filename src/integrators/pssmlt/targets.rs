@@ -121,6 +121,34 @@ pub struct TechniqueShare {
 }
 
 impl BdptTarget<'_> {
+    /// The BDPT sample of primary sample `ps`: a film position uniform in the crop window from
+    /// the camera stream, then [`sample_bdpt`] on the three streams. Returns the position and
+    /// the camera-side estimate; `out` receives the splats (and the records asked for). The one
+    /// place that maps primary samples to BDPT, for [`MltTarget::eval`] and its replays.
+    fn sample(
+        &self,
+        ps: &mut PrimarySample,
+        counters: &mut PathCounters,
+        scratch: &mut BdptScratch,
+        out: &mut BdptOutput,
+    ) -> (Vec2, Rgb) {
+        let (cam, light, conn) = ps.split();
+        let pos = self.frame.position(cam.next_2d());
+        let ray = ray_at(self.scene, pos, cam);
+        let l = sample_bdpt(
+            self.scene,
+            &self.settings,
+            ray,
+            cam,
+            light,
+            conn,
+            counters,
+            scratch,
+            out,
+        );
+        (pos, l)
+    }
+
     /// Replays the BDPT sample of `ps` exactly as [`MltTarget::eval`] evaluates it (the same
     /// random numbers in the same order) and returns every technique that contributed.
     pub fn techniques_of(
@@ -128,19 +156,11 @@ impl BdptTarget<'_> {
         ps: &mut PrimarySample,
         counters: &mut PathCounters,
     ) -> Vec<TechniqueShare> {
-        let (cam, light, conn) = ps.split();
-        let pos = self.frame.position(cam.next_2d());
-        let ray = ray_at(self.scene, pos, cam);
         let mut scratch = BdptScratch::default();
         let mut splats = Vec::new();
         let mut connections = Vec::new();
-        sample_bdpt(
-            self.scene,
-            &self.settings,
-            ray,
-            cam,
-            light,
-            conn,
+        self.sample(
+            ps,
             counters,
             &mut scratch,
             &mut BdptOutput {
@@ -215,18 +235,10 @@ impl MltTarget for BdptTarget<'_> {
         counters: &mut PathCounters,
         out: &mut Vec<Splat>,
     ) {
-        let (cam, light, conn) = ps.split();
-        let pos = self.frame.position(cam.next_2d());
-        let ray = ray_at(self.scene, pos, cam);
         scratch.splats.clear();
         scratch.techniques.clear();
-        let l = sample_bdpt(
-            self.scene,
-            &self.settings,
-            ray,
-            cam,
-            light,
-            conn,
+        let (pos, l) = self.sample(
+            ps,
             counters,
             &mut scratch.bdpt,
             &mut BdptOutput {
