@@ -3,7 +3,8 @@
 //! 1/(r ln(r2/r1)), uniform in log r; angle uniform), keep the lens point, retrace the camera
 //! ray through the camera-side chain of Dirac vertices (same lobe at each: a reflection stays a
 //! reflection, a refraction a refraction) to the first non-Dirac vertex (surface or medium), and
-//! connect that vertex to the unchanged rest of the path. A medium vertex ending the chain keeps
+//! connect that vertex to the unchanged rest of the path (or, when the chain ends on an area
+//! light or the environment, end there: see [`super::perturb_common`]). A medium vertex ending the chain keeps
 //! its distance along the new ray plus a symmetric exponential offset (Mitsuba 0.6
 //! `perturbMediumDistance`), so its density is in volume measure.
 //!
@@ -67,10 +68,12 @@ impl LensPerturbation {
         )
     }
 
-    /// The index j of the vertex the camera ray is retraced to, when the move applies.
+    /// The index j of the vertex the camera ray is retraced to, when the move applies: x_j is
+    /// connected to x_{j−1}, or j = 0 when the retraced chain ends on the light (nothing is
+    /// connected; a light seen directly or through Dirac surfaces).
     pub fn changed_from(&self, scene: &Scene, path: &MltPath) -> Option<usize> {
-        let j = camera_chain_end(&path.vertices)?;
-        (j >= 1 && connectible_end(scene, &path.vertices[j - 1])).then_some(j)
+        let j = camera_chain_end(scene, &path.vertices)?;
+        (j == 0 || connectible_end(scene, &path.vertices[j - 1])).then_some(j)
     }
 
     /// The proposal for a given film offset (pixels); the medium-distance offsets and any

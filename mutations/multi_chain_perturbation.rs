@@ -4,8 +4,11 @@
 //! there the old direction towards x_{a_1−1} is turned by an angle θ ∈ [θ1, θ2] (as in the
 //! caustic perturbation) and the next Dirac chain is retraced to the next non-Dirac vertex
 //! x_{a_2}, and so on until a non-Dirac vertex x_{a_m} whose light-side neighbour is
-//! connectible; that segment is the connection. It applies when m ≥ 2 (m = 1 is the lens
-//! perturbation). Medium vertices ending a chain get the distance perturbation.
+//! connectible; that segment is the connection. The last chain may instead reach the light
+//! end x_0 (an area light or the environment, `a_m = 0`), as in L S D S* E, a caustic seen
+//! through glass: it is traced to the emitter and nothing is connected. It applies when m ≥ 2
+//! (m = 1 is the lens perturbation). Medium vertices ending a chain get the distance
+//! perturbation.
 //!
 //! Parameters (defaults Veach's): `min_jump` 0.1 pixel and `covered_area` 0.05 as the lens
 //! perturbation, `theta1` 10⁻⁴ rad, `theta2` 0.1 rad, `medium_density_multiplier` 100.
@@ -16,11 +19,11 @@
 
 use super::lens_perturbation::LensPerturbation;
 use super::perturb_common::{
-    camera_chain_end, camera_direction, connectible_end, film_size, medium_rate,
-    pdf_direction_perturbation, pdf_film_offset, retrace, retraced_density, same_configuration,
-    sample_direction_perturbation, sample_distance_offset, sample_image_offset, verify_unchanged,
-    DEFAULT_COVERED_AREA, DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_MIN_JUMP, DEFAULT_THETA1,
-    DEFAULT_THETA2,
+    camera_chain_end, camera_direction, connectible_end, film_size, light_end_retraceable,
+    medium_rate, pdf_direction_perturbation, pdf_film_offset, retrace, retraced_density,
+    same_configuration, sample_direction_perturbation, sample_distance_offset, sample_image_offset,
+    verify_unchanged, DEFAULT_COVERED_AREA, DEFAULT_MEDIUM_DENSITY_MULTIPLIER, DEFAULT_MIN_JUMP,
+    DEFAULT_THETA1, DEFAULT_THETA2,
 };
 use super::{ChainSampler, MltPath, Mutation, MutationContext, MutationRecord};
 use crate::path::vertex::VertexKind;
@@ -83,10 +86,11 @@ impl MultiChainPerturbation {
         )
     }
 
-    /// The chain ends a_1 > a_2 > … > a_m (m ≥ 2) when the move applies.
+    /// The chain ends a_1 > a_2 > … > a_m (m ≥ 2) when the move applies (a_m = 0: the last
+    /// chain ends on the light).
     pub fn chain_ends(&self, scene: &Scene, path: &MltPath) -> Option<Vec<usize>> {
         let p = &path.vertices;
-        let mut a = camera_chain_end(p)?;
+        let mut a = camera_chain_end(scene, p)?;
         let mut ends = vec![a];
         loop {
             if a == 0 {
@@ -98,6 +102,10 @@ impl MultiChainPerturbation {
             let mut k = a - 1;
             while k > 0 && p[k].delta && p[k].kind == VertexKind::Surface {
                 k -= 1;
+            }
+            if k == 0 && k < a - 1 && light_end_retraceable(scene, &p[0]) {
+                ends.push(0);
+                break;
             }
             if k == a - 1
                 || p[k].delta

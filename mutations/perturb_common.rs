@@ -20,6 +20,14 @@
 //! cancel in f·T ratios. A medium vertex whose direction is fixed (retraced behind a Dirac or
 //! kept) gets p_t/d² with p_t the distance-perturbation density.
 //!
+//! A retraced piece may end on the path's light end x_0 when a traced ray can find it again
+//! (an area emitter's point, or an environment at infinity: [`light_end_retraceable`]): then
+//! the piece is traced all the way to the emitter and nothing is connected. Such paths (a light
+//! or a caustic seen through glass, L S* E and L S D S* E) are built by BDPT's s = 0 alone,
+//! and without this the perturbations could not move a chain that reached one (Mitsuba 0.6
+//! gets the same through its emitter supernode, which is always connectable). x_0's factor is
+//! D/d² on an area light and 1 at infinity (its measure is the solid angle at x_1).
+//!
 //! Retracing follows a segment through `null` interfaces and thin-dielectric straight-through
 //! lobes (as [`crate::path::segment::connect`] does), so a Dirac vertex on a thin dielectric
 //! (its reflection) is never found again: paths holding one in a perturbed piece are rejected.
@@ -280,6 +288,10 @@ pub struct Template<'a> {
 /// vertex, which must match `tpl`: a surface with the same Dirac flag (a connectible BSDF for a
 /// non-Dirac vertex) met before `tpl.distance`, or a medium point at exactly `tpl.distance`
 /// in the same medium as the source vertex with no surface before it.
+///
+/// A `Light` template ([`light_end_retraceable`]) is found on the first emitting surface the ray
+/// meets (any area emitter: the path then ends there), or, for a light end at infinity, where
+/// the ray escapes the scene.
 pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template) -> Option<Vertex> {
     let mut medium = from.medium_towards(scene, d);
     let mut o = if from.is_on_surface() {
@@ -288,6 +300,7 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
         from.p + d * tmin
     };
     let want_medium = tpl.source.kind == VertexKind::Medium;
+    let want_light = tpl.source.kind == VertexKind::Light;
     if want_medium && !(tpl.distance > tmin) {
         return None;
     }
@@ -302,7 +315,17 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
             v.medium = medium;
             return Some(v);
         }
-        let si = hit?;
+        let Some(si) = hit else {
+            if want_light && tpl.source.infinite && tpl.source.emitter.is_none() {
+                // As a camera walk ends on the environment (`path::walk`).
+                let mut v = Vertex::new(VertexKind::Light, o + d);
+                v.infinite = true;
+                v.ng = -d;
+                v.medium = medium;
+                return Some(v);
+            }
+            return None;
+        };
         let shape = &scene.shapes[si.shape as usize];
         let bsdf = &scene.bsdfs[shape.bsdf as usize];
         if bsdf.null_lobe_probability(si.frame.to_local(-d)) > 0.0 {
@@ -311,6 +334,24 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
             }
             o = spawn_origin(si.p, si.ng, d);
             continue;
+        }
+        if want_light {
+            if tpl.source.infinite || shape.emitter.is_none() {
+                return None;
+            }
+            // An emitting surface hit by a camera walk, relabelled as the light end
+            // (`subpaths::canonical_light_end`).
+            let mut v = Vertex::new(
+                VertexKind::Light,
+                onto_line(from.p, d, si.p, si.ng, (crossings + 2) as f32),
+            );
+            v.ng = si.ng;
+            v.frame = si.frame;
+            v.uv = si.uv;
+            v.shape = si.shape;
+            v.emitter = shape.emitter;
+            v.medium = medium;
+            return Some(v);
         }
         if want_medium
             || tpl.source.kind != VertexKind::Surface
@@ -441,7 +482,9 @@ pub fn retraced_density(
     let mut t = 1.0;
     for k in first..=last {
         let prev = if towards_camera { k - 1 } else { k + 1 };
-        t *= geometry_factor(&to[prev], &to[k]);
+        if !to[k].infinite {
+            t *= geometry_factor(&to[prev], &to[k]);
+        }
         if towards_camera && k > first && to[prev].delta && to[prev].kind == VertexKind::Surface {
             t *= dirac_jacobian(scene, &to[prev], &to[prev - 1], &to[k]) as f64;
         }
@@ -456,10 +499,11 @@ pub fn retraced_density(
 
 /// The first non-Dirac vertex seen from the camera through the camera-side Dirac chain of
 /// `path` (index j: `path[j+1 .. n−1]` are Dirac surface vertices), when it is a surface or
-/// medium vertex; None when the chain reaches the light.
-pub fn camera_chain_end(path: &[Vertex]) -> Option<usize> {
+/// medium vertex, or j = 0 when the chain reaches a light end a traced ray can find again
+/// ([`light_end_retraceable`]); None otherwise.
+pub fn camera_chain_end(scene: &Scene, path: &[Vertex]) -> Option<usize> {
     let n = path.len();
-    if n < 3 {
+    if n < 2 {
         return None;
     }
     let mut j = n - 2;
@@ -469,9 +513,19 @@ pub fn camera_chain_end(path: &[Vertex]) -> Option<usize> {
         }
         j -= 1;
     }
-    matches!(path[j].kind, VertexKind::Surface | VertexKind::Medium)
+    if j == 0 && path[0].kind == VertexKind::Light {
+        return light_end_retraceable(scene, &path[0]).then_some(0);
+    }
+    (n >= 3 && matches!(path[j].kind, VertexKind::Surface | VertexKind::Medium))
         .then_some(j)
         .filter(|_| !path[j].delta)
+}
+
+/// True when a retraced piece may end on the light end `v`: an area emitter's point or a
+/// (non-delta) environment at infinity, the ends a camera walk can hit
+/// ([`super::subpaths::camera_can_hit_light_end`]).
+pub fn light_end_retraceable(scene: &Scene, v: &Vertex) -> bool {
+    super::subpaths::camera_can_hit_light_end(scene, v)
 }
 
 /// True when a connection can end at `v` from the changed side: a non-Dirac surface or medium

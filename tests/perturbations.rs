@@ -8,8 +8,10 @@
 //! * reversibility: T(x→y) > 0 ⇔ T(y→x) > 0 for random proposals on glass and fog scenes;
 //! * detailed balance: a minimal Metropolis–Hastings loop using one mutation only on a family of
 //!   paths parametrised by the film position (`tests/data/perturb-mirror.xml`: a floor, a perfect
-//!   mirror and a point light) must visit film positions in proportion to the closed-form image
-//!   L(q) (independent chains; every bin within k·σ, σ from the spread between chains).
+//!   mirror and a point light; `tests/data/perturb-arealight.xml`: an area light seen only in
+//!   a mirror, whose lens perturbation is retraced onto the emitter) must visit film positions
+//!   in proportion to the closed-form image L(q) (independent chains; every bin within k·σ, σ
+//!   from the spread between chains).
 //!
 //! All seeds are fixed. The scenes are the repository's own (`scenes/`, `tests/data/`).
 
@@ -136,6 +138,20 @@ enum Family {
     ViaMirror,
     /// light → mirror → floor → camera.
     Caustic,
+    /// area light → mirror → camera (`tests/data/perturb-arealight.xml`): the light seen in
+    /// the mirror, a path only s = 0 builds; the image is the radiance 1 inside the light's
+    /// mirror image (a perfect mirror), 0 elsewhere.
+    MirroredLight,
+}
+
+impl Family {
+    /// The scene the family lives in.
+    fn scene_file(self) -> &'static str {
+        match self {
+            Family::MirroredLight => "tests/data/perturb-arealight.xml",
+            _ => "tests/data/perturb-mirror.xml",
+        }
+    }
 }
 
 /// The path of `family` through film position `q`, and the image L(q) it contributes
@@ -148,6 +164,27 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
         return (0.0, None);
     };
     let (l, vertices) = match family {
+        Family::MirroredLight => {
+            if !is_mirror(&first) {
+                return (0.0, None);
+            }
+            // The mirror is the plane x = −1.
+            let d = ray.d * Vec3::new(-1.0, 1.0, 1.0);
+            let Some(si) = scene.intersect(&Ray::new(first.p + d * 1e-4, d)) else {
+                return (0.0, None);
+            };
+            let shape = &scene.shapes[si.shape as usize];
+            if shape.emitter.is_none() || si.ng.dot(d) >= 0.0 {
+                return (0.0, None);
+            }
+            let mut light = Vertex::new(VertexKind::Light, si.p);
+            light.ng = si.ng;
+            light.frame = si.frame;
+            light.uv = si.uv;
+            light.shape = si.shape;
+            light.emitter = shape.emitter;
+            (1.0, vec![light, first, cam])
+        }
         Family::Direct => {
             if is_mirror(&first) {
                 return (0.0, None);
@@ -221,7 +258,9 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
 /// two-sided Šidák-corrected critical value of a t with chains − 1 dof at α = 0.01 over the
 /// bins), and Σz² must pass a chi-square at α = 10⁻³.
 fn detailed_balance(m: &dyn Mutation, families: &[Family], b: u32, seed: u64) {
-    let scene = scene("tests/data/perturb-mirror.xml", &[]);
+    let file = families[0].scene_file();
+    assert!(families.iter().all(|f| f.scene_file() == file));
+    let scene = scene(file, &[]);
     let cx = ctx(&scene);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let (bw, bh) = (w.div_ceil(b) as usize, h.div_ceil(b) as usize);
@@ -348,6 +387,20 @@ fn lens_perturbation_detailed_balance_through_a_mirror() {
         &[Family::ViaMirror],
         4,
         200,
+    );
+}
+
+/// The retraced camera ray ends on the emitter (nothing is connected): the chain must cover the
+/// light's mirror image uniformly and not leak out of it (2-pixel bins: 33 of them are lit).
+/// Measured as a negative control (not committed): without the emitter's D/d² in T the worst
+/// bin is at 47 σ.
+#[test]
+fn lens_perturbation_detailed_balance_of_a_light_seen_in_a_mirror() {
+    detailed_balance(
+        &LensPerturbation::new(0.1, 0.25, 100.0),
+        &[Family::MirroredLight],
+        2,
+        500,
     );
 }
 

@@ -30,9 +30,11 @@
 //! `tests/data/perturb-multichain.xml`): 300 000 proposals over (log r, φ) of the film offset ×
 //! (log θ, φ) of the direction change against N·∫ T·|dA/do|/Π(D/d²), the density of the
 //! sampled (offset, direction) that T implies (|dA/do| of the camera-side vertex by central
-//! differences, Π D/d² the Dirac chain's conversion to f_j's measure, recomputed here).
+//! differences, Π D/d² the Dirac chain's conversion to f_j's measure, recomputed here); and the
+//! same for area light → mirror → floor → camera (`tests/data/perturb-arealight.xml`), whose
+//! last chain is traced onto the emitter (x_0 moves on the light, D/d² in its area measure).
 //!
-//! Chi-square tests: α = 0.01 Šidák-corrected over the 4 of this file. Seeds are fixed.
+//! Chi-square tests: α = 0.01 Šidák-corrected over the 5 of this file. Seeds are fixed.
 //!
 //! Measured as a negative control (not committed): with the Jacobian factor removed from
 //! `retraced_density`, (b) fails (entering: ∫T·g/f dω = 0.434 = 1/J, χ² 73 755 / 79 dof) and so
@@ -63,7 +65,7 @@ const ETA: f64 = 1.5;
 const ALBEDO: f64 = 0.5;
 const INTENSITY: f64 = 1.0;
 /// The chi-square tests of this file (Šidák correction).
-const CHI2_TESTS: usize = 4;
+const CHI2_TESTS: usize = 5;
 
 /// A glass scene and its caustic family.
 struct Case {
@@ -380,7 +382,7 @@ fn direction_cell(m: &CausticPerturbation, axis: Vec3, w: Vec3, nt: usize, nphi:
 /// near the film centre whose Jacobians multiply to ΠJ ≠ 1 by > 10 %: the emitted directions of 100 000 proposals over 10 (log θ) × 8
 /// (φ) cells against N·∫ T(x→y(ω))·g(y)/f(y) dω (at most 10⁻⁴·N proposals may fail, see below) (midpoint quadrature, 4 × 4 points per cell,
 /// in log θ where the density times θ sin θ is constant), the histogram the reported T implies.
-/// Chi-square at α = 0.01, Šidák over this file's 4. At every quadrature point T·g/f must
+/// Chi-square at α = 0.01, Šidák over this file's 5. At every quadrature point T·g/f must
 /// equal p_ω, the density the direction is drawn with (relative 10⁻³: f32 positions give
 /// ≈ 10⁻⁵), and the cells' expected counts must add up to N within 10⁻³.
 #[test]
@@ -575,28 +577,33 @@ fn area_factor(from: &Vertex, to: &Vertex) -> f64 {
     to.ng.as_dvec3().dot(d.normalize()).abs() / d.length_squared()
 }
 
-/// The multi-chain perturbation of light → floor → mirror → floor → camera at the film centre:
-/// the sampled film offsets o and direction changes w of 300 000 proposals over 6 (log r) × 4
-/// (φ_o) × 6 (log θ) × 4 (φ_w) cells against N·∫ T(x→y(o, w))·|dA₃/do| / (D₂/d₂²·D₁/d₁²) do dω,
-/// the density of (o, w) that the reported T implies: |dA₃/do| is the camera-side floor area
-/// per film area by central differences (h = 0.02 px, through the mutation's own retrace), and
-/// D/d² the Dirac chain's conversion into f_j's measure (a vertex after the sampled direction
-/// and after the mirror), recomputed from positions. Midpoint quadrature, 2 points per cell
-/// and axis in log r, φ_o, log θ, φ_w. Chi-square at α = 0.01, Šidák over this file's 4; at
-/// every quadrature point the implied density must equal p_img(o)·p_ω(w) within 10⁻² (the
-/// finite differences in f32 positions carry ≈ 10⁻³, as in tests/perturbations.rs).
-#[test]
-fn multi_chain_proposals_follow_the_reported_density() {
-    let scene = load("tests/data/perturb-multichain.xml", &[]);
-    let cx = ctx(&scene);
-    let m = MultiChainPerturbation::default();
-    let (r1, r2) = LensPerturbation::new(m.min_jump, m.covered_area, m.medium_density_multiplier)
-        .radii(&scene);
-    let center = Vec2::new(scene.camera.width as f32, scene.camera.height as f32) * 0.5;
-    let x = multichain_path(&scene, center, Vec3::new(0.0, 1.2, -0.3)).expect("a multi-chain path");
-    assert_eq!(m.chain_ends(&scene, &x), Some(vec![3, 1]));
+/// The sampled film offsets o and direction changes w of 300 000 proposals of `m` from `x` over
+/// 6 (log r) × 4 (φ_o) × 6 (log θ) × 4 (φ_w) cells against N·∫ T(x→y(o, w))·|dA_a/do| / Π(D/d²)
+/// do dω, the density of (o, w) that the reported T implies: |dA_a/do| is the area of the
+/// camera-side chain end a = a_1 per film area by central differences (h = 0.02 px, through the
+/// mutation's own retrace), and Π D/d² the Dirac chain's conversion into f_j's measure (each
+/// vertex from a_2 to a_1 − 1, after the sampled direction or a mirror), recomputed from
+/// positions. Midpoint quadrature, 2 points per cell and axis in log r, φ_o, log θ, φ_w.
+/// Chi-square at α = 0.01, Šidák over this file's tests; at every quadrature point the implied
+/// density must equal p_img(o)·p_ω(w) within 10⁻² (the finite differences in f32 positions
+/// carry ≈ 10⁻³, as in tests/perturbations.rs).
+fn check_multi_chain_density(
+    label: &str,
+    scene: &Scene,
+    m: &MultiChainPerturbation,
+    x: &MltPath,
+    seed: u64,
+) {
+    let cx = ctx(scene);
+    let (r1, r2) =
+        LensPerturbation::new(m.min_jump, m.covered_area, m.medium_density_multiplier).radii(scene);
+    let ends = m
+        .chain_ends(scene, x)
+        .expect("the multi-chain perturbation applies");
+    assert_eq!(ends.len(), 2, "one direction change");
+    let (a1, a2) = (ends[0], ends[1]);
     let xv = &x.vertices;
-    let axis = xv[3].direction_to(&xv[2]).unwrap();
+    let axis = xv[a1].direction_to(&xv[a1 - 1]).unwrap();
     let frame = Frame::from_normal(axis);
     let (nr, npo, nt, npw, q) = (6usize, 4usize, 6usize, 4usize, 2usize);
     let lr = (r2 as f64 / r1 as f64).ln();
@@ -604,7 +611,7 @@ fn multi_chain_proposals_follow_the_reported_density() {
     let cell =
         |ir: usize, ipo: usize, it: usize, ipw: usize| ((ir * npo + ipo) * nt + it) * npw + ipw;
     let n = 300_000usize;
-    let mut s = ChainSampler::new(40);
+    let mut s = ChainSampler::new(seed);
     // Quadrature nodes of one axis: (cell, log-uniform or uniform coordinate).
     let log_nodes = |lo: f64, l: f64, cells: usize| -> Vec<(usize, f64)> {
         (0..cells * q)
@@ -632,23 +639,23 @@ fn multi_chain_proposals_follow_the_reported_density() {
         for &(ipo, po) in &phi_nodes(npo) {
             let o = Vec2::new((r * po.cos()) as f32, (r * po.sin()) as f32);
             let at = |o: Vec2, w: Vec3, s: &mut ChainSampler| {
-                m.propose_with(&cx, &x, o, &[w], s)
+                m.propose_with(&cx, x, o, &[w], s)
                     .expect("every offset and direction of the perturbation reaches the film")
             };
-            let p3 = |o: Vec2, s: &mut ChainSampler| at(o, w_ref, s).0.vertices[3].p.as_dvec3();
-            let dx = (p3(o + Vec2::new(hh, 0.0), &mut s) - p3(o - Vec2::new(hh, 0.0), &mut s))
+            let pa = |o: Vec2, s: &mut ChainSampler| at(o, w_ref, s).0.vertices[a1].p.as_dvec3();
+            let dx = (pa(o + Vec2::new(hh, 0.0), &mut s) - pa(o - Vec2::new(hh, 0.0), &mut s))
                 / (2.0 * hh as f64);
-            let dy = (p3(o + Vec2::new(0.0, hh), &mut s) - p3(o - Vec2::new(0.0, hh), &mut s))
+            let dy = (pa(o + Vec2::new(0.0, hh), &mut s) - pa(o - Vec2::new(0.0, hh), &mut s))
                 / (2.0 * hh as f64);
-            let jac = dx.cross(dy).dot(xv[3].ng.as_dvec3()).abs();
+            let jac = dx.cross(dy).dot(xv[a1].ng.as_dvec3()).abs();
             for &(it, th) in &log_nodes(m.theta1 as f64, lt, nt) {
                 for &(ipw, pw) in &phi_nodes(npw) {
                     let w = to_dir(th, pw);
                     let (y, rec) = at(o, w, &mut s);
                     let yv = &y.vertices;
-                    let t = m.pdf_transition(&cx, &x, &y, &rec);
-                    let density =
-                        t * jac / (area_factor(&yv[3], &yv[2]) * area_factor(&yv[2], &yv[1]));
+                    let t = m.pdf_transition(&cx, x, &y, &rec);
+                    let chain: f64 = (a2..a1).map(|k| area_factor(&yv[k + 1], &yv[k])).product();
+                    let density = t * jac / chain;
                     let claimed = pdf_image_offset(o, r1, r2)
                         * pdf_direction_perturbation(axis, w, m.theta1, m.theta2);
                     max_rel = max_rel.max((density / claimed - 1.0).abs());
@@ -671,12 +678,12 @@ fn multi_chain_proposals_follow_the_reported_density() {
     let mut obs = vec![0.0; exp.len()];
     let mut none = 0;
     for _ in 0..n {
-        let Some((y, _)) = m.propose(&cx, &x, &mut s) else {
+        let Some((y, _)) = m.propose(&cx, x, &mut s) else {
             none += 1;
             continue;
         };
         let o = (y.raster - x.raster).as_dvec2();
-        let w = y.vertices[3].direction_to(&y.vertices[2]).unwrap();
+        let w = y.vertices[a1].direction_to(&y.vertices[a1 - 1]).unwrap();
         let l = frame.to_local(w);
         obs[cell(
             index(o.length(), r1 as f64, lr, nr),
@@ -689,13 +696,79 @@ fn multi_chain_proposals_follow_the_reported_density() {
     let (stat, dof) = pearson(&obs, &exp);
     let p = chi2_survival(stat, dof);
     println!(
-        "multi-chain: {none} of {n} proposals None, chi2 {stat:.1} / {dof} dof, p = {p:.3}, \
-         implied total {total:.4}, max |implied/(p_img·p_ω) − 1| = {max_rel:.2e}"
+        "multi-chain ({label}): {none} of {n} proposals None, chi2 {stat:.1} / {dof} dof, \
+         p = {p:.3}, implied total {total:.4}, max |implied/(p_img·p_ω) − 1| = {max_rel:.2e}"
     );
     // As for the caustic perturbation, a direction drawn within rounding of θ1 can come back
     // from f32 positions just outside [θ1, θ2] (T = 0, the proposal is dropped): 1 in 300 000
-    // here. Anything else is a failed retrace, which this path must not have.
+    // here. Anything else is a failed retrace, which these paths must not have.
     assert!(none <= n / 10_000, "{none} proposals failed");
     assert!(max_rel < 1e-2, "T's implied density is off by {max_rel}");
     assert!(p > sidak_alpha(0.01, CHI2_TESTS), "p = {p}");
+}
+
+/// The multi-chain perturbation of light → floor → mirror → floor → camera at the film centre
+/// (the last chain ends on a connectible floor point, connected to the point light).
+#[test]
+fn multi_chain_proposals_follow_the_reported_density() {
+    let scene = load("tests/data/perturb-multichain.xml", &[]);
+    let m = MultiChainPerturbation::default();
+    let center = Vec2::new(scene.camera.width as f32, scene.camera.height as f32) * 0.5;
+    let x = multichain_path(&scene, center, Vec3::new(0.0, 1.2, -0.3)).expect("a multi-chain path");
+    assert_eq!(m.chain_ends(&scene, &x), Some(vec![3, 1]));
+    check_multi_chain_density("connection", &scene, &m, &x, 40);
+}
+
+/// The multi-chain perturbation of area light → mirror → floor → camera
+/// (`tests/data/perturb-arealight.xml` looking at the floor): the last chain is traced through
+/// the mirror onto the emitter and nothing is connected (a_2 = 0). The light is large enough
+/// that every film offset and direction change (defaults: r ≤ 8.1 px, θ ≤ 0.1) reaches it.
+/// Measured as a negative control (not committed): without the emitter's D/d² in T, χ² is
+/// 249 433 / 575 dof.
+#[test]
+fn multi_chain_proposals_ending_on_an_area_light_follow_the_reported_density() {
+    let scene = load(
+        "tests/data/perturb-arealight.xml",
+        &[
+            ("res", "64"),
+            ("origin", "0.8, 2.5, 1.2"),
+            ("target", "0.8, 0, 0"),
+        ],
+    );
+    let m = MultiChainPerturbation::default();
+    let cam = camera_vertex(&scene);
+    let center = Vec2::new(scene.camera.width as f32, scene.camera.height as f32) * 0.5;
+    let z = next_vertex(&scene, &cam, scene.camera.generate_ray(center).d, false).unwrap();
+    // Towards the mirror image of the light's centre (0, 2.5, 0) in the plane x = −1.
+    let d = (Vec3::new(-2.0, 2.5, 0.0) - z.p).normalize();
+    let mirror = next_vertex(&scene, &z, d, true).unwrap();
+    let d = delta_direction(
+        &scene,
+        &mirror,
+        -d,
+        LobeFlags::DELTA_REFLECTION,
+        TransportMode::Radiance,
+    )
+    .unwrap();
+    let tpl = Vertex::new(VertexKind::Light, Vec3::ZERO);
+    let light = trace_to(
+        &scene,
+        &mirror,
+        d,
+        0.0,
+        Template {
+            source: &tpl,
+            distance: f32::INFINITY,
+        },
+    )
+    .expect("the mirror reflects the floor point onto the light");
+    assert_eq!(light.kind, VertexKind::Light);
+    let mut x = MltPath {
+        vertices: vec![light, mirror, z, cam],
+        f: DVec3::ZERO,
+        raster: Vec2::ZERO,
+    };
+    assert!(x.evaluate(&scene, &mut ChainSampler::new(0)), "f > 0");
+    assert_eq!(m.chain_ends(&scene, &x), Some(vec![2, 0]));
+    check_multi_chain_density("light end", &scene, &m, &x, 41);
 }
