@@ -9,7 +9,8 @@
 //! * detailed balance: a minimal Metropolis–Hastings loop using one mutation only on a family of
 //!   paths parametrised by the film position (`tests/data/perturb-mirror.xml`: a floor, a perfect
 //!   mirror and a point light; `tests/data/perturb-arealight.xml`: an area light seen only in
-//!   a mirror, whose lens perturbation is retraced onto the emitter) must visit film positions
+//!   a mirror, whose lens perturbation is retraced onto the emitter; `perturb-sky.xml`: the
+//!   environment seen in a mirror) must visit film positions
 //!   in proportion to the closed-form image L(q) (independent chains; every bin within k·σ, σ
 //!   from the spread between chains).
 //!
@@ -142,6 +143,9 @@ enum Family {
     /// the mirror, a path only s = 0 builds; the image is the radiance 1 inside the light's
     /// mirror image (a perfect mirror), 0 elsewhere.
     MirroredLight,
+    /// camera → mirror → environment (`tests/data/perturb-sky.xml`): the light end at
+    /// infinity; the image is the radiance 1 inside the mirror.
+    MirroredSky,
 }
 
 impl Family {
@@ -149,6 +153,7 @@ impl Family {
     fn scene_file(self) -> &'static str {
         match self {
             Family::MirroredLight => "tests/data/perturb-arealight.xml",
+            Family::MirroredSky => "tests/data/perturb-sky.xml",
             _ => "tests/data/perturb-mirror.xml",
         }
     }
@@ -184,6 +189,20 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
             light.shape = si.shape;
             light.emitter = shape.emitter;
             (1.0, vec![light, first, cam])
+        }
+        Family::MirroredSky => {
+            if !is_mirror(&first) {
+                return (0.0, None);
+            }
+            // The mirror is the plane z = −1; the reflected ray must escape.
+            let d = ray.d * Vec3::new(1.0, 1.0, -1.0);
+            if scene.intersect(&Ray::new(first.p + d * 1e-4, d)).is_some() {
+                return (0.0, None);
+            }
+            let mut sky = Vertex::new(VertexKind::Light, first.p + d);
+            sky.infinite = true;
+            sky.ng = -d;
+            (1.0, vec![sky, first, cam])
         }
         Family::Direct => {
             if is_mirror(&first) {
@@ -253,7 +272,7 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
 /// Detailed balance in the small: independent MH chains using only `m` on the family of
 /// paths, histogram of film positions in `b`×`b`-pixel bins against the closed-form image
 /// (`families` whose images add up to the target). Bin probabilities from midpoint quadrature
-/// (8×8 points per pixel). Every bin's mean over chains must lie within k = 4.5 standard
+/// (8×8 points per pixel, 128×128 in and beside pixels the image's support ends in). Every bin's mean over chains must lie within k = 4.5 standard
 /// errors of the expected probability (σ from the spread between the chains; 4.5 is above the
 /// two-sided Šidák-corrected critical value of a t with chains − 1 dof at α = 0.01 over the
 /// bins), and Σz² must pass a chi-square at α = 10⁻³.
@@ -269,28 +288,55 @@ fn detailed_balance(m: &dyn Mutation, families: &[Family], b: u32, seed: u64) {
         let j = ((q.y as u32) / b).min(bh as u32 - 1) as usize;
         j * bw + i
     };
-    let sub = 8;
-    let mut expected = vec![0.0f64; bw * bh];
-    let mut starts = Vec::new();
-    for py in 0..h {
-        for px in 0..w {
-            for sy in 0..sub {
-                for sx in 0..sub {
-                    let q = Vec2::new(
-                        px as f32 + (sx as f32 + 0.5) / sub as f32,
-                        py as f32 + (sy as f32 + 0.5) / sub as f32,
-                    );
-                    for &f in families {
-                        let (l, path) = family_path(&scene, f, q);
-                        expected[bin(q)] += l;
-                        if sx == sub / 2 && sy == sub / 2 {
-                            if let Some(p) = path {
-                                starts.push(p);
-                            }
-                        }
+    // Each pixel by 8×8 midpoints; pixels near where the image's support ends (some points of
+    // the pixel or of a neighbour lit, some not) again by 128×128: a sliver of a bin that an 8×8
+    // grid misses or doubles is a few 10⁻² px², which in a corner bin is several of the chains'
+    // standard errors.
+    let (sub, fine) = (8u32, 128u32);
+    let integrate = |px: u32, py: u32, n: u32, starts: &mut Vec<MltPath>| -> (f64, bool, bool) {
+        let (mut sum, mut lit, mut dark) = (0.0, false, false);
+        for sy in 0..n {
+            for sx in 0..n {
+                let q = Vec2::new(
+                    px as f32 + (sx as f32 + 0.5) / n as f32,
+                    py as f32 + (sy as f32 + 0.5) / n as f32,
+                );
+                let mut l_q = 0.0;
+                for &f in families {
+                    let (l, path) = family_path(&scene, f, q);
+                    l_q += l;
+                    if n == sub && sx == n / 2 && sy == n / 2 {
+                        starts.extend(path);
                     }
                 }
+                sum += l_q / (n * n) as f64;
+                lit |= l_q > 0.0;
+                dark |= l_q == 0.0;
             }
+        }
+        (sum, lit, dark)
+    };
+    let mut starts = Vec::new();
+    let coarse: Vec<(f64, bool, bool)> = (0..h)
+        .flat_map(|py| (0..w).map(move |px| (px, py)))
+        .map(|(px, py)| integrate(px, py, sub, &mut starts))
+        .collect();
+    let mut expected = vec![0.0f64; bw * bh];
+    for py in 0..h {
+        for px in 0..w {
+            let (mut l, lit, dark) = coarse[(py * w + px) as usize];
+            let near_edge = (lit && dark)
+                || (py.saturating_sub(1)..(py + 2).min(h)).any(|y| {
+                    (px.saturating_sub(1)..(px + 2).min(w)).any(|x| {
+                        let (_, nl, nd) = coarse[(y * w + x) as usize];
+                        (nl && nd) || nl != lit
+                    })
+                });
+            if near_edge {
+                l = integrate(px, py, fine, &mut Vec::new()).0;
+            }
+            // Bins are whole pixels.
+            expected[bin(Vec2::new(px as f32 + 0.5, py as f32 + 0.5))] += l;
         }
     }
     let total: f64 = expected.iter().sum();
@@ -401,6 +447,18 @@ fn lens_perturbation_detailed_balance_of_a_light_seen_in_a_mirror() {
         &[Family::MirroredLight],
         2,
         500,
+    );
+}
+
+/// As above with the light end at infinity (T's factor for it is 1: its measure is the solid
+/// angle at the mirror).
+#[test]
+fn lens_perturbation_detailed_balance_of_the_sky_seen_in_a_mirror() {
+    detailed_balance(
+        &LensPerturbation::new(0.1, 0.25, 100.0),
+        &[Family::MirroredSky],
+        2,
+        600,
     );
 }
 
