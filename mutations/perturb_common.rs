@@ -335,33 +335,26 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
             o = spawn_origin(si.p, si.ng, d);
             continue;
         }
-        if want_light {
-            if tpl.source.infinite || shape.emitter.is_none() {
-                return None;
-            }
-            // An emitting surface hit by a camera walk, relabelled as the light end
-            // (`subpaths::canonical_light_end`).
-            let mut v = Vertex::new(
-                VertexKind::Light,
-                onto_line(from.p, d, si.p, si.ng, (crossings + 2) as f32),
-            );
-            v.ng = si.ng;
-            v.frame = si.frame;
-            v.uv = si.uv;
-            v.shape = si.shape;
-            v.emitter = shape.emitter;
-            v.medium = medium;
-            return Some(v);
-        }
-        if want_medium
-            || tpl.source.kind != VertexKind::Surface
-            || (!tpl.source.delta && !bsdf.flags().has_non_delta())
-            || (tpl.source.delta && !bsdf.flags().is_delta())
-        {
+        let rejected = if want_light {
+            tpl.source.infinite || shape.emitter.is_none()
+        } else {
+            want_medium
+                || tpl.source.kind != VertexKind::Surface
+                || (!tpl.source.delta && !bsdf.flags().has_non_delta())
+                || (tpl.source.delta && !bsdf.flags().is_delta())
+        };
+        if rejected {
             return None;
         }
+        // A light end is the emitting surface a camera walk would hit, relabelled
+        // (`subpaths::canonical_light_end`): never Dirac.
+        let kind = if want_light {
+            VertexKind::Light
+        } else {
+            VertexKind::Surface
+        };
         let mut v = Vertex::new(
-            VertexKind::Surface,
+            kind,
             onto_line(from.p, d, si.p, si.ng, (crossings + 2) as f32),
         );
         v.ng = si.ng;
@@ -370,7 +363,7 @@ pub fn trace_to(scene: &Scene, from: &Vertex, d: Vec3, tmin: f32, tpl: Template)
         v.shape = si.shape;
         v.emitter = shape.emitter;
         v.medium = medium;
-        v.delta = tpl.source.delta;
+        v.delta = !want_light && tpl.source.delta;
         return Some(v);
     }
     None
