@@ -4,9 +4,9 @@
 //! ray through the camera-side chain of Dirac vertices (same lobe at each: a reflection stays a
 //! reflection, a refraction a refraction) to the first non-Dirac vertex (surface or medium), and
 //! connect that vertex to the unchanged rest of the path (or, when the chain ends on an area
-//! light or the environment, end there: see [`super::perturb_common`]). A medium vertex ending the chain keeps
-//! its distance along the new ray plus a symmetric exponential offset (Mitsuba 0.6
-//! `perturbMediumDistance`), so its density is in volume measure.
+//! light or the environment, end there: see [`super::perturb_common`]). A medium vertex ending
+//! the chain keeps its distance along the new ray plus a symmetric exponential offset (Mitsuba
+//! 0.6 `perturbMediumDistance`), so its density is in volume measure.
 //!
 //! Parameters (defaults Veach's / Mitsuba 0.6's): `min_jump` r1 = 0.1 pixel, `covered_area`
 //! 0.05 (r2 = √(covered_area·W·H/π) on the full film), `medium_density_multiplier` 100.
