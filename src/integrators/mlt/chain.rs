@@ -136,6 +136,10 @@ pub fn select(q: &[f64], total: f64, u: f64) -> usize {
 
 /// The Metropolis–Hastings ratio f*(y)·T(y→x) / (f*(x)·T(x→y)), T including the selection
 /// probabilities, or why the proposal is rejected.
+///
+/// The ratio is formed in log space: on paths of hundreds of vertices f* and T are each far
+/// outside f64's range of products (a large step of 1000 segments in the ρ = 0.98 furnace has
+/// T ≈ 2^−992 · Π p ≈ 10⁻³⁰⁰), so f*(x)·T(x→y) can underflow to 0 while the ratio is ordinary.
 pub fn classify(f_x: f64, f_y: f64, t_xy: f64, t_yx: f64) -> Outcome {
     if !t_xy.is_finite() || !t_yx.is_finite() || !f_y.is_finite() {
         return Outcome::NonFinite;
@@ -152,7 +156,8 @@ pub fn classify(f_x: f64, f_y: f64, t_xy: f64, t_yx: f64) -> Outcome {
     if f_x <= 0.0 {
         return Outcome::Ratio(1.0);
     }
-    let r = f_y * t_yx / (f_x * t_xy);
+    // All four are positive and finite here, so their logarithms are finite.
+    let r = (f_y.ln() + t_yx.ln() - f_x.ln() - t_xy.ln()).exp();
     if r.is_finite() {
         Outcome::Ratio(r)
     } else {

@@ -100,3 +100,18 @@ fn select_follows_weights() {
     assert_eq!(select(&q, total, 0.25), 3);
     assert_eq!(select(&q, total, 0.999_999), 3);
 }
+
+/// The ratio of four numbers whose products leave f64's range (a large step on a path of
+/// hundreds of vertices: f* and T ≈ 10⁻²⁰⁰ each) is still the ordinary ratio, not 0/0.
+#[test]
+fn classify_is_exact_where_the_products_underflow_or_overflow() {
+    let ratio = |o| match o {
+        Outcome::Ratio(r) => r,
+        other => panic!("{other:?}"),
+    };
+    let r = ratio(classify(1e-200, 3e-200, 2e-180, 4e-180));
+    assert!((r - 6.0).abs() < 1e-12, "{r}");
+    let r = ratio(classify(1e200, 2e200, 1e250, 1e250));
+    assert!((r - 2.0).abs() < 1e-12, "{r}");
+    assert!(matches!(classify(1.0, 1.0, 0.0, 1.0), Outcome::ZeroT));
+}
