@@ -72,8 +72,11 @@ fn short_experiment_writes_a_report_whose_error_falls() {
         s(&reference),
         "--integrators",
         "path,volpath,mlt",
+        // 3 s per run: mlt's bootstrap (100 000 BDPT samples and as many large steps) must
+        // leave room for three snapshots after it even on a loaded machine (at 1.5 s a parallel
+        // build left it two, 2026-12-24).
         "--time",
-        "1.5",
+        "3",
         "--runs",
         "2",
         "-D",
