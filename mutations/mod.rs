@@ -100,6 +100,9 @@ pub struct MutationContext<'a> {
     /// instances, dispatched once per proposal (the bidirectional mutation's regeneration,
     /// every evaluation of f_j and of the densities). Both give the same bytes there.
     pub media: bool,
+    /// The chain's target leaves out the paths only a camera walk builds (f* = 0 there):
+    /// `mlt`'s `camera_walks` ([`crate::integrators::mlt::camera_walks`]).
+    pub camera_walk_paths_apart: bool,
 }
 
 /// A mutation strategy over paths (Veach 1997 §11.4; Mitsuba 0.6 `MutatorBase`).

@@ -129,6 +129,18 @@ pub fn split_possible(scene: &Scene, path: &[Vertex], c: Option<usize>) -> bool 
     }
 }
 
+/// True when technique s = 0 alone builds `path` (light end first, canonical): a camera walk
+/// can end on its light end, and no connection is possible between any two neighbours (each
+/// pair holds a Dirac vertex or an end that cannot connect). BDPT weighs such a path 1 at
+/// s = 0; `mlt` leaves these paths to separate camera walks
+/// ([`crate::integrators::mlt::camera_walks`]): its chains reach and leave them only through
+/// s = 0 regenerations, too rarely to mix (README, cornell-vol).
+pub fn only_camera_walks_build(scene: &Scene, path: &[Vertex]) -> bool {
+    path.len() >= 2
+        && split_possible(scene, path, None)
+        && (0..path.len() - 1).all(|c| !split_possible(scene, path, Some(c)))
+}
+
 /// [`connectible`], where a light end at infinity may connect (its direction is sampled, the
 /// connection to the next vertex follows it) unless it is a directional light.
 fn connectible_end(scene: &Scene, v: &Vertex, light_end: bool) -> bool {

@@ -1,9 +1,9 @@
 //! MLT-versus-reference comparisons shared by the MLT integration tests: renders through the
 //! typed MLT entry point, pixel-estimator references with their variance-of-mean images, and
-//! the agreement figures (image mean in units of the bootstrap's and the reference's σ; block
-//! means in units of the spread of independent MLT runs plus the reference's σ). Copied from
-//! `tests/mlt.rs` (which keeps its own copy unchanged) so that `tests/path_mlt.rs` runs the
-//! same statistics.
+//! the agreement figures (image mean in units of the bootstrap's and the reference's σ, or of
+//! the runs' spread where `mlt`'s camera walks contributed; block means in units of the spread
+//! of independent MLT runs plus the reference's σ), for `tests/mlt.rs`, `tests/path_mlt.rs`
+//! and `tests/camera_walks.rs`.
 
 use super::block_stats;
 use glam::Vec3;
@@ -133,12 +133,24 @@ pub fn agreement(
         at.5
     );
     let lum_mean = |img: &[Vec3]| img.iter().map(|p| luminance(*p) as f64).sum::<f64>() / area;
-    let mlt_mean = runs.iter().map(|(f, _)| lum_mean(&f.image())).sum::<f64>() / r;
-    let b_var = runs
-        .iter()
-        .map(|(_, s)| (s.b_std_error / area).powi(2))
-        .sum::<f64>()
-        / (r * r);
+    let means: Vec<f64> = runs.iter().map(|(f, _)| lum_mean(&f.image())).collect();
+    let mlt_mean = means.iter().sum::<f64>() / r;
+    // A chain-only image's mean is b/area exactly, so b's standard error is its σ. `mlt`'s
+    // camera walks add an independent estimate of their paths, whose noise b's error leaves
+    // out: with walks that found light, the σ of the runs' mean comes from their spread.
+    let walks = runs.iter().any(|(_, s)| {
+        s.mutations_detail
+            .iter()
+            .any(|m| m.name == "camera_walks" && m.acceptances > 0)
+    });
+    let b_var = if walks {
+        means.iter().map(|m| (m - mlt_mean).powi(2)).sum::<f64>() / (r - 1.0) / r
+    } else {
+        runs.iter()
+            .map(|(_, s)| (s.b_std_error / area).powi(2))
+            .sum::<f64>()
+            / (r * r)
+    };
     let ref_mean = lum_mean(ref_img);
     let ref_mean_var = ref_var
         .iter()

@@ -16,6 +16,8 @@ pub fn ctx(scene: &Scene) -> MutationContext<'_> {
         },
         // The general walks and connections (these tests also run scenes with media).
         media: true,
+        // The perturbations' own densities: every path is a state.
+        camera_walk_paths_apart: false,
     }
 }
 

@@ -26,6 +26,10 @@ pub struct BdptSettings {
     pub sample_direct: bool,
     /// Loop instance (surface-only or general); `Auto` until the analysis decides.
     pub media_loop: MediaLoop,
+    /// Leave out the s = 0 contributions of paths no other technique builds
+    /// ([`crate::mutations::subpaths::only_camera_walks_build`]): set only for `mlt`'s
+    /// normalisation, whose chains leave those paths to separate camera walks. Default false.
+    pub skip_camera_walk_only: bool,
 }
 
 impl Default for BdptSettings {
@@ -36,6 +40,7 @@ impl Default for BdptSettings {
             light_image: true,
             sample_direct: true,
             media_loop: MediaLoop::Auto,
+            skip_camera_walk_only: false,
         }
     }
 }
@@ -70,6 +75,7 @@ impl BdptSettings {
             light_image: spec_param(spec, "light_image", true)?,
             sample_direct: spec_param(spec, "sample_direct", true)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
+            skip_camera_walk_only: false,
         })
     }
 

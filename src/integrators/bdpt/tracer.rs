@@ -183,6 +183,12 @@ fn sample<const MEDIA: bool>(
             ) else {
                 continue;
             };
+            if s == 0
+                && settings.skip_camera_walk_only
+                && camera_walk_only(scene, &c, &scratch.camera, t)
+            {
+                continue;
+            }
             #[cfg(feature = "verify")]
             {
                 let path = c.path(&scratch.light, &scratch.camera, s, t);
@@ -220,6 +226,16 @@ fn sample<const MEDIA: bool>(
         }
     }
     l
+}
+
+/// True when the s = 0 technique `c` (the camera subpath's first `t` vertices ending on an
+/// emitter) built a path that no other technique builds
+/// ([`crate::mutations::subpaths::only_camera_walks_build`], on the path with its light end
+/// relabelled as the chains' states are).
+fn camera_walk_only(scene: &Scene, c: &TechniqueResult, camera: &[Vertex], t: usize) -> bool {
+    let mut path = c.path(&[], camera, 0, t);
+    crate::mutations::subpaths::canonical_light_end(scene, &mut path[0])
+        && crate::mutations::subpaths::only_camera_walks_build(scene, &path)
 }
 
 /// The unweighted contribution of one technique and its MIS weight.

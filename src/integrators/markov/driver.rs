@@ -257,6 +257,7 @@ pub fn run<F: ChainFamily>(
             )
         }
     };
+    family.set_normalisation(snap.b);
     let (n_chains, planned, boot_seconds) = (snap.n_chains, snap.planned, snap.bootstrap_seconds);
     let threshold = settings.stuck_rejections;
     let mut invalid_records = std::mem::take(&mut snap.invalid_records);

@@ -77,6 +77,12 @@ pub trait ChainFamily: Sync {
         let _ = (n, seed, kernel);
         None
     }
+    /// Told b before any chain steps (from the bootstrap, or a checkpoint's): for a family
+    /// whose chains splat values of their own scale (`mlt`'s camera walks divide by b, since
+    /// the driver multiplies every splat sum by b/M). Default: nothing.
+    fn set_normalisation(&self, b: f64) {
+        let _ = b;
+    }
 }
 
 /// The primary-sample chains of `pssmlt` and `mmlt` over the target `T`.

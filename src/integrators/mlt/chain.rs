@@ -17,12 +17,14 @@
 //! (f_j from [`crate::path::measure::contribution`], T recomputed) and the vertices outside the
 //! move's [`MutationRecord`] range are checked to be the current path's.
 
+use super::camera_walks::camera_walk;
 use super::large_step::{state_value, LargeStep};
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::chain::{splat_expected, ChainStats, SplatSink};
 use crate::integrators::markov::quarantine::{path_fault, path_proposal, InvalidProposal};
 use crate::integrators::markov::MutationStats;
 use crate::integrators::path::tracer::PathCounters;
+use crate::mutations::subpaths::only_camera_walks_build;
 use crate::mutations::{ChainSampler, MltPath, Mutation, MutationContext};
 use crate::path::walk::WalkScratch;
 use crate::samplers::Sampler;
@@ -43,7 +45,14 @@ impl State {
     pub fn new(ctx: &MutationContext, path: Option<MltPath>) -> State {
         let (path, value) = match path {
             Some(p) => {
-                let v = state_value(ctx.scene, &p);
+                // Paths left to the camera walks are no states of the chain (f* = 0).
+                let apart =
+                    ctx.camera_walk_paths_apart && only_camera_walks_build(ctx.scene, &p.vertices);
+                let v = if apart {
+                    None
+                } else {
+                    state_value(ctx.scene, &p)
+                };
                 (p, v)
             }
             None => (
@@ -106,6 +115,9 @@ pub struct Kernel<'a> {
     pub mutations: &'a [(Box<dyn Mutation>, f32)],
     /// Fault-injection threshold ([`crate::integrators::markov::quarantine::path_fault`]).
     pub fault: Option<f32>,
+    /// `camera_walks`: Some(1/b) runs one camera walk per step ([`super::camera_walks`]; its
+    /// counters are the last of `PathChain::per_mutation`); 0 before b is known.
+    pub walk_scale: Option<f64>,
 }
 
 /// w_i·s_i(x) of every mutation (non-finite or negative values count as 0) and their sum:
@@ -333,6 +345,18 @@ impl Kernel<'_> {
             }
             if let Some(s) = proposal {
                 chain.state = s;
+            }
+        }
+        if let Some(scale) = self.walk_scale {
+            let mut splats = Vec::new();
+            let o = camera_walk(&self.ctx, &mut chain.sampler, counters, scale, &mut splats);
+            for s in &splats {
+                sink.add(s.raster, s.value);
+            }
+            if let Some(st) = chain.per_mutation.last_mut() {
+                st.proposals += 1;
+                st.acceptances += o.hits;
+                st.non_finite += o.non_finite;
             }
         }
     }

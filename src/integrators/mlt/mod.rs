@@ -15,6 +15,11 @@
 //!   picks a BDPT sample ∝ its f* and [`PathFamily::start`] one of its techniques ∝ its
 //!   MIS-weighted share ([`BdptTarget::pick_technique`]), so the start states' weights and b
 //!   cancel (a large-step start put several chains on one rare caustic path).
+//! * Paths that only BDPT's s = 0 builds (a light seen only through specular vertices) are
+//!   left out of the chains' target and estimated by one camera walk per mutation
+//!   ([`camera_walks`], parameter `camera_walks`, default true; on where the scene has a
+//!   specular surface and an emitter a camera can hit): chains reached and left them too
+//!   rarely to mix (cornell-vol). b then comes from BDPT samples without those paths.
 //! * The chain ([`chain`]) selects among the mutations built by [`build_mutations`], the one
 //!   place where mutations are registered and switched on or off for a scene.
 //! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
@@ -30,8 +35,10 @@
 //! ([`crate::integrators::pssmlt::settings::MLT_P_LARGE`]), `chains`, the mutation booleans
 //! `bidirectional_mutation`, `lens_perturbation`, `caustic_perturbation`,
 //! `multi_chain_perturbation`, `medium_perturbation`, `lens_subpath_mutation` (default true)
-//! and their selection weights `<name>_weight` (default 1); pathspace's `force_media_code`.
+//! and their selection weights `<name>_weight` (default 1); pathspace's `camera_walks` (true)
+//! and `force_media_code`.
 
+pub mod camera_walks;
 pub mod chain;
 pub mod large_step;
 pub mod saved;
@@ -64,6 +71,7 @@ use crate::samplers::{derive_seed, IndependentSampler};
 use crate::scene::Scene;
 use chain::{Kernel, PathChain, State};
 use large_step::{LargeStep, LargeStepTarget};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Seed tag of the path-space chains' streams.
 const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
@@ -151,6 +159,18 @@ pub struct PathFamily<'a> {
     pub switches: Vec<MutationSwitch>,
     /// Fault-injection threshold for tests of the quarantine (None: off).
     pub fault: Option<f32>,
+    /// `camera_walks` on for this scene ([`camera_walks`]): paths only s = 0 builds are
+    /// estimated by camera walks and left out of the chains' target.
+    pub walks: bool,
+    /// 1/b for the walks' splats (f64 bits; 0 until the driver knows b,
+    /// [`ChainFamily::set_normalisation`]).
+    walk_scale: AtomicU64,
+    /// Set when the bootstrap without the walks' paths found nothing (every path it met is one
+    /// only s = 0 builds, e.g. a light seen only in a mirror): b and the start states then come
+    /// from `normalisation_all`, and the walks are off (the chains render everything).
+    walks_fallback: AtomicBool,
+    /// The BDPT target with every technique (the fallback's).
+    normalisation_all: BdptTarget<'a>,
 }
 
 impl<'a> PathFamily<'a> {
@@ -160,7 +180,26 @@ impl<'a> PathFamily<'a> {
         } else {
             settings.max_depth as usize
         };
-        let (mutations, switches) = build_mutations(settings, scene);
+        let (mutations, mut switches) = build_mutations(settings, scene);
+        let walks_asked = matches!(settings.kind, MltKind::PathSpace(m) if m.camera_walks);
+        let walks_apply = camera_walks::scene_needs_walks(scene);
+        let walks = walks_asked && walks_apply;
+        switches.push(MutationSwitch {
+            name: "camera_walks".to_string(),
+            enabled: walks,
+            weight: 1.0,
+            reason: if !walks_asked {
+                "switched off by the parameter".to_string()
+            } else if !walks_apply {
+                "no path only a camera walk builds: the scene has no specular surface or no \
+                 emitter a camera walk can hit"
+                    .to_string()
+            } else {
+                "on: one camera walk per mutation estimates the paths only s = 0 builds (light \
+                 seen only through specular vertices), left out of the chains' target"
+                    .to_string()
+            },
+        });
         // The loop instance decided at load time (`media_loop`, see `analysis::decisions`).
         let media = settings.media_loop.runs_media_code(scene);
         PathFamily {
@@ -179,6 +218,14 @@ impl<'a> PathFamily<'a> {
                     rr_depth: settings.rr_depth.min(NORMALISATION_RR_DEPTH),
                     ..settings.clone()
                 },
+            )
+            .skipping_camera_walk_only(walks),
+            normalisation_all: BdptTarget::new(
+                scene,
+                &MltSettings {
+                    rr_depth: settings.rr_depth.min(NORMALISATION_RR_DEPTH),
+                    ..settings.clone()
+                },
             ),
             limits: WalkLimits {
                 max_vertices: max_segments.saturating_add(1),
@@ -188,6 +235,9 @@ impl<'a> PathFamily<'a> {
             mutations,
             switches,
             fault: None,
+            walks,
+            walk_scale: AtomicU64::new(0),
+            walks_fallback: AtomicBool::new(false),
         }
     }
 
@@ -198,11 +248,26 @@ impl<'a> PathFamily<'a> {
         self
     }
 
+    /// Whether the camera walks run (on for the scene, and no fallback).
+    pub fn walks_on(&self) -> bool {
+        self.walks && !self.walks_fallback.load(Ordering::Relaxed)
+    }
+
+    /// The BDPT target b and the start states come from.
+    fn normalisation_target(&self) -> &BdptTarget<'a> {
+        if self.walks_on() {
+            &self.normalisation
+        } else {
+            &self.normalisation_all
+        }
+    }
+
     pub fn context(&self) -> MutationContext<'_> {
         MutationContext {
             scene: self.scene,
             limits: self.limits,
             media: self.target.media,
+            camera_walk_paths_apart: self.walks_on(),
         }
     }
 
@@ -213,6 +278,9 @@ impl<'a> PathFamily<'a> {
             p_large: self.p_large,
             mutations: &self.mutations,
             fault: self.fault,
+            walk_scale: self
+                .walks_on()
+                .then(|| f64::from_bits(self.walk_scale.load(Ordering::Relaxed))),
         }
     }
 
@@ -220,6 +288,7 @@ impl<'a> PathFamily<'a> {
     pub fn counter_names(&self) -> Vec<&'static str> {
         std::iter::once("large_step")
             .chain(self.mutations.iter().map(|(m, _)| m.name()))
+            .chain(self.walks_on().then_some("camera_walks"))
             .collect()
     }
 
@@ -296,7 +365,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             let u = uniform_from(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 0));
             let mut sampler =
                 IndependentSampler::new(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 1));
-            self.normalisation
+            self.normalisation_target()
                 .pick_technique(&mut ps, u, counters)
                 .and_then(|c| start_path(self.context().media, self.scene, c.path, &mut sampler))
         } else {
@@ -325,13 +394,31 @@ impl<'a> ChainFamily for PathFamily<'a> {
     fn saver(&self) -> Option<&dyn ChainSaver<PathChain>> {
         Some(self)
     }
+    fn set_normalisation(&self, b: f64) {
+        let scale = if b > 0.0 && b.is_finite() {
+            1.0 / b
+        } else {
+            0.0
+        };
+        self.walk_scale.store(scale.to_bits(), Ordering::Relaxed);
+    }
     fn normalisation(&self, n: u64, seed: u64, kernel: SmallStep) -> Option<Bootstrap> {
-        Some(run_bootstrap(
-            &self.normalisation,
+        let boot = run_bootstrap(
+            self.normalisation_target(),
             n,
             seed ^ NORMALISATION_TAG,
             kernel,
-        ))
+        );
+        if self.walks_on() && boot.b == 0.0 && boot.non_finite == 0 {
+            self.walks_fallback.store(true, Ordering::Relaxed);
+            return Some(run_bootstrap(
+                &self.normalisation_all,
+                n,
+                seed ^ NORMALISATION_TAG,
+                kernel,
+            ));
+        }
+        Some(boot)
     }
     fn describe(&self, chain: &PathChain) -> ChainStateSummary {
         let p = &chain.state.path;
@@ -376,7 +463,15 @@ impl<'a> ChainFamily for PathFamily<'a> {
                 format!("p_large = {}", self.p_large)
             },
         }];
-        sw.extend(self.switches.iter().cloned());
+        sw.extend(self.switches.iter().cloned().map(|mut w| {
+            if w.name == "camera_walks" && self.walks_fallback.load(Ordering::Relaxed) {
+                w.enabled = false;
+                w.reason = "off: every bootstrap path was one only s = 0 builds, so the chains \
+                            render them all"
+                    .to_string();
+            }
+            w
+        }));
         stats.mutation_switches = sw;
     }
 }

@@ -49,6 +49,11 @@ pub enum MltKind {
 pub struct PathMutations {
     /// (enabled, weight) in the order of [`PATH_MUTATION_NAMES`].
     pub switches: [(bool, f32); 6],
+    /// `camera_walks` (default true): the paths only a camera walk builds (technique s = 0
+    /// alone, see [`crate::mutations::subpaths::only_camera_walks_build`]) are estimated by
+    /// one camera walk per mutation and left out of the chains' target
+    /// ([`crate::integrators::mlt::camera_walks`]).
+    pub camera_walks: bool,
 }
 
 /// Parameter names of the path-space mutations, in [`PathMutations::switches`] order.
@@ -217,7 +222,8 @@ impl MltSettings {
     /// Settings of path-space `mlt` (Mitsuba 0.6 `mlt`): `max_depth` (default −1 =
     /// unbounded), `luminance_samples` (100 000), `p_large` ([`MLT_P_LARGE`]), `chains`, and
     /// per mutation of [`PATH_MUTATION_NAMES`] a boolean (default true, as Mitsuba 0.6) and a
-    /// selection weight `<name>_weight` (default 1), and `stuck_rejections` (as `pssmlt`). There is no `rr_depth`: mutations and the
+    /// selection weight `<name>_weight` (default 1), `camera_walks` (default true, see
+    /// [`PathMutations::camera_walks`]) and `stuck_rejections` (as `pssmlt`). There is no `rr_depth`: mutations and the
     /// large step sample subpaths of chosen lengths without Russian roulette.
     pub fn from_spec_path_space(spec: &IntegratorSpec) -> Result<Self, LoadError> {
         let name = &spec.name;
@@ -233,6 +239,7 @@ impl MltSettings {
             "chains",
             "stuck_rejections",
             "force_media_code",
+            "camera_walks",
         ];
         known.extend(PATH_MUTATION_NAMES);
         known.extend(weight_names.iter().map(|s| s.as_str()));
@@ -267,7 +274,10 @@ impl MltSettings {
             switches[k] = (spec_param(spec, n, true)?, w);
         }
         Ok(MltSettings {
-            kind: MltKind::PathSpace(PathMutations { switches }),
+            kind: MltKind::PathSpace(PathMutations {
+                switches,
+                camera_walks: spec_param(spec, "camera_walks", true)?,
+            }),
             max_depth,
             rr_depth: u32::MAX,
             p_large,
@@ -301,6 +311,7 @@ impl MltSettings {
             light_image: true,
             sample_direct: true,
             media_loop: self.media_loop,
+            skip_camera_walk_only: false,
         }
     }
 

@@ -106,6 +106,13 @@ impl<'a> BdptTarget<'a> {
             frame: FilmFrame::new(scene),
         }
     }
+
+    /// The target without the s = 0 contributions of paths no other technique builds
+    /// (`BdptSettings::skip_camera_walk_only`: `mlt`'s normalisation with camera walks).
+    pub fn skipping_camera_walk_only(mut self, skip: bool) -> Self {
+        self.settings.skip_camera_walk_only = skip;
+        self
+    }
 }
 
 /// One technique of a replayed BDPT sample ([`BdptTarget::techniques_of`]).

@@ -1,0 +1,172 @@
+//! The camera walks of `mlt` (`camera_walks`, default true): an independent estimator of the
+//! paths that only a camera walk builds, which the chains leave out of their target.
+//!
+//! A path y that technique s = 0 alone builds
+//! ([`crate::mutations::subpaths::only_camera_walks_build`]: the light seen only through
+//! specular vertices, every pair of neighbours holding a Dirac vertex) is reached by a chain
+//! only through an s = 0 regeneration (bidirectional mutation or large step) that happens to
+//! end on the light, and left as rarely: on cornell-vol a chain stayed on or off such paths for
+//! more than 10⁶ mutations, so each run's value there was fixed by its start states (README).
+//! BDPT estimates these paths with weight 1 by its camera walks; `mlt` does the same here.
+//! The path space splits as P = A ∪ (P \ A), A = those paths:
+//!
+//! * the chains' target is f*·[y ∉ A] (`MutationContext::camera_walk_paths_apart`; b from BDPT
+//!   samples without their s = 0 contributions on A, `BdptSettings::skip_camera_walk_only`);
+//! * each mutation step also runs one camera walk: a film position uniform over the full film,
+//!   BSDF / phase-function and free-flight sampling without Russian roulette, up to the chain's
+//!   vertex limit; every prefix y that ends on an emitter (or the environment) and lies in A
+//!   adds W·H·f(y)/p₀(y) at its film position, p₀ the walk's density of y
+//!   ([`crate::path::measure::densities`], technique 0, the large step's s = 0 density). The
+//!   walk stops where two neighbours can both be connected: no longer prefix is in A then, and
+//!   a camera ray that first meets a diffuse surface or a medium ends there (cheap where A is
+//!   rare).
+//!
+//! The driver scales the splat sums by b/M (M mutations), so a walk's splats are divided by b:
+//! the walks then add (1/M) Σ W·H·f/p₀, an unbiased estimate of A's part of the image whatever
+//! the chains do. On by default where A can be non-empty: the scene has a specular surface and
+//! an emitter a camera can hit (an area emitter or a non-delta environment).
+
+use super::large_step::in_crop;
+use crate::bsdfs::TransportMode;
+use crate::integrators::bdpt::tracer::Splat;
+use crate::integrators::path::tracer::PathCounters;
+use crate::math::Rgb;
+use crate::mutations::subpaths::{
+    canonical_light_end, connectible, exact, fresh_camera_subpath, only_camera_walks_build,
+};
+use crate::mutations::{MltPath, MutationContext};
+use crate::path::measure::densities_for;
+use crate::path::vertex::Vertex;
+use crate::path::walk::{extend_subpath, WalkScratch};
+use crate::samplers::{IndependentSampler, Sampler};
+use crate::scene::Scene;
+
+/// What one walk found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WalkOutcome {
+    /// Prefixes in A that contributed a splat.
+    pub hits: u64,
+    /// Prefixes in A whose value was NaN, infinite or negative (counted, not splatted).
+    pub non_finite: u64,
+}
+
+/// True when the scene can hold a path only a camera walk builds: a specular surface and an
+/// emitter a camera walk can end on (area, or an environment that is not a delta direction).
+pub fn scene_needs_walks(scene: &Scene) -> bool {
+    crate::analysis::effects::surfaces_of(scene).has_specular()
+        && scene
+            .emitters
+            .iter()
+            .any(|e| !e.is_delta_position() && !e.is_delta_direction())
+}
+
+/// One camera walk (see the module header); its splats, each W·H·f/p₀ times `scale` (= 1/b),
+/// are pushed to `out` (none while `scale` is 0: b not yet known, the walk still draws its
+/// numbers so that the chain's stream does not depend on it).
+pub fn camera_walk(
+    ctx: &MutationContext,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scale: f64,
+    out: &mut Vec<Splat>,
+) -> WalkOutcome {
+    let mut scratch = WalkScratch::default();
+    if ctx.media {
+        walk_in::<true>(ctx, sampler, counters, &mut scratch, scale, out)
+    } else {
+        walk_in::<false>(ctx, sampler, counters, &mut scratch, scale, out)
+    }
+}
+
+fn walk_in<const MEDIA: bool>(
+    ctx: &MutationContext,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut WalkScratch,
+    scale: f64,
+    out: &mut Vec<Splat>,
+) -> WalkOutcome {
+    let scene = ctx.scene;
+    let max_vertices = ctx.limits.max_vertices;
+    let mut outcome = WalkOutcome::default();
+    if max_vertices < 2 {
+        return outcome;
+    }
+    let Some(mut cam) = fresh_camera_subpath::<MEDIA>(scene, 2, sampler, counters, scratch) else {
+        return outcome;
+    };
+    loop {
+        let last = cam[cam.len() - 1];
+        if last.infinite || last.emitter.is_some() {
+            add_prefix::<MEDIA>(scene, &cam, sampler, scale, out, &mut outcome);
+        }
+        let n = cam.len();
+        if last.infinite || n >= max_vertices {
+            break;
+        }
+        extend_subpath::<MEDIA>(
+            scene,
+            TransportMode::Radiance,
+            exact(n + 1),
+            &mut cam,
+            sampler,
+            counters,
+            scratch,
+        );
+        if cam.len() == n {
+            break;
+        }
+        // cam[n − 1]'s lobe is known now: with both it and its predecessor connectible, every
+        // longer prefix has a possible connection there.
+        if connectible(scene, &cam[n - 2]) && connectible(scene, &cam[n - 1]) {
+            break;
+        }
+    }
+    outcome
+}
+
+/// Splats the camera prefix `cam` (camera first, ending on an emitter or at infinity) when its
+/// path lies in A.
+fn add_prefix<const MEDIA: bool>(
+    scene: &Scene,
+    cam: &[Vertex],
+    sampler: &mut impl Sampler,
+    scale: f64,
+    out: &mut Vec<Splat>,
+    outcome: &mut WalkOutcome,
+) {
+    let mut path: Vec<Vertex> = cam.iter().rev().copied().collect();
+    if !canonical_light_end(scene, &mut path[0])
+        || path[1..].iter().any(|v| v.infinite)
+        || !only_camera_walks_build(scene, &path)
+    {
+        return;
+    }
+    // The walk's density of this path, recomputed from positions as the large step's s = 0
+    // term is; a Dirac lobe not recognised there (term 0: grazing configurations only) is
+    // dropped as the large step drops it.
+    let p0 = densities_for(MEDIA, scene, &path, &mut IndependentSampler::new(0)).technique(0);
+    if !(p0 > 0.0) {
+        return;
+    }
+    let Some(y) = MltPath::evaluated(MEDIA, scene, path, sampler) else {
+        return;
+    };
+    if !in_crop(scene, y.raster) {
+        return;
+    }
+    let k = scene.film.width as f64 * scene.film.height as f64 / p0 * scale;
+    let v = y.f * k;
+    let value = Rgb::new(v.x as f32, v.y as f32, v.z as f32);
+    if !crate::math::is_valid_f64(v) || !value.is_finite() {
+        outcome.non_finite += 1;
+        return;
+    }
+    outcome.hits += 1;
+    if scale > 0.0 {
+        out.push(Splat {
+            raster: y.raster,
+            value,
+        });
+    }
+}
