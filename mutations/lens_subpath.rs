@@ -254,6 +254,14 @@ impl Mutation for LensSubpathMutation {
         if self.pdf_transition(ctx, current, &y, &rec) == 0.0 {
             return None;
         }
+        // The reverse move must exist too (T(x→y) > 0 ⇔ T(y→x) > 0, as the bidirectional
+        // mutation makes sure): T(y→x) recomputes x's lens subpath from positions, which can
+        // come out 0 where a Dirac lobe of x is not recognised (1 proposal in about 2·10⁶ on
+        // volumetric-caustic). Such a proposal would be rejected anyway; it is not made.
+        let rev = self.reverse_record(current, &y, &rec);
+        if self.pdf_transition(ctx, &y, current, &rev) == 0.0 {
+            return None;
+        }
         verify_unchanged(current, &y, &rec);
         Some((y, rec))
     }
