@@ -18,8 +18,8 @@
 //!   adds W·H·f(y)/p₀(y) at its film position, p₀ the walk's density of y
 //!   ([`crate::path::measure::densities`], technique 0, the large step's s = 0 density). The
 //!   walk stops where two neighbours can both be connected: no longer prefix is in A then, and
-//!   a camera ray that first meets a diffuse surface or a medium ends there (cheap where A is
-//!   rare).
+//!   a camera ray that first meets a diffuse surface or a medium ends there, before sampling
+//!   on (one ray where A is rare).
 //!
 //! The driver scales the splat sums by b/M (M mutations), so a walk's splats are divided by b:
 //! the walks then add (1/M) Σ W·H·f/p₀, an unbiased estimate of A's part of the image whatever
@@ -36,7 +36,7 @@ use crate::mutations::subpaths::{
 };
 use crate::mutations::{MltPath, MutationContext};
 use crate::path::measure::densities_for;
-use crate::path::vertex::Vertex;
+use crate::path::vertex::{Vertex, VertexKind};
 use crate::path::walk::{extend_subpath, WalkScratch};
 use crate::samplers::{IndependentSampler, Sampler};
 use crate::scene::Scene;
@@ -104,6 +104,15 @@ fn walk_in<const MEDIA: bool>(
         if last.infinite || n >= max_vertices {
             break;
         }
+        // A vertex without a Dirac lobe stays connectible whatever it samples: with a
+        // connectible predecessor, no longer prefix is in A (saves the ray after a diffuse or
+        // medium first vertex, the common case).
+        if !may_become_dirac(scene, &last)
+            && connectible(scene, &cam[n - 2])
+            && connectible(scene, &last)
+        {
+            break;
+        }
         extend_subpath::<MEDIA>(
             scene,
             TransportMode::Radiance,
@@ -123,6 +132,15 @@ fn walk_in<const MEDIA: bool>(
         }
     }
     outcome
+}
+
+/// True for a surface vertex whose BSDF has a Dirac lobe (its `delta` flag is only known once
+/// a direction was sampled there).
+fn may_become_dirac(scene: &Scene, v: &Vertex) -> bool {
+    v.kind == VertexKind::Surface
+        && scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize]
+            .flags()
+            .is_delta()
 }
 
 /// Splats the camera prefix `cam` (camera first, ending on an emitter or at infinity) when its
