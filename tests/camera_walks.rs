@@ -18,31 +18,21 @@
 
 mod common;
 
-use common::agreement::{agreement, reference, runs};
+use common::agreement::{agreement, reference, runs, spec};
 use common::{load, repo_path};
 use pathspace::integrators::markov::chain::SplatSink;
 use pathspace::integrators::mlt::camera_walks::camera_walk;
 use pathspace::integrators::mlt::PathFamily;
 use pathspace::integrators::path::tracer::PathCounters;
 use pathspace::integrators::pssmlt::settings::MltSettings;
-use pathspace::integrators::{Integrator, IntegratorSpec};
+use pathspace::integrators::Integrator;
 use pathspace::mutations::subpaths::only_camera_walks_build;
 use pathspace::mutations::ChainSampler;
 use pathspace::samplers::IndependentSampler;
 use pathspace::scene::Scene;
-use std::collections::BTreeMap;
 
 fn settings(scene: &Scene) -> MltSettings {
-    let mut params = BTreeMap::new();
-    if let Some(d) = scene.integrator.params.get("max_depth") {
-        params.insert("max_depth".to_string(), d.clone());
-    }
-    let spec = IntegratorSpec {
-        name: "mlt".into(),
-        params,
-        location: scene.integrator.location.clone(),
-    };
-    match Integrator::from_spec(&spec).expect("mlt spec") {
+    match Integrator::from_spec(&spec(scene, "mlt", &[])).expect("mlt spec") {
         Integrator::Mlt(s) => s,
         _ => panic!("mlt is not an MLT integrator"),
     }
