@@ -689,6 +689,15 @@ pub fn render_job(
                     );
                 }
                 for d in &m.mutations_detail {
+                    // `mlt`'s camera walks are no proposals: their "acceptances" are the walks
+                    // that found a path only s = 0 builds.
+                    if d.name == "camera_walks" {
+                        eprintln!(
+                            "  camera_walks: {} walks, {} found a path only s = 0 builds, non-finite: {}",
+                            d.proposals, d.acceptances, d.non_finite
+                        );
+                        continue;
+                    }
                     eprintln!(
                         "  {}: {} proposals, acceptance {:.3}, {} not built, rejected for T = 0: {}, T < 0: {}, non-finite: {}, f* = 0: {}",
                         d.name, d.proposals, d.acceptance, d.failed, d.zero_t, d.negative_t, d.non_finite, d.zero_f
