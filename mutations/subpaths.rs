@@ -141,6 +141,16 @@ pub fn only_camera_walks_build(scene: &Scene, path: &[Vertex]) -> bool {
         && (0..path.len() - 1).all(|c| !split_possible(scene, path, Some(c)))
 }
 
+/// [`only_camera_walks_build`] for a path whose light end is still the vertex a camera walk
+/// hit (an emitting surface or the escape to infinity): relabels it ([`canonical_light_end`])
+/// first. The one test BDPT's normalisation and `mlt`'s camera walks both apply.
+pub fn camera_walk_hit_only_s0(scene: &Scene, path: &mut [Vertex]) -> bool {
+    !path.is_empty()
+        && canonical_light_end(scene, &mut path[0])
+        && !path[1..].iter().any(|v| v.infinite)
+        && only_camera_walks_build(scene, path)
+}
+
 /// [`connectible`], where a light end at infinity may connect (its direction is sampled, the
 /// connection to the next vertex follows it) unless it is a directional light.
 fn connectible_end(scene: &Scene, v: &Vertex, light_end: bool) -> bool {

@@ -234,8 +234,7 @@ fn sample<const MEDIA: bool>(
 /// relabelled as the chains' states are).
 fn camera_walk_only(scene: &Scene, c: &TechniqueResult, camera: &[Vertex], t: usize) -> bool {
     let mut path = c.path(&[], camera, 0, t);
-    crate::mutations::subpaths::canonical_light_end(scene, &mut path[0])
-        && crate::mutations::subpaths::only_camera_walks_build(scene, &path)
+    crate::mutations::subpaths::camera_walk_hit_only_s0(scene, &mut path)
 }
 
 /// The unweighted contribution of one technique and its MIS weight.

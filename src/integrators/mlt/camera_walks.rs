@@ -32,7 +32,7 @@ use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::Rgb;
 use crate::mutations::subpaths::{
-    canonical_light_end, connectible, exact, fresh_camera_subpath, only_camera_walks_build,
+    camera_walk_hit_only_s0, connectible, exact, fresh_camera_subpath,
 };
 use crate::mutations::{MltPath, MutationContext};
 use crate::path::measure::densities_for;
@@ -154,10 +154,7 @@ fn add_prefix<const MEDIA: bool>(
     outcome: &mut WalkOutcome,
 ) {
     let mut path: Vec<Vertex> = cam.iter().rev().copied().collect();
-    if !canonical_light_end(scene, &mut path[0])
-        || path[1..].iter().any(|v| v.infinite)
-        || !only_camera_walks_build(scene, &path)
-    {
+    if !camera_walk_hit_only_s0(scene, &mut path) {
         return;
     }
     // The walk's density of this path, recomputed from positions as the large step's s = 0
