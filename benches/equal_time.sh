@@ -16,6 +16,10 @@
 #   --seed S        seed (default 1)
 #   --out DIR       where the converge reports go (default a temporary folder, removed)
 #   --scenes LIST   scene folders under ../shared/scenes (default veach-bidir volumetric-caustic)
+# A second table lists the Metropolis integrators' acceptance per mutation (python3 reads it
+# from the reports). An entry of LIST may carry integrator parameters, as `pathspace converge
+# --integrators` takes them (`mlt:lens_perturbation=false`); it is reported under that entry, or
+# under a label given as `LABEL=NAME:...`.
 # Environment: CARGO_TARGET_DIR (the build to use, default target/); PATHSPACE_BIN: an already
 # built binary (skips the build).
 set -euo pipefail
@@ -86,4 +90,26 @@ for s in $scenes; do
                 printf "| %s | %s | %.1f | %s | %.4g | %.3g |\n", scene, name, r[col["seconds"]], r[col["spp"]], rel, (base > 0 ? rel / base : 0)
             }
         }' "$dir/results.csv"
+done
+# Per-mutation acceptance of the Metropolis integrators (their runs' statistics in
+# results.json); `camera_walks` counts walks and the walks that found a path (not proposals).
+echo
+echo "| scene | integrator | mutation | proposals | acceptance |"
+echo "|---|---|---|---|---|"
+for s in $scenes; do
+    python3 - "$s" "$out/$s/results.json" <<'PY'
+import json, sys
+scene, path = sys.argv[1], sys.argv[2]
+for rec in json.load(open(path))["integrators"]:
+    for run in rec["runs"]:
+        mlt = run["stats"].get("mlt")
+        if not mlt:
+            continue
+        for m in mlt.get("mutations_detail", []):
+            if m["proposals"] == 0:
+                continue
+            what = "walks found a path" if m["name"] == "camera_walks" else ""
+            print(f"| {scene} | {rec['name']} | {m['name']} | {m['proposals']} | "
+                  f"{m['acceptances'] / m['proposals']:.4g} {what}|")
+PY
 done

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Equal-time comparison of volpath, bdpt and the Metropolis renderers (issues 6, 7):
-# benches/equal_time.sh with that list (see its header). `mlt` runs with its default mutations;
-# converge takes integrator names only, so "mlt with only the bidirectional mutation" is not a
-# column yet.
-exec "$(dirname "$0")/equal_time.sh" --integrators volpath,bdpt,pssmlt,mmlt,mlt "$@"
+# benches/equal_time.sh with that list (see its header), then the acceptance per mutation.
+# `mlt` runs with its default mutations, and once with only the bidirectional mutation (the
+# other five switched off with their integrator parameters; camera walks stay on, as they are
+# not a mutation but the estimator of the paths only s = 0 builds), reported as mlt-bidir-only.
+only_bidir="mlt-bidir-only=mlt:lens_perturbation=false:caustic_perturbation=false:multi_chain_perturbation=false:medium_perturbation=false:lens_subpath_mutation=false"
+exec "$(dirname "$0")/equal_time.sh" --integrators "volpath,bdpt,pssmlt,mmlt,mlt,$only_bidir" "$@"

@@ -277,3 +277,86 @@ fn reference_with_nan_is_refused() {
         .to_string()
         .contains("missing.exr"));
 }
+
+/// `--integrators` entries may carry parameters (`NAME:KEY=VALUE:...`, as `render
+/// --integrator`) and a label (`LABEL=NAME...`); each is reported under its label or entry, and
+/// the parameter takes effect: against a
+/// reference of the direct view of the light only (max_depth = 1), `path:max_depth=1` converges
+/// to it while `path` (all bounces) stays at the relMSE of the missing indirect light.
+#[test]
+fn integrators_with_parameters_are_reported_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = dir.path().join("ref.exr");
+    let o = run(&[
+        "render",
+        s(&scene()),
+        "-o",
+        s(&reference),
+        "--spp",
+        "64",
+        "-D",
+        "res=16",
+        "--integrator",
+        "path:max_depth=1",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = dir.path().join("report");
+    let o = run(&[
+        "converge",
+        s(&scene()),
+        "--reference",
+        s(&reference),
+        "--integrators",
+        "path,path:max_depth=1,direct=path:max_depth=1",
+        "--time",
+        "0.5",
+        "--runs",
+        "1",
+        "-D",
+        "res=16",
+        "-o",
+        s(&report),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv_rel_mse(&report.join("results.csv"));
+    let last = |name: &str| {
+        rows.iter()
+            .filter(|r| r.0 == name)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or_else(|| panic!("no rows of '{name}' in {rows:?}"))
+            .2
+    };
+    let (all, direct) = (last("path"), last("path:max_depth=1"));
+    // The same integrator under its label `direct`.
+    let labelled = last("direct");
+    assert!(labelled * 10.0 < all, "direct relMSE {labelled:.3e}, path {all:.3e}");
+    // The light seen directly is the same in both; away from it, `path` has the indirect light
+    // (order 0.1–1 relative to pixels the reference has at 0), `path:max_depth=1` only the
+    // reference's own noise at 64 spp, a 0 there. A factor 10 between them is far from either.
+    assert!(
+        direct * 10.0 < all,
+        "path:max_depth=1 relMSE {direct:.3e}, path {all:.3e}"
+    );
+    // A parameter the integrator does not know, and one that is not KEY=VALUE, are refused.
+    for (entry, says) in [
+        ("path:bogus=1", "unknown parameter 'bogus'"),
+        ("path:max_depth", "is not KEY=VALUE"),
+        ("path,path", "listed twice"),
+    ] {
+        let o = run(&[
+            "converge",
+            s(&scene()),
+            "--integrators",
+            entry,
+            "--time",
+            "0.5",
+            "-o",
+            s(&report),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "{entry}: {err}");
+    }
+}

@@ -4,16 +4,14 @@
 //! a contact sheet and a Markdown summary into `-o`. Progress: one bar for the whole experiment
 //! and one for the integrator running. Ctrl-C stops and writes the report of what was finished.
 
-use super::render::{load_limits, parse_defines};
+use super::render::{load_limits, parse_defines, resolve_integrator};
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use pathspace::converge::report::{aggregate, fitted_slope};
 use pathspace::converge::{
     load_reference, run_experiment, write_report, Event, ExperimentConfig, REPORT_FILES,
 };
-use pathspace::integrators::Integrator;
 use pathspace::scene::builder::{load_scene, LoadOptions};
-use pathspace::scene::Scene;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,7 +26,10 @@ pub struct ConvergeArgs {
     /// `pathspace render`). Without it the error is estimated between runs.
     #[arg(long)]
     pub reference: Option<PathBuf>,
-    /// Comma-separated integrators to compare (default: the scene's; `auto`: the analysis' choice).
+    /// Comma-separated integrators to compare (default: the scene's; `auto`: the analysis'
+    /// choice), each optionally with parameters as `NAME:KEY=VALUE:...` (as `render
+    /// --integrator`; e.g. `mlt,mlt:lens_perturbation=false`), reported under that entry or
+    /// under a label given as `LABEL=NAME:...` (`mlt-no-lens=mlt:lens_perturbation=false`).
     #[arg(long, value_delimiter = ',')]
     pub integrators: Vec<String>,
     /// Time budget of each run, in seconds.
@@ -60,29 +61,6 @@ pub struct ConvergeArgs {
     pub quiet: bool,
 }
 
-/// The integrator `name` with the scene's depth parameters (as `render --integrator`);
-/// `auto` is the scene analysis' choice.
-fn integrator_for(scene: &Scene, name: &str) -> Result<Integrator, String> {
-    let name = if name == "auto" {
-        let choice = pathspace::analysis::decisions::choose_integrator(
-            &pathspace::analysis::Effects::of(scene),
-        );
-        eprintln!("auto: '{}' ({})", choice.name, choice.reason);
-        choice.name
-    } else {
-        name
-    };
-    let mut spec = scene.integrator.clone();
-    if name != spec.name {
-        spec.name = name.to_string();
-        let bdpt = name == "bdpt";
-        spec.params.retain(|k, _| {
-            matches!(k.as_str(), "max_depth" | "rr_depth") || (!bdpt && k == "hide_emitters")
-        });
-    }
-    Integrator::from_spec(&spec).map_err(|e| e.to_string())
-}
-
 pub fn run(args: ConvergeArgs) -> Result<ExitCode, String> {
     if !(args.time > 0.0 && args.time.is_finite()) {
         return Err(format!(
@@ -103,10 +81,39 @@ pub fn run(args: ConvergeArgs) -> Result<ExitCode, String> {
     } else {
         args.integrators.clone()
     };
-    let integrators = names
-        .iter()
-        .map(|n| integrator_for(&scene, n.trim()))
-        .collect::<Result<Vec<_>, _>>()?;
+    // Each entry as `render --integrator` takes it (its memory estimate checked too); an entry
+    // with parameters is reported under the entry itself, so that `mlt` and
+    // `mlt:lens_perturbation=false` stay apart.
+    let mut integrators = Vec::new();
+    let mut labels = Vec::new();
+    for entry in &names {
+        let entry = entry.trim();
+        // `LABEL=NAME...`: an '=' before the first ':' names the entry.
+        let head = entry.split(':').next().unwrap_or("");
+        let (label, request) = match head.split_once('=') {
+            Some((label, _)) => (Some(label.trim()), entry[label.len() + 1..].trim()),
+            None => (None, entry),
+        };
+        if label == Some("") {
+            return Err(format!("integrator entry '{entry}': empty label before '='"));
+        }
+        let integrator = resolve_integrator(&scene, Some(request))?;
+        if request.split(':').next() == Some("auto") {
+            eprintln!("auto: '{}'", integrator.name());
+        }
+        let label = match label {
+            Some(l) => l.to_string(),
+            None if request.contains(':') => request.to_string(),
+            None => integrator.name().to_string(),
+        };
+        if labels.contains(&label) {
+            return Err(format!(
+                "integrator '{label}' is listed twice (give one a label: LABEL=NAME:KEY=VALUE)"
+            ));
+        }
+        labels.push(label);
+        integrators.push(integrator);
+    }
     let (w, h) = (scene.film.crop.2, scene.film.crop.3);
     let reference = match &args.reference {
         Some(p) => Some(load_reference(p, w, h).map_err(|e| e.to_string())?),
@@ -115,6 +122,7 @@ pub fn run(args: ConvergeArgs) -> Result<ExitCode, String> {
     let runs = args.runs.unwrap_or(if reference.is_some() { 1 } else { 2 });
     let config = ExperimentConfig {
         integrators,
+        labels,
         seconds: args.time,
         runs,
         seed: args.seed,

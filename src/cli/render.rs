@@ -50,7 +50,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub time: Option<f64>,
     /// Integrator (overrides the scene's): path, volpath, volpathmis, bdpt, pssmlt, mmlt, mlt, or
-    /// auto (chosen from the scene analysis; the reason is printed and written to the stats).
+    /// auto (chosen from the scene analysis; the reason is printed and written to the stats),
+    /// optionally with parameters as `NAME:KEY=VALUE:...` (e.g. `mlt:lens_perturbation=false`).
     #[arg(long)]
     pub integrator: Option<String>,
     /// Run the general (medium-aware) loop of volpath/volpathmis/bdpt/pssmlt/mmlt/mlt even on a
@@ -170,34 +171,59 @@ pub(crate) fn load_limits(
     Ok(l)
 }
 
-/// The scene's integrator, or `name` instead (which inherits only the scene's depth
-/// parameters: a different integrator does not know the others).
+/// The scene's integrator, or `request` instead (`NAME[:KEY=VALUE]...`, see
+/// [`parse_integrator_request`]; `auto` is the scene analysis' choice), checked against the
+/// scene's memory limit.
 pub(crate) fn resolve_integrator(
     scene: &pathspace::scene::Scene,
-    name: Option<&str>,
+    request: Option<&str>,
 ) -> Result<Integrator, String> {
+    let request = request.map(parse_integrator_request).transpose()?;
     let auto;
-    let name = match name {
-        Some("auto") => {
+    let request = match request {
+        Some(("auto", params)) => {
             auto = decisions::choose_integrator(&Effects::of(scene));
-            Some(auto.name)
+            Some((auto.name, params))
         }
-        n => n,
+        r => r,
     };
     let integrator =
-        Integrator::from_spec(&override_spec(scene, name)).map_err(|e| e.to_string())?;
+        Integrator::from_spec(&override_spec(scene, request)).map_err(|e| e.to_string())?;
     check_integrator_memory(scene, &integrator).map_err(|e| e.to_string())?;
     Ok(integrator)
 }
 
-/// The scene's integrator spec, renamed to `name` if given: a different integrator does not
-/// inherit the scene's parameters that it does not know (bdpt has no hide_emitters).
+/// Splits an integrator request `NAME[:KEY=VALUE]...` (e.g. `mlt:lens_perturbation=false`)
+/// into the name and its parameters, which set the integrator's parameters as the scene file's
+/// `<integrator>` children would (values as written there: `true`, `0.3`, `64`).
+pub(crate) fn parse_integrator_request(s: &str) -> Result<(&str, Vec<(&str, &str)>), String> {
+    let mut parts = s.split(':').map(str::trim);
+    let name = parts.next().unwrap_or("");
+    if name.is_empty() {
+        return Err(format!("integrator '{s}': no name before the parameters"));
+    }
+    let params = parts
+        .map(|p| {
+            p.split_once('=')
+                .map(|(k, v)| (k.trim(), v.trim()))
+                .filter(|(k, v)| !k.is_empty() && !v.is_empty())
+                .ok_or_else(|| {
+                    format!("integrator '{s}': parameter '{p}' is not KEY=VALUE (e.g. mlt:chains=64)")
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((name, params))
+}
+
+/// The scene's integrator spec, renamed to `name` and given `params` if requested: a different
+/// integrator inherits only the scene's parameters that it knows (bdpt has no hide_emitters).
+/// The requested parameters are checked by the integrator as the scene file's would be.
 fn override_spec(
     scene: &pathspace::scene::Scene,
-    name: Option<&str>,
+    request: Option<(&str, Vec<(&str, &str)>)>,
 ) -> pathspace::integrators::IntegratorSpec {
     let mut spec = scene.integrator.clone();
-    if let Some(name) = name {
+    if let Some((name, params)) = request {
         if name != spec.name {
             spec.name = name.to_string();
             let keep: &[&str] = if name == "bdpt" {
@@ -206,6 +232,9 @@ fn override_spec(
                 &["max_depth", "rr_depth", "hide_emitters"]
             };
             spec.params.retain(|k, _| keep.contains(&k.as_str()));
+        }
+        for (k, v) in params {
+            spec.params.insert(k.to_string(), v.to_string());
         }
     }
     spec
@@ -247,13 +276,18 @@ pub fn render_job(
     let effects = Effects::of(&scene);
     let analysis_seconds = t_analysis.elapsed().as_secs_f64();
     let auto = decisions::choose_integrator(&effects);
-    let (requested, integrator_from) = match args.integrator.as_deref() {
-        Some("auto") => (Some(auto.name), "auto"),
-        Some(name) => (Some(name), "flag"),
+    let request = args
+        .integrator
+        .as_deref()
+        .map(parse_integrator_request)
+        .transpose()?;
+    let (requested, integrator_from) = match request {
+        Some(("auto", params)) => (Some((auto.name, params)), "auto"),
+        Some(r) => (Some(r), "flag"),
         None => (None, "scene"),
     };
     if integrator_from == "auto"
-        && requested == Some("bdpt")
+        && requested.as_ref().map(|r| r.0) == Some("bdpt")
         && scene.integrator.name != "bdpt"
         && scene
             .integrator

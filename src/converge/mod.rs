@@ -174,6 +174,9 @@ pub fn run_seed(seed: u64, run: u32) -> u64 {
 #[derive(Clone, Debug)]
 pub struct ExperimentConfig {
     pub integrators: Vec<Integrator>,
+    /// The names the report gives the integrators, in their order (an integrator without one
+    /// is reported under [`Integrator::name`]).
+    pub labels: Vec<String>,
     /// Time budget of each run (s).
     pub seconds: f64,
     /// Independent runs per integrator.
@@ -286,7 +289,10 @@ pub fn run_experiment(
     let mut out = Vec::new();
     let mut partial = false;
     'integrators: for (index, integrator) in config.integrators.iter().enumerate() {
-        let name = integrator.name();
+        let name = config
+            .labels
+            .get(index)
+            .map_or(integrator.name(), String::as_str);
         let mut runs = Vec::new();
         let mut contact = Vec::new();
         // Without a reference: the images of every run at every point, for the comparison
