@@ -43,6 +43,23 @@ fn render_writes_exr_png_and_stats() {
     assert_eq!(v["stats"]["partial"], false);
     assert!(v["stats"]["samples_per_second"].as_f64().unwrap() > 0.0);
     assert_eq!(v["stats"]["invalid_samples"], 0);
+    // The memory estimate the limits were checked against, and the peak resident size beside
+    // it (benches/memory.sh compares the two).
+    let m = &v["memory"];
+    assert_eq!(
+        m["estimate"]["film"].as_u64(),
+        Some(32 * 32 * pathspace::scene::builder::limits::FILM_BYTES_PER_PIXEL)
+    );
+    let parts: u64 = ["film", "meshes", "grids", "mlt"]
+        .iter()
+        .map(|k| m["estimate"][k].as_u64().unwrap())
+        .sum();
+    assert_eq!(m["estimate_total"].as_u64(), Some(parts));
+    if cfg!(target_os = "linux") {
+        // The binary and its thread pool alone take more than a MiB.
+        let peak = m["peak_resident_bytes"].as_u64().unwrap();
+        assert!(peak > 1 << 20, "peak resident {peak} B");
+    }
 }
 
 #[test]

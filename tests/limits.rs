@@ -7,7 +7,8 @@
 use pathspace::integrators::Integrator;
 use pathspace::media::VolumeGridData;
 use pathspace::scene::builder::limits::{
-    check_integrator_memory, MltMemory, MLT_BOOTSTRAP_BYTES_PER_SAMPLE, MLT_CHAIN_BYTES,
+    check_integrator_memory, MltMemory, FILM_BYTES_PER_PIXEL, MESH_BYTES_PER_TRIANGLE,
+    MESH_BYTES_PER_VERTEX, MLT_BOOTSTRAP_BYTES_PER_SAMPLE, MLT_CHAIN_BYTES,
     MLT_CHAIN_BYTES_PER_SEGMENT, MLT_FILM_BYTES_PER_PIXEL, MLT_NOMINAL_DEPTH,
 };
 use pathspace::scene::builder::{load_scene, Limits, LoadOptions};
@@ -65,14 +66,16 @@ fn film_pixels() {
     let e = load(dir.path(), &xml, Limits::default()).unwrap_err();
     assert_limit_error(&e, 4, "--max-pixels", "PATHSPACE_MAX_PIXELS");
     assert!(e.contains("67117056 pixels"), "{e}");
-    // Raised (and with room for its 5 GiB estimate), the same scene loads: nothing is allocated.
+    // Raised (and with room for its 6.75 GiB estimate), the same scene loads: nothing is
+    // allocated.
     let raised = Limits {
         max_pixels: 1 << 27,
         max_memory: 16 << 30,
         ..Limits::default()
     };
     load(dir.path(), &xml, raised).unwrap();
-    // 8192² exactly is allowed, and then the film (76 B/pixel ≈ 4.75 GiB) fits in 8 GiB.
+    // 8192² exactly is allowed, and then the film (108 B/pixel ≈ 6.75 GiB) fits in 8 GiB.
+    assert!((1u64 << 26) * FILM_BYTES_PER_PIXEL < 8 << 30);
     load(dir.path(), &scene(8192, 8192, "", ""), Limits::default()).unwrap();
 }
 
@@ -108,21 +111,26 @@ fn path_depth() {
 #[test]
 fn memory_estimate_counts_film_meshes_and_grids() {
     let dir = tempfile::tempdir().unwrap();
-    // Film: 64×64 pixels × 76 B = 311 296 B.
+    // Film: 64×64 pixels × 108 B = 442 368 B.
+    let film64 = 64 * 64 * FILM_BYTES_PER_PIXEL;
     let small = Limits {
-        max_memory: 300_000,
+        max_memory: film64 - 1000,
         ..Limits::default()
     };
     let e = load(dir.path(), &scene(64, 64, "", ""), small).unwrap_err();
     assert_limit_error(&e, 4, "--max-memory", "PATHSPACE_MAX_MEMORY");
     assert!(e.contains("film"), "{e}");
     let fits = Limits {
-        max_memory: 320_000,
+        max_memory: film64 + 1000,
         ..Limits::default()
     };
     load(dir.path(), &scene(64, 64, "", ""), fits).unwrap();
 
-    // A mesh of 2000 triangles and 6000 vertices: 6000·32 + 2000·140 = 472 000 B.
+    // A mesh of 2000 triangles and 6000 vertices on a 4×4 film: 6000·32 + 2000·448 + 16·108 =
+    // 1 089 728 B, over the 64² film's limit above.
+    let mesh = 6000 * MESH_BYTES_PER_VERTEX + 2000 * MESH_BYTES_PER_TRIANGLE;
+    let film4 = 16 * FILM_BYTES_PER_PIXEL;
+    assert!(film4 + mesh > film64 + 1000);
     let mut ply = String::from(
         "ply\nformat ascii 1.0\nelement vertex 6000\nproperty float x\nproperty float y\n\
          property float z\nelement face 2000\nproperty list uchar int vertex_indices\nend_header\n",
@@ -147,13 +155,13 @@ fn memory_estimate_counts_film_meshes_and_grids() {
         dir.path(),
         &with_mesh,
         Limits {
-            max_memory: 480_000,
+            max_memory: film4 + mesh,
             ..Limits::default()
         },
     )
     .unwrap();
 
-    // A 40³ grid: 64 000 values × 9 B = 576 000 B.
+    // A 40³ grid: 64 000 values × 9 B = 576 000 B (over the 64² film's limit), in a cube.
     let grid = VolumeGridData {
         res: [40, 40, 40],
         channels: 1,
@@ -275,15 +283,15 @@ fn mlt_memory_estimate_parts() {
         256 * (MLT_CHAIN_BYTES + MLT_NOMINAL_DEPTH * MLT_CHAIN_BYTES_PER_SEGMENT)
     );
     assert_eq!(m.films, 256 * MLT_FILM_BYTES_PER_PIXEL);
-    // The scene's estimate holds it, on top of the film's 256 × 76 B.
+    // The scene's estimate holds it, on top of the film's 256 × 108 B.
     assert_eq!(s.memory.mlt, m.total());
-    assert_eq!(s.memory.film, 256 * 76);
+    assert_eq!(s.memory.film, 256 * FILM_BYTES_PER_PIXEL);
 }
 
 #[test]
 fn mlt_bootstrap_and_chains_are_in_the_memory_estimate() {
     let dir = tempfile::tempdir().unwrap();
-    // mmlt draws luminance_samples per path length: 10⁹ × 1000 lengths × 16 B = 16 TB.
+    // mmlt draws luminance_samples per path length: 10⁹ × 1000 lengths × 24 B = 24 TB.
     let boot = mlt_scene(
         4,
         4,
@@ -296,7 +304,7 @@ fn mlt_bootstrap_and_chains_are_in_the_memory_estimate() {
         e.contains("integrator 'mmlt'") && e.contains("bootstrap of 1000000000000 samples"),
         "{e}"
     );
-    // 2²⁰ chains of mlt at the nominal depth 64: 2²⁰ × 36 864 B = 36 GiB.
+    // 2²⁰ chains of mlt at the nominal depth 64: 2²⁰ × 13 312 B = 13 GiB.
     let chains = mlt_scene(4, 4, "mlt", r#"<integer name="chains" value="1048576"/>"#);
     let e = load(dir.path(), &chains, Limits::default()).unwrap_err();
     assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
@@ -304,8 +312,8 @@ fn mlt_bootstrap_and_chains_are_in_the_memory_estimate() {
         e.contains("integrator 'mlt'") && e.contains("1048576 chains"),
         "{e}"
     );
-    // The per-chain films scale with the film: pssmlt on 4096² pixels needs 16.25 GiB of
-    // chain films alone (the film itself, 1.19 GiB, passes).
+    // The per-chain films scale with the film: pssmlt on 4096² pixels needs 9.75 GiB of
+    // chain films alone (the film itself, 1.69 GiB, passes).
     let films = mlt_scene(4096, 4096, "pssmlt", "");
     let e = load(dir.path(), &films, Limits::default()).unwrap_err();
     assert_limit_error(&e, 2, "--max-memory", "PATHSPACE_MAX_MEMORY");
@@ -330,7 +338,7 @@ fn mlt_bootstrap_and_chains_are_in_the_memory_estimate() {
 #[test]
 fn an_integrator_chosen_after_loading_is_checked_too() {
     // The scene asks for path (no MLT memory); --integrator mmlt keeps its max_depth = 1000, so
-    // the bootstrap draws 10⁵ × 1000 samples = 1.6 GB, over a 1 GiB limit.
+    // the bootstrap draws 10⁵ × 1000 samples × 24 B = 2.4 GB, over a 1 GiB limit.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("scene.xml");
     let xml = scene(

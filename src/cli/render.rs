@@ -26,7 +26,9 @@ use pathspace::math::Rgb;
 use pathspace::render::{
     render_pixels, shard_samples, Budget, Continuation, RenderOptions, RenderStats,
 };
-use pathspace::scene::builder::limits::{check_integrator_memory, parse_memory_size};
+use pathspace::scene::builder::limits::{
+    check_integrator_memory, format_bytes, parse_memory_size, peak_resident_bytes,
+};
 use pathspace::scene::builder::{load_scene, Limit, Limits, LoadOptions};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -300,7 +302,7 @@ pub fn render_job(
     let spec = override_spec(&scene, requested);
     let mut integrator = Integrator::from_spec(&spec).map_err(|e| e.to_string())?;
     // An integrator other than the scene's (`--integrator`) was not in the load-time estimate.
-    check_integrator_memory(&scene, &integrator).map_err(|e| e.to_string())?;
+    let memory = check_integrator_memory(&scene, &integrator).map_err(|e| e.to_string())?;
     let loop_choice =
         decisions::apply_media_loop(&mut integrator, &effects.media, args.force_media_code);
     let (loop_family, loop_media, loop_reason) = (
@@ -899,6 +901,19 @@ pub fn render_job(
             replay.display()
         );
     }
+    let peak_resident = peak_resident_bytes();
+    if !args.quiet {
+        eprintln!(
+            "memory: estimated {} (film {}, meshes {}, grids {}, MLT {}; limit {}), peak resident {}",
+            format_bytes(memory.total()),
+            format_bytes(memory.film),
+            format_bytes(memory.meshes),
+            format_bytes(memory.grids),
+            format_bytes(memory.mlt),
+            format_bytes(memory.limit),
+            peak_resident.map_or("not reported".into(), format_bytes)
+        );
+    }
     if let Some(path) = &args.stats {
         let json = serde_json::json!({
             "scene": args.scene.display().to_string(),
@@ -918,6 +933,13 @@ pub fn render_job(
             "decisions": decisions,
             "resumed": resumed_info,
             "stats": stats,
+            // The estimate the limits were checked against, beside what the process used
+            // (`benches/memory.sh` compares them).
+            "memory": {
+                "estimate": memory,
+                "estimate_total": memory.total(),
+                "peak_resident_bytes": peak_resident,
+            },
         });
         let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -22,34 +22,46 @@ use crate::integrators::pssmlt::settings::{MltKind, MltSettings, MAX_DEFAULT_CHA
 use crate::integrators::Integrator;
 use crate::loader::{LoadError, Location};
 
-/// Estimated bytes per film pixel: the accumulation film (Σ L, Σ L² in f64, a u32 count) plus
-/// the output image and variance image (f32 RGB each).
-pub const FILM_BYTES_PER_PIXEL: u64 = 24 + 24 + 4 + 12 + 12;
+// The per-item sizes below are calibrated against the peak resident size of renders that make
+// one kind of allocation large (`benches/memory.sh`, 2026-12-24; measured bytes per item in
+// each comment). They are rounded up: the estimate should not fall below what a render uses.
+
+/// Estimated bytes per film pixel: the accumulation film (Σ L, Σ L² in f64, a u32 count), the
+/// output image and variance image (f32 RGB each), and the EXR and PNG encoders' copies and
+/// buffers (measured: 104 B per pixel at 2048², path tracer, EXR + PNG written).
+pub const FILM_BYTES_PER_PIXEL: u64 = 24 + 24 + 4 + 12 + 12 + 32;
 /// Estimated bytes per mesh vertex: position, normal, uv (f32).
 pub const MESH_BYTES_PER_VERTEX: u64 = 12 + 12 + 8;
-/// Estimated bytes per triangle: the index triple plus the BVH (binary build with its
-/// temporaries, then the collapsed 4-wide tree).
-pub const MESH_BYTES_PER_TRIANGLE: u64 = 12 + 128;
+/// Estimated bytes per triangle: the index triple plus the BVH at its peak (the binary build
+/// with its temporaries, then the collapsed 4-wide tree and its triangle records), measured
+/// with the vertices: 433 B per triangle at 2 × 10⁶ triangles, 498 B at 5 × 10⁵.
+pub const MESH_BYTES_PER_TRIANGLE: u64 = 12 + 436;
 /// Estimated bytes per volume value (f32), including the majorant grid and the copy made while
-/// reading.
+/// reading (measured: 7.8 B per value at 256³).
 pub const GRID_BYTES_PER_VALUE: u64 = 4 + 4 + 1;
 /// Estimated bytes per MLT bootstrap sample (`integrators::markov::bootstrap`): its
-/// contribution f* (f64) in the evaluation chunks and its running sum in the start-state CDF,
-/// both alive together. `mmlt` draws `luminance_samples` per path length.
-pub const MLT_BOOTSTRAP_BYTES_PER_SAMPLE: u64 = 8 + 8;
+/// contribution f* (f64) in the evaluation chunks, its running sum in the start-state CDF, and
+/// its index, alive together (measured: 23.8 B per sample at 4 × 10⁶). `mmlt` draws
+/// `luminance_samples` per path length.
+pub const MLT_BOOTSTRAP_BYTES_PER_SAMPLE: u64 = 8 + 8 + 8;
 /// Estimated fixed bytes per MLT chain: its state's fixed part (streams or path header,
-/// counters), its stuck-chain monitor and the copy of both a checkpoint keeps.
-pub const MLT_CHAIN_BYTES: u64 = 4096;
-/// Estimated bytes per path segment of one MLT chain's state: primary-sample coordinates or
-/// path vertices, current and proposed, and the checkpoint's copy.
-pub const MLT_CHAIN_BYTES_PER_SEGMENT: u64 = 512;
+/// counters), its stuck-chain monitor and the copy of both a checkpoint keeps (measured with
+/// the segments below: 3.3 kB per chain of `mlt` on short paths, 65 536 chains).
+pub const MLT_CHAIN_BYTES: u64 = 3072;
+/// Estimated bytes per path segment of `max_depth` of one MLT chain's state: path vertices or
+/// primary-sample coordinates, current and proposed, and the checkpoint's copy. Charged at
+/// `max_depth` although chains' paths are mostly shorter (measured on a ρ = 0.98 furnace,
+/// 65 536 chains: 3.3 kB per chain at max_depth 8, 6.4 kB at 32, 10.4 kB at 128).
+pub const MLT_CHAIN_BYTES_PER_SEGMENT: u64 = 160;
 /// The path length (segments) assumed for chains of an unbounded `max_depth` (Russian
 /// roulette or the large step's length distribution keep paths short on average).
 pub const MLT_NOMINAL_DEPTH: u64 = 64;
-/// Estimated bytes per film pixel of the MLT driver: one film per chain running at once
-/// ([`GROUP`] films: Σ L, Σ L², count, splat = 76 B), the splat sums (24 B), the batch-means
-/// group sums (up to 8 groups × 24 B), and the copies of the last two a checkpoint keeps.
-pub const MLT_FILM_BYTES_PER_PIXEL: u64 = GROUP as u64 * 76 + (24 + 8 * 24) * 2;
+/// Estimated bytes per film pixel of the MLT driver: the splat sums of one film per chain
+/// running at once ([`GROUP`] films of 24 B; their Σ L, Σ L² and count are allocated zeroed and
+/// never written, so the system does not back them), the driver's splat sums (24 B), the
+/// batch-means group sums (up to 8 groups × 24 B), and the copies of the last two a checkpoint
+/// keeps (measured without a checkpoint: 388 B per pixel at 1024²).
+pub const MLT_FILM_BYTES_PER_PIXEL: u64 = GROUP as u64 * 24 + (24 + 8 * 24) * 2;
 
 /// Limits checked while loading a scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -152,7 +164,7 @@ pub fn format_bytes(b: u64) -> String {
 
 /// The memory estimate of a scene, by kind, in bytes; kept in [`crate::scene::Scene::memory`]
 /// with the limit it was checked against.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MemoryEstimate {
     pub film: u64,
     pub meshes: u64,
@@ -222,19 +234,38 @@ impl MltMemory {
 
 /// Checks `integrator` (the one about to render `scene`, perhaps not the scene file's) against
 /// the scene's memory estimate and limit: for MLT, the scene's film, meshes and grids plus
-/// [`MltMemory`] must stay within the limit. The error names the integrator's line (the scene
-/// file's `<integrator>`, or the scene when it has none), the parts and how to raise the limit.
+/// [`MltMemory`] must stay within the limit. Returns the render's estimate (the scene's with
+/// this integrator's part). The error names the integrator's line (the scene file's
+/// `<integrator>`, or the scene when it has none), the parts and how to raise the limit.
 pub fn check_integrator_memory(
     scene: &crate::scene::Scene,
     integrator: &Integrator,
-) -> Result<(), LoadError> {
+) -> Result<MemoryEstimate, LoadError> {
     let mut memory = scene.memory.clone();
     memory.mlt = 0;
-    memory.charge_integrator(integrator, scene.film.width, scene.film.height)
+    memory.charge_integrator(integrator, scene.film.width, scene.film.height)?;
+    Ok(memory)
+}
+
+/// The process's peak resident set size so far, in bytes (Linux: `VmHWM` of
+/// `/proc/self/status`), to set beside the [`MemoryEstimate`] in the statistics; `None` where
+/// the system does not report it.
+pub fn peak_resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    kib.checked_mul(1024)
 }
 
 impl MemoryEstimate {
-    fn total(&self) -> u64 {
+    /// The whole estimate, in bytes.
+    pub fn total(&self) -> u64 {
         self.film
             .saturating_add(self.meshes)
             .saturating_add(self.grids)
