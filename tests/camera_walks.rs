@@ -54,7 +54,7 @@ fn walks_sample_the_density_they_claim_on_a_light_seen_in_a_mirror() {
     let mut splats = Vec::new();
     for _ in 0..n {
         splats.clear();
-        let o = camera_walk(&ctx, &mut sampler, &mut counters, 1.0, &mut splats);
+        let o = camera_walk(&ctx, &mut sampler, &mut counters, 1.0, None, &mut splats);
         assert_eq!(o.non_finite, 0);
         hits += o.hits;
         let mut v = [0.0f64; 3];

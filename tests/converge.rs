@@ -331,7 +331,10 @@ fn integrators_with_parameters_are_reported_apart() {
     let (all, direct) = (last("path"), last("path:max_depth=1"));
     // The same integrator under its label `direct`.
     let labelled = last("direct");
-    assert!(labelled * 10.0 < all, "direct relMSE {labelled:.3e}, path {all:.3e}");
+    assert!(
+        labelled * 10.0 < all,
+        "direct relMSE {labelled:.3e}, path {all:.3e}"
+    );
     // The light seen directly is the same in both; away from it, `path` has the indirect light
     // (order 0.1–1 relative to pixels the reference has at 0), `path:max_depth=1` only the
     // reference's own noise at 64 spp, a 0 there. A factor 10 between them is far from either.

@@ -306,3 +306,93 @@ fn render_with_faults(
     assert!(st.success(), "{integrator}: render failed");
     serde_json::from_str(&std::fs::read_to_string(stats).unwrap()).unwrap()
 }
+
+/// A camera walk of `mlt` whose value is invalid (here: hit by the fault hook, which applies to
+/// the walks' paths as to proposals) is quarantined like a proposal: counted, kept in the
+/// chain's record slot as mutation `camera_walks`, and reproduced bit for bit by
+/// `replay_record` (which re-runs the chain, walks included, to the step); without the fault
+/// the same step is clean. On `tests/data/perturb-arealight.xml` the walks find paths (the light
+/// seen in the mirror), so the first walk record comes within a few thousand steps.
+#[test]
+fn camera_walk_faults_are_quarantined_and_replayed() {
+    use pathspace::integrators::markov::bootstrap::start_seeds;
+    use pathspace::integrators::markov::chain::SplatSink;
+    use pathspace::integrators::markov::quarantine::{
+        bits, replay_record, MltInvalidRecord, ProposalState,
+    };
+    use pathspace::integrators::markov::ChainFamily;
+    use pathspace::integrators::mlt::PathFamily;
+    use pathspace::integrators::path::tracer::PathCounters;
+    use pathspace::integrators::{Integrator, IntegratorSpec};
+
+    struct Discard;
+    impl SplatSink for Discard {
+        fn add(&mut self, _: glam::Vec2, _: pathspace::math::Rgb) {}
+    }
+
+    let scene = common::load(&common::repo_path("tests/data/perturb-arealight.xml"), &[]);
+    let spec = IntegratorSpec {
+        name: "mlt".into(),
+        params: Default::default(),
+        location: scene.integrator.location.clone(),
+    };
+    let Integrator::Mlt(settings) = Integrator::from_spec(&spec).unwrap() else {
+        panic!("mlt")
+    };
+    let fault = Some(0.2f32);
+    let family = PathFamily::new(&scene, &settings).with_fault(fault);
+    assert!(
+        family.walks_on(),
+        "the scene has a mirror and an area light"
+    );
+    let (seed, class, index) = (4u64, 0u32, 7u64);
+    let mut pc = PathCounters::default();
+    // Any start will do: an invalid one (f* = 0) accepts the first valid proposal.
+    let mut chain = family.start(seed, 0, class, start_seeds(seed, class, index), &mut pc);
+    let mut record = None;
+    let mut proposal_records = 0;
+    for iteration in 0..200_000u64 {
+        let before = chain.stats.non_finite;
+        chain.invalid = None;
+        family.step_chain(&mut chain, &mut pc, &mut Discard);
+        let Some(p) = chain.invalid.take() else {
+            assert_eq!(chain.stats.non_finite, before, "counted without a record");
+            continue;
+        };
+        assert!(chain.stats.non_finite > before, "recorded without a count");
+        let ProposalState::Path { mutation, .. } = &p.state else {
+            panic!("mlt records path states")
+        };
+        if mutation != "camera_walks" {
+            proposal_records += 1;
+            continue;
+        }
+        assert!(
+            !p.value.is_finite(),
+            "the fault sets f to NaN: {:?}",
+            p.value
+        );
+        println!("first camera-walk record at step {iteration} ({proposal_records} proposal records before)");
+        record = Some(MltInvalidRecord {
+            chain: 0,
+            iteration,
+            start: Some((class, index)),
+            value_bits: bits(p.value),
+            state: p.state,
+        });
+        break;
+    }
+    let record = record.unwrap_or_else(|| {
+        panic!("no camera-walk record in 200 000 steps ({proposal_records} proposal records)")
+    });
+    let walks = chain.per_mutation.last().unwrap();
+    assert_eq!(walks.name, "camera_walks");
+    assert!(walks.non_finite >= 1, "{walks:?}");
+    let rep = replay_record(&scene, &settings, seed, &record, fault).unwrap();
+    assert!(
+        rep.reproduces(&record),
+        "{record:?} not reproduced: {rep:?}"
+    );
+    let clean = replay_record(&scene, &settings, seed, &record, None).unwrap();
+    assert!(!clean.reproduces(&record), "reproduced without the fault");
+}

@@ -95,7 +95,9 @@ pub fn run(args: ConvergeArgs) -> Result<ExitCode, String> {
             None => (None, entry),
         };
         if label == Some("") {
-            return Err(format!("integrator entry '{entry}': empty label before '='"));
+            return Err(format!(
+                "integrator entry '{entry}': empty label before '='"
+            ));
         }
         let integrator = resolve_integrator(&scene, Some(request))?;
         if request.split(':').next() == Some("auto") {

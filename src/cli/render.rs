@@ -210,7 +210,9 @@ pub(crate) fn parse_integrator_request(s: &str) -> Result<(&str, Vec<(&str, &str
                 .map(|(k, v)| (k.trim(), v.trim()))
                 .filter(|(k, v)| !k.is_empty() && !v.is_empty())
                 .ok_or_else(|| {
-                    format!("integrator '{s}': parameter '{p}' is not KEY=VALUE (e.g. mlt:chains=64)")
+                    format!(
+                        "integrator '{s}': parameter '{p}' is not KEY=VALUE (e.g. mlt:chains=64)"
+                    )
                 })
         })
         .collect::<Result<Vec<_>, _>>()?;

@@ -45,7 +45,12 @@
 //!   without NaN with `path`/`volpath`, and with `bdpt`, `pssmlt`, `mmlt` and `mlt`.
 //! - Limits: `tests/limits.rs` (film pixels, path depth, memory estimate of film + meshes +
 //!   grids + the MLT bootstrap, chains and chain films; mesh/grid readers refuse counts the
-//!   file cannot hold). The per-item sizes of the estimate are estimates, not measured.
+//!   file cannot hold). The per-item sizes of the estimate are calibrated against the peak
+//!   resident size of renders that make each part large (`benches/memory.sh`: estimate / used
+//!   0.89–1.51 over film, meshes, grid, MLT films, chains and bootstrap); both figures are in
+//!   the stats JSON (`memory`). `pathspace converge` checks each integrator's estimate too.
+//! - `mlt`'s camera walks: an invalid walk value is counted and recorded like a proposal
+//!   (`tests/replay.rs`, `camera_walk_faults_are_quarantined_and_replayed`).
 
 #[path = "../common/mod.rs"]
 mod common;

@@ -11,7 +11,9 @@
 //! - path-space chains (`mlt`): the chain index, the bootstrap sample it started from and the
 //!   iteration; the chain is deterministic given the seed, so [`replay_record`] restarts it
 //!   and runs it to that iteration, and the proposal is rebuilt by the same mutation code. The
-//!   record also lists the proposed path (vertices, film position, mutation) for reading.
+//!   record also lists the proposed path (vertices, film position, mutation) for reading. A
+//!   camera walk of that step (`mlt::camera_walks`) with an invalid value is recorded the same
+//!   way, as mutation `camera_walks`, when the step's proposal was valid.
 //!
 //! Fault injection (tests of this machinery only), with `PATHSPACE_INJECT_FAULT=p` as for
 //! the pixel integrators ([`crate::replay`]): a primary sample whose first camera-stream

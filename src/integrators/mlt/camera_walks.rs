@@ -29,6 +29,7 @@
 use super::large_step::in_crop;
 use crate::bsdfs::TransportMode;
 use crate::integrators::bdpt::tracer::Splat;
+use crate::integrators::markov::quarantine::{path_fault, path_proposal, InvalidProposal};
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::Rgb;
 use crate::mutations::subpaths::{
@@ -42,12 +43,15 @@ use crate::samplers::{IndependentSampler, Sampler};
 use crate::scene::Scene;
 
 /// What one walk found.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct WalkOutcome {
     /// Prefixes in A that contributed a splat.
     pub hits: u64,
     /// Prefixes in A whose value was NaN, infinite or negative (counted, not splatted).
     pub non_finite: u64,
+    /// The first of them, for the quarantine records (mutation `camera_walks`; the replay
+    /// re-runs the chain to the step, whose walk draws the same numbers).
+    pub invalid: Option<InvalidProposal>,
 }
 
 /// True when the scene can hold a path only a camera walk builds: a specular surface and an
@@ -62,20 +66,30 @@ pub fn scene_needs_walks(scene: &Scene) -> bool {
 
 /// One camera walk (see the module header); its splats, each W·H·f/p₀ times `scale` (= 1/b),
 /// are pushed to `out` (none while `scale` is 0: b not yet known, the walk still draws its
-/// numbers so that the chain's stream does not depend on it).
+/// numbers so that the chain's stream does not depend on it). `fault` is the chains'
+/// fault-injection hook ([`path_fault`]), applied to the walk's paths as to proposals.
 pub fn camera_walk(
     ctx: &MutationContext,
     sampler: &mut impl Sampler,
     counters: &mut PathCounters,
     scale: f64,
+    fault: Option<f32>,
     out: &mut Vec<Splat>,
 ) -> WalkOutcome {
     let mut scratch = WalkScratch::default();
+    let w = Walk { scale, fault };
     if ctx.media {
-        walk_in::<true>(ctx, sampler, counters, &mut scratch, scale, out)
+        walk_in::<true>(ctx, sampler, counters, &mut scratch, w, out)
     } else {
-        walk_in::<false>(ctx, sampler, counters, &mut scratch, scale, out)
+        walk_in::<false>(ctx, sampler, counters, &mut scratch, w, out)
     }
+}
+
+/// A walk's fixed settings.
+#[derive(Clone, Copy)]
+struct Walk {
+    scale: f64,
+    fault: Option<f32>,
 }
 
 fn walk_in<const MEDIA: bool>(
@@ -83,7 +97,7 @@ fn walk_in<const MEDIA: bool>(
     sampler: &mut impl Sampler,
     counters: &mut PathCounters,
     scratch: &mut WalkScratch,
-    scale: f64,
+    w: Walk,
     out: &mut Vec<Splat>,
 ) -> WalkOutcome {
     let scene = ctx.scene;
@@ -98,7 +112,7 @@ fn walk_in<const MEDIA: bool>(
     loop {
         let last = cam[cam.len() - 1];
         if last.infinite || last.emitter.is_some() {
-            add_prefix::<MEDIA>(scene, &cam, sampler, scale, out, &mut outcome);
+            add_prefix::<MEDIA>(scene, &cam, sampler, w, out, &mut outcome);
         }
         let n = cam.len();
         if last.infinite || n >= max_vertices {
@@ -149,7 +163,7 @@ fn add_prefix<const MEDIA: bool>(
     scene: &Scene,
     cam: &[Vertex],
     sampler: &mut impl Sampler,
-    scale: f64,
+    w: Walk,
     out: &mut Vec<Splat>,
     outcome: &mut WalkOutcome,
 ) {
@@ -164,21 +178,28 @@ fn add_prefix<const MEDIA: bool>(
     if !(p0 > 0.0) {
         return;
     }
-    let Some(y) = MltPath::evaluated(MEDIA, scene, path, sampler) else {
+    let Some(mut y) = MltPath::evaluated(MEDIA, scene, path, sampler) else {
         return;
     };
     if !in_crop(scene, y.raster) {
         return;
     }
-    let k = scene.film.width as f64 * scene.film.height as f64 / p0 * scale;
-    let v = y.f * k;
+    if path_fault(w.fault, y.raster) {
+        y.f = glam::DVec3::splat(f64::NAN);
+    }
+    let k = scene.film.width as f64 * scene.film.height as f64 / p0;
+    let v = y.f * k * w.scale;
     let value = Rgb::new(v.x as f32, v.y as f32, v.z as f32);
-    if !crate::math::is_valid_f64(v) || !value.is_finite() {
+    // Judged before the scale too: a replay runs its walks at scale 0 (b unknown there).
+    if !crate::math::is_valid_f64(y.f * k) || !crate::math::is_valid_f64(v) || !value.is_finite() {
         outcome.non_finite += 1;
+        if outcome.invalid.is_none() {
+            outcome.invalid = Some(path_proposal("camera_walks", &y));
+        }
         return;
     }
     outcome.hits += 1;
-    if scale > 0.0 {
+    if w.scale > 0.0 {
         out.push(Splat {
             raster: y.raster,
             value,

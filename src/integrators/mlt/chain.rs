@@ -349,7 +349,14 @@ impl Kernel<'_> {
         }
         if let Some(scale) = self.walk_scale {
             let mut splats = Vec::new();
-            let o = camera_walk(&self.ctx, &mut chain.sampler, counters, scale, &mut splats);
+            let o = camera_walk(
+                &self.ctx,
+                &mut chain.sampler,
+                counters,
+                scale,
+                self.fault,
+                &mut splats,
+            );
             for s in &splats {
                 sink.add(s.raster, s.value);
             }
@@ -357,6 +364,14 @@ impl Kernel<'_> {
                 st.proposals += 1;
                 st.acceptances += o.hits;
                 st.non_finite += o.non_finite;
+            }
+            // A walk with an invalid value counts as one quarantined proposal of this step,
+            // recorded (unless the step's proposal already was) for `pathspace replay`.
+            if o.non_finite > 0 {
+                chain.stats.non_finite += 1;
+                if chain.invalid.is_none() {
+                    chain.invalid = o.invalid;
+                }
             }
         }
     }
