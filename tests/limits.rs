@@ -75,7 +75,7 @@ fn film_pixels() {
     };
     load(dir.path(), &xml, raised).unwrap();
     // 8192² exactly is allowed, and then the film (108 B/pixel ≈ 6.75 GiB) fits in 8 GiB.
-    assert!((1u64 << 26) * FILM_BYTES_PER_PIXEL < 8 << 30);
+    const { assert!((1u64 << 26) * FILM_BYTES_PER_PIXEL < 8 << 30) };
     load(dir.path(), &scene(8192, 8192, "", ""), Limits::default()).unwrap();
 }
 

@@ -195,10 +195,13 @@ pub(crate) fn resolve_integrator(
     Ok(integrator)
 }
 
+/// An integrator's name and the parameters requested for it.
+pub(crate) type IntegratorRequest<'a> = (&'a str, Vec<(&'a str, &'a str)>);
+
 /// Splits an integrator request `NAME[:KEY=VALUE]...` (e.g. `mlt:lens_perturbation=false`)
 /// into the name and its parameters, which set the integrator's parameters as the scene file's
 /// `<integrator>` children would (values as written there: `true`, `0.3`, `64`).
-pub(crate) fn parse_integrator_request(s: &str) -> Result<(&str, Vec<(&str, &str)>), String> {
+pub(crate) fn parse_integrator_request(s: &str) -> Result<IntegratorRequest<'_>, String> {
     let mut parts = s.split(':').map(str::trim);
     let name = parts.next().unwrap_or("");
     if name.is_empty() {
@@ -224,7 +227,7 @@ pub(crate) fn parse_integrator_request(s: &str) -> Result<(&str, Vec<(&str, &str
 /// The requested parameters are checked by the integrator as the scene file's would be.
 fn override_spec(
     scene: &pathspace::scene::Scene,
-    request: Option<(&str, Vec<(&str, &str)>)>,
+    request: Option<IntegratorRequest<'_>>,
 ) -> pathspace::integrators::IntegratorSpec {
     let mut spec = scene.integrator.clone();
     if let Some((name, params)) = request {
