@@ -1,7 +1,8 @@
 //! Where `mlt`'s chains start: the driver picks a sample of the BDPT normalisation (the samples
 //! b is the mean of) with probability ∝ its f*, and `PathFamily::start` picks one of its
 //! techniques ∝ that technique's share of f* (its MIS-weighted contribution) and starts the
-//! chain at that technique's path. Given the bootstrap, a start state's path length is then
+//! chain at that technique's path (drawn again where that path is no chain state,
+//! `markov::driver::start_chain`). Given the bootstrap, a start state's path length is then
 //! distributed exactly as the lengths' shares of Σ f* over the normalisation samples; this
 //! test replays every sample and checks that distribution with Pearson's chi-square.
 //!
@@ -16,12 +17,12 @@
 mod common;
 
 use pathspace::integrators::markov::bootstrap::{start_seeds, NORMALISATION_CLASS};
-use pathspace::integrators::markov::{uniform_from, ChainFamily};
+use pathspace::integrators::markov::driver::start_chain;
+use pathspace::integrators::markov::ChainFamily;
 use pathspace::integrators::mlt::PathFamily;
 use pathspace::integrators::path::tracer::PathCounters;
 use pathspace::integrators::{Integrator, IntegratorSpec};
 use pathspace::math::chi2::chi2_survival;
-use pathspace::samplers::derive_seed;
 use pathspace::samplers::primary_sample::{PrimarySample, SmallStep};
 
 #[test]
@@ -70,37 +71,29 @@ fn start_states_follow_the_normalisation_weights() {
         norm.b
     );
 
-    // Start chains as the driver does: a sample ∝ f*, then `start`.
+    // Start chains as the driver does (`start_chain`): a sample ∝ f*, then `start`, drawn
+    // again where the start path is no chain state. That happens where f is recomputed as 0:
+    // the walk that built the path and the shadow ray between its offset end points disagree
+    // at grazing incidence (seed 11 drew one such start in 3000 before the redraw: a floor →
+    // wall segment passing 6.9·10⁻⁶ outside the glass sphere of radius 0.4, missed by the
+    // light walk's ray and hit by the shadow ray). With the redraw no chain starts empty.
     let chains = 3000u64;
     let mut counts = [0u64; 7];
     let mut empty = 0u64;
-    for c in 0..chains {
-        let u = uniform_from(derive_seed(seed ^ 0x7465_7374, c, 0));
+    let pick = |u: f64| {
         let (_, index) = norm.pick(u).expect("the bootstrap found light");
-        let chain = family.start(
-            seed,
-            c,
-            NORMALISATION_CLASS,
-            start_seeds(seed, NORMALISATION_CLASS, index),
-            &mut pc,
-        );
+        (NORMALISATION_CLASS, index)
+    };
+    for c in 0..chains {
+        let (chain, _) = start_chain(&family, seed, c, &pick, &mut pc);
         if chain.state.f_star > 0.0 {
             counts[chain.state.path.segments()] += 1;
         } else {
             empty += 1;
         }
     }
-    // A start path that is no chain state leaves its chain empty: an emitter at infinity
-    // inside it or f = 0 off the film (this scene has neither), or f recomputed as 0 where the
-    // walk that built the path and the shadow ray between its offset end points disagree at
-    // grazing incidence. Measured (seed 11): 1 of 3000, a floor → wall segment passing 6.9·10⁻⁶
-    // outside the glass sphere (radius 0.4), missed by the light walk's ray and hit by the
-    // shadow ray. Such disagreements must stay rare: at most 1 in 1000 starts.
     println!("{empty} of {chains} chains started empty");
-    assert!(
-        empty * 1000 <= chains,
-        "{empty} of {chains} chains started empty"
-    );
+    assert_eq!(empty, 0, "{empty} of {chains} chains started empty");
 
     // Pearson over the lengths with an expected count ≥ 5 (the rest pooled into one cell).
     let expected: Vec<f64> = per_length

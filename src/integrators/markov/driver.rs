@@ -59,6 +59,41 @@ const FIRST_ROUND_OBSERVED: u64 = 1024;
 /// Seed tag of the stream that picks each chain's starting bootstrap sample.
 const START_TAG: u64 = 0x0073_7461_7274;
 
+/// Bootstrap samples drawn at most for one chain's start (see [`start_chain`]).
+pub const START_TRIES: u64 = 16;
+
+/// Chain `c` of a render with user seed `seed`, started from the bootstrap sample (class,
+/// index) that `pick` gives for a uniform number (∝ its f*), and that sample. A start that is
+/// no state of the chain ([`ChainFamily::has_state`]: `mlt` re-evaluates the start path, and
+/// where the walk that built it and a shadow ray between its offset end points disagree at
+/// grazing incidence, f = 0) is drawn again, up to [`START_TRIES`] samples; the starts are
+/// then distributed ∝ f* over the samples that give a state. If every try fails (a bootstrap
+/// whose every sample does so), the chain starts empty and accepts its first valid proposal.
+pub fn start_chain<F: ChainFamily>(
+    family: &F,
+    seed: u64,
+    c: u64,
+    pick: &dyn Fn(f64) -> (u32, u64),
+    counters: &mut PathCounters,
+) -> (F::Chain, (u32, u64)) {
+    let mut draw = |k: u64| {
+        let (class, index) = pick(uniform_from(derive_seed(seed ^ START_TAG, c, k)));
+        let chain = family.start(seed, c, class, start_seeds(seed, class, index), counters);
+        (chain, (class, index))
+    };
+    let first = draw(0);
+    if F::has_state(&first.0) {
+        return first;
+    }
+    for k in 1..START_TRIES {
+        let next = draw(k);
+        if F::has_state(&next.0) {
+            return next;
+        }
+    }
+    first
+}
+
 /// A splat film receiving a chain's weighted splats.
 struct FilmSink<'a> {
     film: &'a mut Film,
@@ -196,23 +231,16 @@ pub fn run<F: ChainFamily>(
             let chains: Vec<F::Chain> = (chain_range.0..chain_range.1)
                 .into_par_iter()
                 .map(|c| {
-                    let u = uniform_from(derive_seed(opts.seed ^ START_TAG, c, 0));
                     // `check_bootstrap` made sure some sample has f* > 0. A family with its
                     // own normalisation starts its chains from those samples (the ones b
                     // weighs, so the start states' weights and b cancel).
-                    let (class, index) = match &norm {
+                    let pick = |u: f64| match &norm {
                         Some(n) => (NORMALISATION_CLASS, n.pick(u).map_or(0, |(_, i)| i)),
                         None => boot.pick(u).unwrap_or((0, 0)),
                     };
                     let mut pc = PathCounters::default();
-                    let chain = family.start(
-                        opts.seed,
-                        c,
-                        class,
-                        start_seeds(opts.seed, class, index),
-                        &mut pc,
-                    );
-                    (chain, pc, ChainMonitor::new(c, Some((class, index))))
+                    let (chain, start) = start_chain(family, opts.seed, c, &pick, &mut pc);
+                    (chain, pc, ChainMonitor::new(c, Some(start)))
                 })
                 .collect::<Vec<_>>()
                 .into_iter()

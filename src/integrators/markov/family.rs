@@ -45,6 +45,13 @@ pub trait ChainFamily: Sync {
     );
     fn stats(chain: &Self::Chain) -> &ChainStats;
     fn class(chain: &Self::Chain) -> u32;
+    /// False for a chain whose start is no state of its target (f* = 0), which
+    /// [`super::driver::start_chain`] then starts again from another bootstrap sample. A
+    /// primary-sample chain re-evaluates its bootstrap sample exactly, so it always has one.
+    fn has_state(chain: &Self::Chain) -> bool {
+        let _ = chain;
+        true
+    }
     /// Adds family-specific figures (per-mutation statistics) to the render's statistics.
     fn report(&self, chains: &[Self::Chain], stats: &mut MltStats) {
         let _ = (chains, stats);

@@ -391,6 +391,9 @@ impl<'a> ChainFamily for PathFamily<'a> {
     fn class(_: &PathChain) -> u32 {
         0
     }
+    fn has_state(chain: &PathChain) -> bool {
+        chain.state.f_star > 0.0
+    }
     fn saver(&self) -> Option<&dyn ChainSaver<PathChain>> {
         Some(self)
     }
