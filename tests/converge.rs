@@ -26,6 +26,47 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Renders the reference `out` of the scene at `res`² with `integrator` and `spp`.
+fn render_reference(out: &Path, integrator: &str, spp: &str, res: &str) {
+    let o = run(&[
+        "render",
+        s(&scene()),
+        "-o",
+        s(out),
+        "--spp",
+        spp,
+        "-D",
+        &format!("res={res}"),
+        "--integrator",
+        integrator,
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Runs `converge` on the scene at `res`² against `reference`, `runs` runs of `time` seconds
+/// of each of `integrators`, writing `report`.
+fn converge(reference: &Path, integrators: &str, time: &str, runs: &str, res: &str, report: &Path) {
+    let o = run(&[
+        "converge",
+        s(&scene()),
+        "--reference",
+        s(reference),
+        "--integrators",
+        integrators,
+        "--time",
+        time,
+        "--runs",
+        runs,
+        "-D",
+        &format!("res={res}"),
+        "-o",
+        s(report),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// Columns of `results.csv` as (integrator, rel_mse_mean) rows in file order.
 fn csv_rel_mse(path: &Path) -> Vec<(String, f64, f64)> {
     let text = std::fs::read_to_string(path).unwrap();
@@ -50,42 +91,12 @@ fn csv_rel_mse(path: &Path) -> Vec<(String, f64, f64)> {
 fn short_experiment_writes_a_report_whose_error_falls() {
     let dir = tempfile::tempdir().unwrap();
     let reference = dir.path().join("ref.exr");
-    let o = run(&[
-        "render",
-        s(&scene()),
-        "-o",
-        s(&reference),
-        "--spp",
-        "1024",
-        "-D",
-        "res=32",
-        "--integrator",
-        "path",
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    render_reference(&reference, "path", "1024", "32");
     let report = dir.path().join("report");
-    let o = run(&[
-        "converge",
-        s(&scene()),
-        "--reference",
-        s(&reference),
-        "--integrators",
-        "path,volpath,mlt",
-        // 3 s per run: mlt's bootstrap (100 000 BDPT samples and as many large steps) must
-        // leave room for three snapshots after it even on a loaded machine (at 1.5 s a parallel
-        // build left it two, 2026-12-24).
-        "--time",
-        "3",
-        "--runs",
-        "2",
-        "-D",
-        "res=32",
-        "-o",
-        s(&report),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // 3 s per run: mlt's bootstrap (100 000 BDPT samples and as many large steps) must leave
+    // room for three snapshots after it even on a loaded machine (at 1.5 s a parallel build
+    // left it two, 2026-12-24).
+    converge(&reference, "path,volpath,mlt", "3", "2", "32", &report);
 
     let rows = csv_rel_mse(&report.join("results.csv"));
     for name in ["path", "volpath", "mlt"] {
@@ -287,39 +298,16 @@ fn reference_with_nan_is_refused() {
 fn integrators_with_parameters_are_reported_apart() {
     let dir = tempfile::tempdir().unwrap();
     let reference = dir.path().join("ref.exr");
-    let o = run(&[
-        "render",
-        s(&scene()),
-        "-o",
-        s(&reference),
-        "--spp",
-        "64",
-        "-D",
-        "res=16",
-        "--integrator",
-        "path:max_depth=1",
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    render_reference(&reference, "path:max_depth=1", "64", "16");
     let report = dir.path().join("report");
-    let o = run(&[
-        "converge",
-        s(&scene()),
-        "--reference",
-        s(&reference),
-        "--integrators",
+    converge(
+        &reference,
         "path,path:max_depth=1,direct=path:max_depth=1",
-        "--time",
         "0.5",
-        "--runs",
         "1",
-        "-D",
-        "res=16",
-        "-o",
-        s(&report),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        "16",
+        &report,
+    );
     let rows = csv_rel_mse(&report.join("results.csv"));
     let last = |name: &str| {
         rows.iter()
