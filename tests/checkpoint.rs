@@ -156,6 +156,15 @@ fn resume_equals_through_mlt_in_fog() {
     resume_equals_through_in(&fog(), "mlt");
 }
 
+/// `tests/data/walks-mirror.xml`: every path is one only s = 0 builds, so `mlt`'s bootstrap
+/// falls back to chains over every path with the camera walks off; a resumed render must keep
+/// that choice (the checkpoint holds no bootstrap to make it again).
+#[test]
+fn resume_equals_through_mlt_when_the_walks_fall_back() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/walks-mirror.xml");
+    resume_equals_through_in(&scene, "mlt");
+}
+
 /// SIGTERM in the middle of a pass or round (not at a boundary the hook chooses): the final
 /// checkpoint holds the state before the interrupted pass, and resuming gives the through
 /// render's bytes.

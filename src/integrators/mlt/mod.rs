@@ -253,6 +253,12 @@ impl<'a> PathFamily<'a> {
         self.walks && !self.walks_fallback.load(Ordering::Relaxed)
     }
 
+    /// Turns the walks off for the fallback: the chains render every path (see
+    /// `walks_fallback`).
+    pub(crate) fn set_walks_fallback(&self) {
+        self.walks_fallback.store(true, Ordering::Relaxed);
+    }
+
     /// The BDPT target b and the start states come from.
     fn normalisation_target(&self) -> &BdptTarget<'a> {
         if self.walks_on() {
@@ -413,7 +419,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             kernel,
         );
         if self.walks_on() && boot.b == 0.0 && boot.non_finite == 0 {
-            self.walks_fallback.store(true, Ordering::Relaxed);
+            self.set_walks_fallback();
             return Some(run_bootstrap(
                 &self.normalisation_all,
                 n,

@@ -297,8 +297,15 @@ impl PathFamily<'_> {
         if !(f_star.is_finite() && f_star >= 0.0) || (n == 0 && f_star != 0.0) {
             return Err(format!("f* = {f_star} for a path of {n} vertices"));
         }
-        let names = self.counter_names();
         let saved: Vec<&str> = s.per_mutation.iter().map(|c| c.name.as_str()).collect();
+        // A chain saved without walk counters by a render whose walks are configured was
+        // saved in the fallback (its bootstrap found only the walks' paths, so its chains
+        // render every path): the resumed render keeps that choice, as it has no bootstrap to
+        // make it again. Every chain of a checkpoint carries the same counters.
+        if self.walks_on() && saved.last() != Some(&"camera_walks") {
+            self.set_walks_fallback();
+        }
+        let names = self.counter_names();
         if saved != names {
             return Err(format!(
                 "counters of the mutations {saved:?}, this render runs {names:?}"
