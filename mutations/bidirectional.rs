@@ -44,10 +44,9 @@ use super::subpaths::{
 use super::{ChainSampler, Mutation, MutationContext, MutationRecord};
 use crate::bsdfs::TransportMode;
 use crate::integrators::path::tracer::PathCounters;
-use crate::path::measure::densities_for;
 use crate::path::vertex::Vertex;
 use crate::path::walk::{extend_subpath, WalkScratch};
-use crate::samplers::{IndependentSampler, Sampler};
+use crate::samplers::Sampler;
 use crate::scene::Scene;
 
 /// Most vertices a bidirectional mutation adds beyond (or removes below) the number it deleted.
@@ -311,11 +310,7 @@ impl BidirectionalMutation {
         if !split_possible(scene, &vertices, c) {
             return None;
         }
-        let mut y = MltPath {
-            vertices,
-            f: glam::DVec3::ZERO,
-            raster: glam::Vec2::ZERO,
-        };
+        let mut y = MltPath::unevaluated(vertices);
         y.evaluate_for(MEDIA, scene, sampler).then_some(y)
     }
 }
@@ -348,9 +343,7 @@ pub fn split_terms(
         return None;
     }
     let (lo, hi) = split_range(n, del, ka)?;
-    // Densities are deterministic except in heterogeneous media (surrogates there).
-    let mut rng = IndependentSampler::new(0);
-    let d = densities_for(ctx.media, ctx.scene, &to.vertices, &mut rng);
+    let d = to.densities(ctx.media, ctx.scene);
     let first = rec.first;
     let end = rec.end_proposed;
     let count = (hi - lo + 1) as f64;

@@ -115,11 +115,7 @@ impl LensPerturbation {
         if !ok {
             return None;
         }
-        let mut y = MltPath {
-            vertices: v,
-            f: glam::DVec3::ZERO,
-            raster,
-        };
+        let mut y = MltPath::unevaluated(v).at(raster);
         if !y.evaluate_for(ctx.media, scene, sampler) {
             return None;
         }

@@ -236,11 +236,7 @@ impl Mutation for LensSubpathMutation {
         let sub = Self::sample_subpath(scene, max, sampler)?;
         let mut vertices = current.vertices[..j].to_vec();
         vertices.extend(sub);
-        let mut y = MltPath {
-            vertices,
-            f: glam::DVec3::ZERO,
-            raster: Vec2::ZERO,
-        };
+        let mut y = MltPath::unevaluated(vertices);
         if !y.evaluate_for(ctx.media, scene, sampler) {
             return None;
         }

@@ -124,11 +124,7 @@ impl Mutation for MediumPerturbation {
         }) {
             return None;
         }
-        let mut y = MltPath {
-            vertices: v,
-            f: glam::DVec3::ZERO,
-            raster: current.raster,
-        };
+        let mut y = MltPath::unevaluated(v).at(current.raster);
         let rec = MutationRecord {
             mutation: Self::NAME,
             first: i - 1,

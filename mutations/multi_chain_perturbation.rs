@@ -188,11 +188,7 @@ impl MultiChainPerturbation {
         if !ok {
             return None;
         }
-        let mut y = MltPath {
-            vertices: v,
-            f: glam::DVec3::ZERO,
-            raster,
-        };
+        let mut y = MltPath::unevaluated(v).at(raster);
         let rec = MutationRecord {
             mutation: Self::NAME,
             first: *ends.last()?,

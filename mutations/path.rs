@@ -8,10 +8,15 @@
 //! coefficients. It is deterministic except through heterogeneous media, where the
 //! transmittance is a ratio-tracking estimate drawn from the sampler (a pseudo-marginal chain:
 //! the estimate is kept with the state, not recomputed).
+//!
+//! The path's technique densities ([`MltPath::densities`]) are computed once per path and
+//! kept with it: the bidirectional mutation and the large step need them for both T(x→y) and
+//! T(y→x), and the current state is the `from` of every proposal made from it. Evaluating the
+//! path ([`MltPath::evaluate_for`]) clears them, so code that edits `vertices` must evaluate.
 
-use crate::path::measure::contribution_for;
+use crate::path::measure::{contribution_for, densities_for, PathDensities};
 use crate::path::vertex::{Vertex, VertexKind};
-use crate::samplers::Sampler;
+use crate::samplers::{IndependentSampler, Sampler};
 use crate::scene::Scene;
 use glam::Vec2;
 
@@ -27,9 +32,75 @@ pub struct MltPath {
     pub f: glam::DVec3,
     /// Film position (pixels of the full film) of the camera ray x_{n−1} → x_{n−2}.
     pub raster: Vec2,
+    /// The vertices' densities from both ends, once computed ([`MltPath::densities`]).
+    densities: std::sync::OnceLock<PathDensities>,
 }
 
 impl MltPath {
+    /// The path through `vertices` with f = 0 and the film position unset, to be evaluated
+    /// ([`MltPath::evaluate_for`]) or given its saved f and position.
+    pub fn unevaluated(vertices: Vec<Vertex>) -> MltPath {
+        MltPath {
+            vertices,
+            f: glam::DVec3::ZERO,
+            raster: Vec2::ZERO,
+            densities: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// The path with its film position set to `raster` (pixels of the full film).
+    pub fn at(mut self, raster: Vec2) -> MltPath {
+        self.raster = raster;
+        self
+    }
+
+    /// The path with f set to `f` (a saved chain's, restored without re-evaluation).
+    pub fn with_f(mut self, f: glam::DVec3) -> MltPath {
+        self.f = f;
+        self
+    }
+
+    /// Every vertex's density from both ends ([`densities_for`] in the instance `media`
+    /// names; deterministic, as the free-flight factors draw no random numbers), computed on
+    /// first use and kept.
+    /// A chain runs one instance throughout, and both give the same numbers on scenes
+    /// without media, so the instance is not part of the key.
+    pub fn densities(&self, media: bool, scene: &Scene) -> &PathDensities {
+        let d = self.densities.get_or_init(|| {
+            densities_for(
+                media,
+                scene,
+                &self.vertices,
+                &mut IndependentSampler::new(0),
+            )
+        });
+        #[cfg(feature = "verify")]
+        {
+            let fresh = densities_for(
+                media,
+                scene,
+                &self.vertices,
+                &mut IndependentSampler::new(0),
+            );
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert!(
+                bits(&fresh.from_light) == bits(&d.from_light)
+                    && bits(&fresh.from_camera) == bits(&d.from_camera)
+                    && bits(&fresh.light_jacobian) == bits(&d.light_jacobian),
+                "verify: the densities kept with a path are stale (its vertices changed \
+                 without an evaluation)"
+            );
+        }
+        d
+    }
+
+    /// Keeps `d`, already computed on this path's vertices (a sampler that needed them),
+    /// as [`MltPath::densities`].
+    pub fn keep_densities(&mut self, d: PathDensities) {
+        debug_assert_eq!(d.from_light.len(), self.vertices.len());
+        self.densities = std::sync::OnceLock::from(d);
+    }
+
     /// The path of technique (s, t) on the given subpaths (`light` from the emitter,
     /// `camera` from the lens, as [`crate::path::walk`] samples them): `light[..s]` followed
     /// by `camera[..t]` reversed, evaluated with [`MltPath::evaluate`]. None when t = 0, the
@@ -64,11 +135,7 @@ impl MltPath {
         vertices: Vec<Vertex>,
         sampler: &mut impl Sampler,
     ) -> Option<MltPath> {
-        let mut p = MltPath {
-            vertices,
-            f: glam::DVec3::ZERO,
-            raster: Vec2::ZERO,
-        };
+        let mut p = MltPath::unevaluated(vertices);
         p.evaluate_for(media, scene, sampler).then_some(p)
     }
 
@@ -98,6 +165,7 @@ impl MltPath {
     /// false only on scenes without media, where both give the same bytes).
     pub fn evaluate_for(&mut self, media: bool, scene: &Scene, sampler: &mut impl Sampler) -> bool {
         self.f = glam::DVec3::ZERO;
+        self.densities = std::sync::OnceLock::new();
         let n = self.vertices.len();
         if n < 2 || self.vertices[n - 1].kind != VertexKind::Camera {
             return false;

@@ -256,11 +256,7 @@ fn family_path(scene: &Scene, family: Family, q: Vec2) -> (f64, Option<MltPath>)
             )
         }
     };
-    let mut path = MltPath {
-        vertices,
-        f: glam::DVec3::ZERO,
-        raster: q,
-    };
+    let mut path = MltPath::unevaluated(vertices).at(q);
     let mut s = ChainSampler::new(0);
     if l > 0.0 && path.evaluate(scene, &mut s) {
         (l, Some(path))

@@ -154,11 +154,7 @@ fn caustic_path(scene: &Scene, case: &Case, d: Vec3) -> Option<MltPath> {
     }
     vertices.push(floor);
     vertices.push(camera_vertex(scene));
-    let mut p = MltPath {
-        vertices,
-        f: DVec3::ZERO,
-        raster: Vec2::ZERO,
-    };
+    let mut p = MltPath::unevaluated(vertices);
     let mut s = ChainSampler::new(0);
     p.evaluate(scene, &mut s).then_some(p)
 }
@@ -562,11 +558,7 @@ fn multichain_path(scene: &Scene, q: Vec2, m: Vec3) -> Option<MltPath> {
     let floor = next_vertex(scene, &mirror, d, false)?;
     let mut light = Vertex::new(VertexKind::Light, Vec3::new(0.3, 0.7, 0.2));
     light.emitter = Some(0);
-    let mut p = MltPath {
-        vertices: vec![light, floor, mirror, z, cam],
-        f: DVec3::ZERO,
-        raster: Vec2::ZERO,
-    };
+    let mut p = MltPath::unevaluated(vec![light, floor, mirror, z, cam]);
     let mut s = ChainSampler::new(0);
     p.evaluate(scene, &mut s).then_some(p)
 }
@@ -763,11 +755,7 @@ fn multi_chain_proposals_ending_on_an_area_light_follow_the_reported_density() {
     )
     .expect("the mirror reflects the floor point onto the light");
     assert_eq!(light.kind, VertexKind::Light);
-    let mut x = MltPath {
-        vertices: vec![light, mirror, z, cam],
-        f: DVec3::ZERO,
-        raster: Vec2::ZERO,
-    };
+    let mut x = MltPath::unevaluated(vec![light, mirror, z, cam]);
     assert!(x.evaluate(&scene, &mut ChainSampler::new(0)), "f > 0");
     assert_eq!(m.chain_ends(&scene, &x), Some(vec![2, 0]));
     check_multi_chain_density("light end", &scene, &m, &x, 41);

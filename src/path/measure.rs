@@ -243,8 +243,12 @@ pub fn densities_in<const MEDIA: bool>(
         };
     }
     a[0] = path[0].pdf_light_origin(scene, &path[1]);
+    // One trace per edge gives both directions' free-flight factors; rev[k] is the edge
+    // x_k – x_{k+1}'s factor for travel towards x_k.
+    let mut rev = vec![0.0f32; n - 1];
     for k in 1..n {
-        let (_, fwd, _) = segment::<MEDIA>(scene, &path[k - 1], &path[k], sampler);
+        let (_, fwd, r) = segment::<MEDIA>(scene, &path[k - 1], &path[k], sampler);
+        rev[k - 1] = r;
         a[k] = if k == 1 {
             path[0].pdf_light(scene, &path[1], fwd)
         } else {
@@ -263,10 +267,9 @@ pub fn densities_in<const MEDIA: bool>(
     let lens = scene.camera.lens_area();
     b[n - 1] = if lens > 0.0 { 1.0 / lens } else { 1.0 };
     for k in (0..n - 1).rev() {
-        let (_, _, rev) = segment::<MEDIA>(scene, &path[k], &path[k + 1], sampler);
         let prev = if k + 2 < n { Some(&path[k + 2]) } else { None };
         let pdf = path[k + 1].pdf_solid_angle(scene, prev, &path[k], TransportMode::Radiance);
-        b[k] = path[k + 1].convert_density(pdf, &path[k], rev);
+        b[k] = path[k + 1].convert_density(pdf, &path[k], rev[k]);
     }
     PathDensities {
         from_light: a,

@@ -55,14 +55,7 @@ impl State {
                 };
                 (p, v)
             }
-            None => (
-                MltPath {
-                    vertices: Vec::new(),
-                    f: glam::DVec3::ZERO,
-                    raster: glam::Vec2::ZERO,
-                },
-                None,
-            ),
+            None => (MltPath::unevaluated(Vec::new()), None),
         };
         // An invalid contribution (a negative channel may still have positive luminance)
         // is no state to be in.

@@ -31,7 +31,7 @@ use crate::mutations::path::MltPath;
 use crate::mutations::subpaths::{
     canonical_light_end, fresh_camera_subpath, fresh_light_subpath, split_possible,
 };
-use crate::path::measure::{densities_for, densities_in};
+use crate::path::measure::densities_in;
 use crate::path::walk::WalkScratch;
 use crate::samplers::primary_sample::PrimarySample;
 use crate::samplers::{IndependentSampler, Sampler};
@@ -156,7 +156,9 @@ impl LargeStep {
         if !(d.technique(s) > 0.0) {
             return None;
         }
-        MltPath::evaluated(MEDIA, scene, vertices, sampler)
+        let mut y = MltPath::evaluated(MEDIA, scene, vertices, sampler)?;
+        y.keep_densities(d);
+        Some(y)
     }
 
     /// p_L(y) (see the module header), in the general loop instance.
@@ -174,8 +176,7 @@ impl LargeStep {
         if p_len == 0.0 {
             return 0.0;
         }
-        let mut rng = IndependentSampler::new(0);
-        let d = densities_for(media, scene, &y.vertices, &mut rng);
+        let d = y.densities(media, scene);
         let sum: f64 = (0..n)
             .filter(|&s| split_possible(scene, &y.vertices, s.checked_sub(1)))
             .map(|s| d.technique(s))

@@ -314,11 +314,9 @@ impl PathFamily<'_> {
         Ok(PathChain {
             invalid: None,
             state: State {
-                path: MltPath {
-                    vertices,
-                    f: v3(s.f).as_dvec3(),
-                    raster: v2(s.raster),
-                },
+                path: MltPath::unevaluated(vertices)
+                    .with_f(v3(s.f).as_dvec3())
+                    .at(v2(s.raster)),
                 f_star,
                 splats: s
                     .splats
