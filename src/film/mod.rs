@@ -7,6 +7,7 @@
 
 pub mod filter;
 pub mod output;
+pub mod splat_buffer;
 
 use crate::math::Rgb;
 use filter::Filter;
@@ -55,44 +56,13 @@ impl Film {
         if self.splat.is_empty() {
             self.splat = vec![[0.0; 3]; self.sum.len()];
         }
-        let (cx, cy, cw, ch) = crop;
-        let r = filter.radius;
-        let x_lo = ((raster.x - r - 0.5).floor().max(cx as f32)) as u32;
-        let x_hi = ((raster.x + r - 0.5).ceil().min((cx + cw - 1) as f32)) as u32;
-        let y_lo = ((raster.y - r - 0.5).floor().max(cy as f32)) as u32;
-        let y_hi = ((raster.y + r - 0.5).ceil().min((cy + ch - 1) as f32)) as u32;
-        let weight_1d = |c: f32, p: f32, lo: f32, hi: f32| -> f32 {
-            let d = p - c;
-            let pdf = filter.pdf_1d(d);
-            if pdf == 0.0 {
-                return 0.0;
+        let splat = &mut self.splat;
+        for_each_splat_pixel(filter, crop, self.width, raster, |i, w| {
+            let s = &mut splat[i];
+            for c in 0..3 {
+                s[c] += v[c] as f64 * w;
             }
-            let z = filter.cdf_1d(hi - c) - filter.cdf_1d(lo - c);
-            if z > 0.0 {
-                pdf / z
-            } else {
-                0.0
-            }
-        };
-        let (xl, xh) = (cx as f32, (cx + cw) as f32);
-        let (yl, yh) = (cy as f32, (cy + ch) as f32);
-        for py in y_lo..=y_hi {
-            let wy = weight_1d(py as f32 + 0.5, raster.y, yl, yh);
-            if wy == 0.0 {
-                continue;
-            }
-            for px in x_lo..=x_hi {
-                let wx = weight_1d(px as f32 + 0.5, raster.x, xl, xh);
-                if wx == 0.0 {
-                    continue;
-                }
-                let w = (wx * wy) as f64;
-                let s = &mut self.splat[(py * self.width + px) as usize];
-                for c in 0..3 {
-                    s[c] += v[c] as f64 * w;
-                }
-            }
-        }
+        });
     }
 
     /// Scale turning splat sums into pixel values: light-tracing estimates use importance
@@ -220,5 +190,53 @@ impl Film {
         let lo = self.count.iter().copied().min().unwrap_or(0);
         let hi = self.count.iter().copied().max().unwrap_or(0);
         (lo, hi)
+    }
+}
+
+/// Calls `f(pixel index, weight)` for every pixel of the crop window whose reconstruction
+/// filter covers film position `raster` (pixels, full film of `width` columns), with that
+/// pixel's filter density h_j(raster), truncated to the crop window and renormalised as in
+/// [`Film::add_splat`]. Pixels of weight 0 are skipped.
+#[inline]
+pub fn for_each_splat_pixel(
+    filter: &Filter,
+    crop: (u32, u32, u32, u32),
+    width: u32,
+    raster: Vec2,
+    mut f: impl FnMut(usize, f64),
+) {
+    let (cx, cy, cw, ch) = crop;
+    let r = filter.radius;
+    let x_lo = ((raster.x - r - 0.5).floor().max(cx as f32)) as u32;
+    let x_hi = ((raster.x + r - 0.5).ceil().min((cx + cw - 1) as f32)) as u32;
+    let y_lo = ((raster.y - r - 0.5).floor().max(cy as f32)) as u32;
+    let y_hi = ((raster.y + r - 0.5).ceil().min((cy + ch - 1) as f32)) as u32;
+    let weight_1d = |c: f32, p: f32, lo: f32, hi: f32| -> f32 {
+        let d = p - c;
+        let pdf = filter.pdf_1d(d);
+        if pdf == 0.0 {
+            return 0.0;
+        }
+        let z = filter.cdf_1d(hi - c) - filter.cdf_1d(lo - c);
+        if z > 0.0 {
+            pdf / z
+        } else {
+            0.0
+        }
+    };
+    let (xl, xh) = (cx as f32, (cx + cw) as f32);
+    let (yl, yh) = (cy as f32, (cy + ch) as f32);
+    for py in y_lo..=y_hi {
+        let wy = weight_1d(py as f32 + 0.5, raster.y, yl, yh);
+        if wy == 0.0 {
+            continue;
+        }
+        for px in x_lo..=x_hi {
+            let wx = weight_1d(px as f32 + 0.5, raster.x, xl, xh);
+            if wx == 0.0 {
+                continue;
+            }
+            f((py * width + px) as usize, (wx * wy) as f64);
+        }
     }
 }

@@ -35,7 +35,7 @@ use super::quarantine::{bits, MltInvalidRecord, MAX_RECORDS};
 use super::stats::{LengthStats, MltProgress, MltProgressFn, MltStats};
 use super::{uniform_from, variance, MltError, GROUP};
 use crate::film::filter::Filter;
-use crate::film::Film;
+use crate::film::splat_buffer::SplatBuffer;
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings};
 use crate::math::Rgb;
@@ -96,14 +96,14 @@ pub fn start_chain<F: ChainFamily>(
 
 /// A splat film receiving a chain's weighted splats.
 struct FilmSink<'a> {
-    film: &'a mut Film,
+    film: &'a mut SplatBuffer,
     filter: &'a Filter,
     crop: (u32, u32, u32, u32),
 }
 
 impl SplatSink for FilmSink<'_> {
     fn add(&mut self, raster: Vec2, value: Rgb) {
-        self.film.add_splat(self.filter, self.crop, raster, value);
+        self.film.add(self.filter, self.crop, raster, value);
     }
 }
 
@@ -290,8 +290,8 @@ pub fn run<F: ChainFamily>(
     let threshold = settings.stuck_rejections;
     let mut invalid_records = std::mem::take(&mut snap.invalid_records);
     let lo = snap.chain_range.0;
-    let mut films: Vec<Film> = (0..GROUP.min(chains.len()))
-        .map(|_| Film::new(w, h))
+    let mut films: Vec<SplatBuffer> = (0..GROUP.min(chains.len()))
+        .map(|_| SplatBuffer::new(w, h))
         .collect();
     let filter = &scene.film.filter;
     let crop = scene.film.crop;
@@ -397,9 +397,7 @@ pub fn run<F: ChainFamily>(
                 .zip(films.par_iter_mut())
                 .enumerate()
                 .map(|(i, ((chain, monitor), film))| {
-                    for s in film.splat.iter_mut() {
-                        *s = [0.0; 3];
-                    }
+                    film.clear();
                     let mut sink = FilmSink { film, filter, crop };
                     let mut scratch = F::Scratch::default();
                     let mut pc = PathCounters::default();
@@ -665,7 +663,7 @@ struct Sums<'a> {
 /// Adds a group's splat films (chains `first..`, in chain order), records and ray counts.
 fn add_group(
     sums: Sums,
-    films: &[Film],
+    films: &[SplatBuffer],
     results: Vec<(PathCounters, Vec<MltInvalidRecord>, bool)>,
     first: u64,
     n_chains: u64,
@@ -678,14 +676,14 @@ fn add_group(
     } = sums;
     for (i, (film, (pc, recs, _))) in films.iter().zip(results).enumerate() {
         if let Some(g) = groups.as_deref_mut() {
-            g.add(first + i as u64, n_chains, &film.splat);
+            g.add(first + i as u64, n_chains, film);
         }
         records.extend(recs);
         snap.rays += pc.rays;
         snap.shadow_rays += pc.shadow_rays;
-        for (a, s) in acc.iter_mut().zip(&film.splat) {
+        for (p, s) in film.touched() {
             for c in 0..3 {
-                a[c] += s[c];
+                acc[p][c] += s[c];
             }
         }
     }

@@ -28,6 +28,7 @@
 //! thread count; they are saved in checkpoints and shards' partial films
 //! (`MltSnapshot::groups`), so resumed and merged renders give the through render's estimate.
 
+use crate::film::splat_buffer::SplatBuffer;
 use serde::{Deserialize, Serialize};
 
 /// The most batch-means groups (the default chain count gives at least this many from 8 × 4096
@@ -69,12 +70,12 @@ impl GroupSums {
             && self.splats.iter().all(|s| s.len() == pixels)
     }
 
-    /// Adds chain `c`'s splat film (empty: nothing splatted) to its group.
-    pub fn add(&mut self, c: u64, n_chains: u64, splat: &[[f64; 3]]) {
+    /// Adds chain `c`'s splats of a round (its touched pixels) to its group.
+    pub fn add(&mut self, c: u64, n_chains: u64, splat: &SplatBuffer) {
         let g = &mut self.splats[group_of(c, n_chains)];
-        for (a, s) in g.iter_mut().zip(splat) {
+        for (p, s) in splat.touched() {
             for k in 0..3 {
-                a[k] += s[k];
+                g[p][k] += s[k];
             }
         }
     }
@@ -159,6 +160,9 @@ impl GroupSums {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::film::filter::{Filter, FilterKind};
+    use crate::math::Rgb;
+    use glam::Vec2;
 
     /// Chains map to G = min(8, C) groups of consecutive chains whose sizes differ by at most
     /// one, covering every group.
@@ -215,10 +219,18 @@ mod tests {
     /// Shards' sums add; mismatched group counts are refused.
     #[test]
     fn merge_adds_and_checks() {
+        // Two pixels' splats through a box filter (weight 1 at a pixel's centre).
+        let splats = |x: f32, y: f32| {
+            let filter = Filter::new(FilterKind::Box);
+            let mut buf = SplatBuffer::new(2, 1);
+            buf.add(&filter, (0, 0, 2, 1), Vec2::new(0.5, 0.5), Rgb::splat(x));
+            buf.add(&filter, (0, 0, 2, 1), Vec2::new(1.5, 0.5), Rgb::splat(y));
+            buf
+        };
         let mut a = GroupSums::new(16, 2);
         let mut b = GroupSums::new(16, 2);
-        a.add(0, 16, &[[1.0; 3], [2.0; 3]]);
-        b.add(15, 16, &[[3.0; 3], [4.0; 3]]);
+        a.add(0, 16, &splats(1.0, 2.0));
+        b.add(15, 16, &splats(3.0, 4.0));
         a.mutations[0] = 5;
         b.mutations[7] = 6;
         a.merge(&b).unwrap();
