@@ -59,8 +59,26 @@ pub fn fresh_camera_subpath<const MEDIA: bool>(
     counters: &mut PathCounters,
     scratch: &mut WalkScratch,
 ) -> Option<Vec<Vertex>> {
+    let pos = sample_film_position(scene, sampler);
+    camera_subpath_at::<MEDIA>(scene, pos, t, sampler, counters, scratch)
+}
+
+/// A film position uniform over the full film (pixels), as [`fresh_camera_subpath`] draws it.
+pub fn sample_film_position(scene: &Scene, sampler: &mut impl Sampler) -> Vec2 {
     let size = Vec2::new(scene.film.width as f32, scene.film.height as f32);
-    let pos = (sampler.next_2d() * size).min(size - size * 1e-6);
+    (sampler.next_2d() * size).min(size - size * 1e-6)
+}
+
+/// [`fresh_camera_subpath`] through the film position `pos` (pixels of the full film): a lens
+/// point where the camera has a lens, then the walk.
+pub fn camera_subpath_at<const MEDIA: bool>(
+    scene: &Scene,
+    pos: Vec2,
+    t: usize,
+    sampler: &mut impl Sampler,
+    counters: &mut PathCounters,
+    scratch: &mut WalkScratch,
+) -> Option<Vec<Vertex>> {
     let ray = if scene.camera.needs_lens_sample() {
         scene.camera.generate_ray_lens(pos, sampler.next_2d())
     } else {

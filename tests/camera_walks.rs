@@ -11,6 +11,8 @@
 //!   `mlt` falls back to chains over every path (walks off, said in the switch report) and
 //!   still agrees with the path tracer (4 runs; image mean within 3σ of the bootstrap's and the
 //!   reference's σ; 8 px blocks within 6σ of the runs' spread and the reference's).
+//! * The walk region (`WalkRegion`): on `tests/data/walks-small-mirror.xml` (a small mirror
+//!   sphere showing the light), walks over the whole film find paths only inside it.
 //! * `tests/data/perturb-arealight.xml` (a floor lit through a mirror, and the light seen in
 //!   it): the walks find paths (hits > 0), the chains never hold one (checked on every state
 //!   of a chain run by hand), and `mlt` agrees with `bdpt` as in `tests/path_mlt.rs` (8 runs,
@@ -54,7 +56,16 @@ fn walks_sample_the_density_they_claim_on_a_light_seen_in_a_mirror() {
     let mut splats = Vec::new();
     for _ in 0..n {
         splats.clear();
-        let o = camera_walk(&ctx, &mut sampler, &mut counters, 1.0, None, &mut splats);
+        let region = family.walk_region;
+        let o = camera_walk(
+            &ctx,
+            region,
+            &mut sampler,
+            &mut counters,
+            1.0,
+            None,
+            &mut splats,
+        );
         assert_eq!(o.non_finite, 0);
         hits += o.hits;
         let mut v = [0.0f64; 3];
@@ -88,6 +99,53 @@ fn walks_sample_the_density_they_claim_on_a_light_seen_in_a_mirror() {
         );
         assert!(z < 4.0, "channel {c}: {z:.2} σ");
     }
+}
+
+/// The walk region holds every film position where a walk finds a path: on a scene where a
+/// small mirror sphere shows the light, 10⁶ walks over the whole film (no region) find
+/// paths only inside it, and the region is a small part of the film (else this would check
+/// nothing).
+#[test]
+fn walks_find_paths_only_inside_their_region() {
+    let scene = load(&repo_path("tests/data/walks-small-mirror.xml"), &[]);
+    let family = PathFamily::new(&scene, &settings(&scene));
+    assert!(family.walks, "the scene has a mirror and an area light");
+    let region = family.walk_region.expect("a pinhole camera has a region");
+    let (w, h) = (scene.film.width as f32, scene.film.height as f32);
+    let size = region.hi - region.lo;
+    let share = size.x.min(w) * size.y.min(h) / (w * h);
+    println!("region {region:?}: {share:.3} of the film");
+    assert!(share < 0.25, "the region covers {share:.3} of the film");
+    let ctx = family.context();
+    let mut sampler = IndependentSampler::new(5);
+    let mut counters = PathCounters::default();
+    let mut splats = Vec::new();
+    let mut hits = 0;
+    for _ in 0..1_000_000 {
+        splats.clear();
+        let o = camera_walk(
+            &ctx,
+            None,
+            &mut sampler,
+            &mut counters,
+            1.0,
+            None,
+            &mut splats,
+        );
+        hits += o.hits;
+        for s in &splats {
+            assert!(
+                region.contains(s.raster),
+                "a path at {:?}, outside {region:?}",
+                s.raster
+            );
+        }
+    }
+    println!("{hits} walks found a path");
+    assert!(
+        hits > 1000,
+        "only {hits} walks found the light in the sphere"
+    );
 }
 
 #[test]

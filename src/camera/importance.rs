@@ -69,6 +69,22 @@ impl PerspectiveCamera {
         Some(Vec2::new(sx * self.width as f32, sy * self.height as f32))
     }
 
+    /// Film position (pixels of the full film, not clipped to it) at which a pinhole camera
+    /// sees the point `p`: where the ray from the centre of projection through `p` crosses
+    /// the film. None where `p` is not in front of the camera (camera-space z ≤ 0). For a
+    /// camera with a lens, the position of the ray through the lens centre only.
+    pub fn pinhole_film_position(&self, p: Vec3) -> Option<Vec2> {
+        let dc = self.to_camera.transform_vector3(p - self.origin);
+        if !(dc.z > 0.0) {
+            return None;
+        }
+        let q = dc / dc.z;
+        let sx = (1.0 - q.x / self.tan_half_x) * 0.5;
+        let sy = (1.0 - q.y / self.tan_half_y) * 0.5;
+        let r = Vec2::new(sx * self.width as f32, sy * self.height as f32);
+        r.is_finite().then_some(r)
+    }
+
     /// W_e for the ray (o, d), d unit, and its film position; None outside the film.
     pub fn we(&self, o: Vec3, d: Vec3) -> Option<(f32, Vec2)> {
         let raster = self.raster_of(o, d)?;

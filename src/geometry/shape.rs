@@ -40,6 +40,22 @@ pub struct AreaSample {
 }
 
 impl Shape {
+    /// World-space bounding box (lo, hi) of the shape's surface (a mesh's positions, which
+    /// bound its triangles).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        match &self.geometry {
+            Geometry::Mesh(m) => m.positions.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), &p| (lo.min(p), hi.max(p)),
+            ),
+            Geometry::Sphere(s) => (
+                s.center - Vec3::splat(s.radius),
+                s.center + Vec3::splat(s.radius),
+            ),
+            Geometry::Disk(d) => d.bounds(),
+        }
+    }
+
     /// True when the shape bounds a medium on either side (Mitsuba's
     /// `is_medium_transition`).
     #[inline]

@@ -21,19 +21,26 @@
 //!   a camera ray that first meets a diffuse surface or a medium ends there, before sampling
 //!   on (one ray where A is rare).
 //!
+//! A walk draws its film position first, and stops there when the position lies outside the
+//! [`WalkRegion`]: with a pinhole camera, the first vertex of a path in A is a surface with a
+//! Dirac lobe (a first vertex without one, or in a medium, is connectible, and so is the
+//! camera), so its camera ray crosses the film inside the projection of those shapes' bounding
+//! boxes. Outside it the walk finds nothing, and tracing its ray (a third of `mlt`'s rays on
+//! volumetric-caustic) is skipped; the estimator is the same.
+//!
 //! The driver scales the splat sums by b/M (M mutations), so a walk's splats are divided by b:
 //! the walks then add (1/M) Σ W·H·f/p₀, an unbiased estimate of A's part of the image whatever
 //! the chains do. On by default where A can be non-empty: the scene has a specular surface and
 //! an emitter a camera can hit (an area emitter or a non-delta environment).
 
 use super::large_step::in_crop;
-use crate::bsdfs::TransportMode;
+use crate::bsdfs::{LobeFlags, TransportMode};
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::quarantine::{path_fault, path_proposal, InvalidProposal};
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::Rgb;
 use crate::mutations::subpaths::{
-    camera_walk_hit_only_s0, connectible, exact, fresh_camera_subpath,
+    camera_subpath_at, camera_walk_hit_only_s0, connectible, exact, sample_film_position,
 };
 use crate::mutations::{MltPath, MutationContext};
 use crate::path::measure::densities_for;
@@ -41,6 +48,7 @@ use crate::path::vertex::{Vertex, VertexKind};
 use crate::path::walk::{extend_subpath, WalkScratch};
 use crate::samplers::{IndependentSampler, Sampler};
 use crate::scene::Scene;
+use glam::{Vec2, Vec3};
 
 /// What one walk found.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -52,6 +60,67 @@ pub struct WalkOutcome {
     /// The first of them, for the quarantine records (mutation `camera_walks`; the replay
     /// re-runs the chain to the step, whose walk draws the same numbers).
     pub invalid: Option<InvalidProposal>,
+}
+
+/// The film rectangle [lo, hi) (pixels of the full film) outside which no camera walk finds
+/// a path in A (see the module header): the bounding rectangle of the film positions of the
+/// corners of the bounding box of every shape with a Dirac reflection or refraction, padded by
+/// a pixel. The projection of
+/// a box in front of the centre of projection lies in the hull of its corners' projections.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WalkRegion {
+    pub lo: Vec2,
+    pub hi: Vec2,
+}
+
+impl WalkRegion {
+    /// The scene's region; None (the whole film) for a camera with a lens, or where a box
+    /// reaches behind the camera plane.
+    pub fn of_scene(scene: &Scene) -> Option<WalkRegion> {
+        if scene.camera.needs_lens_sample() {
+            return None;
+        }
+        let mut lo = Vec2::splat(f32::INFINITY);
+        let mut hi = Vec2::splat(f32::NEG_INFINITY);
+        for shape in &scene.shapes {
+            // A null lobe is no vertex (the walk passes through): reflections and
+            // refractions only.
+            let dirac = LobeFlags::DELTA_REFLECTION.bits() | LobeFlags::DELTA_TRANSMISSION.bits();
+            if scene.bsdfs[shape.bsdf as usize].flags().bits() & dirac == 0 {
+                continue;
+            }
+            let (blo, bhi) = shape.bounds();
+            if !(blo.is_finite() && bhi.is_finite()) {
+                return None;
+            }
+            for k in 0..8 {
+                let c = Vec3::new(
+                    if k & 1 == 0 { blo.x } else { bhi.x },
+                    if k & 2 == 0 { blo.y } else { bhi.y },
+                    if k & 4 == 0 { blo.z } else { bhi.z },
+                );
+                let q = scene.camera.pinhole_film_position(c)?;
+                lo = lo.min(q);
+                hi = hi.max(q);
+            }
+        }
+        if lo.x > hi.x {
+            // No Dirac-capable shape: A is empty.
+            return Some(WalkRegion {
+                lo: Vec2::ZERO,
+                hi: Vec2::ZERO,
+            });
+        }
+        Some(WalkRegion {
+            lo: lo - Vec2::ONE,
+            hi: hi + Vec2::ONE,
+        })
+    }
+
+    /// True when film position `p` lies in the region.
+    pub fn contains(&self, p: Vec2) -> bool {
+        p.x >= self.lo.x && p.y >= self.lo.y && p.x < self.hi.x && p.y < self.hi.y
+    }
 }
 
 /// True when the scene can hold a path only a camera walk builds: a specular surface and an
@@ -70,6 +139,7 @@ pub fn scene_needs_walks(scene: &Scene) -> bool {
 /// fault-injection hook ([`path_fault`]), applied to the walk's paths as to proposals.
 pub fn camera_walk(
     ctx: &MutationContext,
+    region: Option<WalkRegion>,
     sampler: &mut impl Sampler,
     counters: &mut PathCounters,
     scale: f64,
@@ -78,10 +148,14 @@ pub fn camera_walk(
 ) -> WalkOutcome {
     let mut scratch = WalkScratch::default();
     let w = Walk { scale, fault };
+    let pos = sample_film_position(ctx.scene, sampler);
+    if region.is_some_and(|r| !r.contains(pos)) {
+        return WalkOutcome::default();
+    }
     if ctx.media {
-        walk_in::<true>(ctx, sampler, counters, &mut scratch, w, out)
+        walk_in::<true>(ctx, pos, sampler, counters, &mut scratch, w, out)
     } else {
-        walk_in::<false>(ctx, sampler, counters, &mut scratch, w, out)
+        walk_in::<false>(ctx, pos, sampler, counters, &mut scratch, w, out)
     }
 }
 
@@ -94,6 +168,7 @@ struct Walk {
 
 fn walk_in<const MEDIA: bool>(
     ctx: &MutationContext,
+    pos: Vec2,
     sampler: &mut impl Sampler,
     counters: &mut PathCounters,
     scratch: &mut WalkScratch,
@@ -106,7 +181,8 @@ fn walk_in<const MEDIA: bool>(
     if max_vertices < 2 {
         return outcome;
     }
-    let Some(mut cam) = fresh_camera_subpath::<MEDIA>(scene, 2, sampler, counters, scratch) else {
+    let Some(mut cam) = camera_subpath_at::<MEDIA>(scene, pos, 2, sampler, counters, scratch)
+    else {
         return outcome;
     };
     loop {

@@ -17,7 +17,7 @@
 //! (f_j from [`crate::path::measure::contribution`], T recomputed) and the vertices outside the
 //! move's [`MutationRecord`] range are checked to be the current path's.
 
-use super::camera_walks::camera_walk;
+use super::camera_walks::{camera_walk, WalkRegion};
 use super::large_step::{state_value, LargeStep};
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::markov::chain::{splat_expected, ChainStats, SplatSink};
@@ -111,6 +111,8 @@ pub struct Kernel<'a> {
     /// `camera_walks`: Some(1/b) runs one camera walk per step ([`super::camera_walks`]; its
     /// counters are the last of `PathChain::per_mutation`); 0 before b is known.
     pub walk_scale: Option<f64>,
+    /// Where the walks can find a path ([`super::camera_walks::WalkRegion`]; None: anywhere).
+    pub walk_region: Option<WalkRegion>,
 }
 
 /// w_i·s_i(x) of every mutation (non-finite or negative values count as 0) and their sum:
@@ -344,6 +346,7 @@ impl Kernel<'_> {
             let mut splats = Vec::new();
             let o = camera_walk(
                 &self.ctx,
+                self.walk_region,
                 &mut chain.sampler,
                 counters,
                 scale,

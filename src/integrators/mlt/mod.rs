@@ -165,6 +165,8 @@ pub struct PathFamily<'a> {
     /// 1/b for the walks' splats (f64 bits; 0 until the driver knows b,
     /// [`ChainFamily::set_normalisation`]).
     walk_scale: AtomicU64,
+    /// Where a camera walk can find a path ([`camera_walks::WalkRegion::of_scene`]).
+    pub walk_region: Option<camera_walks::WalkRegion>,
     /// Set when the bootstrap without the walks' paths found nothing (every path it met is one
     /// only s = 0 builds, e.g. a light seen only in a mirror): b and the start states then come
     /// from `normalisation_all`, and the walks are off (the chains render everything).
@@ -237,6 +239,7 @@ impl<'a> PathFamily<'a> {
             fault: None,
             walks,
             walk_scale: AtomicU64::new(0),
+            walk_region: camera_walks::WalkRegion::of_scene(scene),
             walks_fallback: AtomicBool::new(false),
         }
     }
@@ -287,6 +290,7 @@ impl<'a> PathFamily<'a> {
             walk_scale: self
                 .walks_on()
                 .then(|| f64::from_bits(self.walk_scale.load(Ordering::Relaxed))),
+            walk_region: self.walk_region,
         }
     }
 
