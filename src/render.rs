@@ -39,6 +39,12 @@ use std::time::Instant;
 /// Tile edge in pixels.
 pub const TILE: u32 = 32;
 
+/// Longest pass under a time budget, in seconds of rendering at the measured rate. A pass
+/// keeps every tile's light-tracing splats until it ends (they are added in tile order), so
+/// its length bounds that memory: without this cap a pass grew to half the remaining time, and
+/// a 70-minute bdpt render of volumetric-caustic at 256² held 7 GB of splats.
+const MAX_TIME_PASS_SECONDS: f64 = 4.0;
+
 /// When to stop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Budget {
@@ -613,7 +619,8 @@ pub fn render_pixels(
                     if fit < 1.0 {
                         break;
                     }
-                    let mut pass = ((fit * 0.5).max(1.0) as u32)
+                    let longest = (MAX_TIME_PASS_SECONDS / per_spp).floor().max(1.0);
+                    let mut pass = ((fit * 0.5).min(longest).max(1.0) as u32)
                         .min(1 << 16)
                         .min(done.max(1) * 4);
                     if let Some(d) = deadline.filter(|&d| d > elapsed) {
