@@ -8,7 +8,7 @@
 # the reference's own error (see ../shared/README.md): compare the columns with each other.
 #
 # usage: benches/equal_time.sh [--integrators LIST] [--time SECONDS] [--threads T] [--seed S]
-#                              [--out DIR] [--scenes "veach-bidir volumetric-caustic"]
+#                              [--out DIR] [--scenes "veach-bidir volumetric-caustic"] [--references DIR]
 #   --integrators LIST  comma-separated, volpath first (the ratios are to it; default
 #                   volpath,bdpt,pssmlt,mmlt,mlt)
 #   --time SECONDS  wall time of every render (default 60)
@@ -16,6 +16,10 @@
 #   --seed S        seed (default 1)
 #   --out DIR       where the converge reports go (default a temporary folder, removed)
 #   --scenes LIST   scene folders under ../shared/scenes (default veach-bidir volumetric-caustic)
+#   --references DIR  take each scene's reference from DIR/<scene>.exr instead of the Mitsuba 3
+#                   one (for example a long pathspace bdpt render, whose own error is far
+#                   below the Mitsuba reference's on volumetric-caustic; see benches/README.md);
+#                   the resolution is still the Mitsuba reference's
 # A second table lists the Metropolis integrators' acceptance per mutation (python3 reads it
 # from the reports). An entry of LIST may carry integrator parameters, as `pathspace converge
 # --integrators` takes them (`mlt:lens_perturbation=false`); it is reported under that entry, or
@@ -31,6 +35,7 @@ time_s=60
 threads=2
 seed=1
 out=""
+refdir=""
 scenes="veach-bidir volumetric-caustic"
 integrators="volpath,bdpt,pssmlt,mmlt,mlt"
 while [[ $# -gt 0 ]]; do
@@ -40,6 +45,7 @@ while [[ $# -gt 0 ]]; do
         --seed) seed="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
         --scenes) scenes="$2"; shift 2 ;;
+        --references) refdir="$2"; shift 2 ;;
         --integrators) integrators="$2"; shift 2 ;;
         -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
         *) echo "equal_time.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
@@ -68,6 +74,10 @@ for s in $scenes; do
     size=$(basename "$ref" .exr | sed 's/.*_//')
     w=${size%x*}
     h=${size#*x}
+    if [[ -n "$refdir" ]]; then
+        ref="$refdir/$s.exr"
+        [[ -f "$ref" ]] || { echo "equal_time.sh: no reference $ref" >&2; exit 1; }
+    fi
     xml="$shared/scenes/$s/scene.xml"
     [[ -f "$xml" ]] || xml=$(ls "$shared/scenes/$s"/*.xml | head -1)
     dir="$out/$s"
