@@ -126,17 +126,24 @@ pub fn check_partial_pass(scene: &Scene, state: &PixelState) -> Result<(), Strin
     Ok(())
 }
 
-/// The pass plan of an `--spp n` render: pass size (about 1/16 of the budget) and pass count.
+/// Most pixel samples (pixels × samples per pixel) in one pass of an `--spp` render: a pass
+/// keeps every tile's light-tracing splats until it ends (see [`MAX_TIME_PASS_SECONDS`]), so
+/// this bounds that memory (2²² pixel samples: 64 spp at 256², 4 at 1024²).
+const MAX_PASS_PIXEL_SAMPLES: u64 = 1 << 22;
+
+/// The pass plan of an `--spp n` render of a film (crop window) of `pixels` pixels: pass size
+/// (about 1/16 of the budget, at most [`MAX_PASS_PIXEL_SAMPLES`] pixel samples) and pass count.
 /// Shards and resumed renders keep these boundaries.
-pub fn spp_passes(n: u32) -> (u32, u32) {
-    let size = (n / 16).max(1);
+pub fn spp_passes(n: u32, pixels: u64) -> (u32, u32) {
+    let most = (MAX_PASS_PIXEL_SAMPLES / pixels.max(1)).clamp(1, u32::MAX as u64) as u32;
+    let size = (n / 16).clamp(1, most);
     (size, n.div_ceil(size))
 }
 
 /// The sample indices of shard `index` of `count` of an `--spp n` render: a run of whole
 /// passes (shard i gets passes ⌊i·P/N⌋..⌊(i+1)·P/N⌋ of the P passes; with N > P some are empty).
-pub fn shard_samples(n: u32, index: u32, count: u32) -> std::ops::Range<u32> {
-    let (size, passes) = spp_passes(n);
+pub fn shard_samples(n: u32, pixels: u64, index: u32, count: u32) -> std::ops::Range<u32> {
+    let (size, passes) = spp_passes(n, pixels);
     let p = |i: u32| (i as u64 * passes as u64 / count.max(1) as u64) as u32;
     (p(index) * size).min(n)..(p(index + 1) * size).min(n)
 }
@@ -604,7 +611,7 @@ pub fn render_pixels(
                 if done >= end {
                     break;
                 }
-                spp_passes(n).0.min(end - done)
+                spp_passes(n, cw as u64 * ch as u64).0.min(end - done)
             }
             (None, Budget::Time(t)) => {
                 if done > first && elapsed >= t {

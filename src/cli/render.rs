@@ -777,7 +777,9 @@ pub fn render_job(
             let cont = Continuation {
                 resume,
                 range: match (shard, spp_budget) {
-                    (Some((i, n)), Some(spp)) => Some(shard_samples(spp, i, n)),
+                    (Some((i, n)), Some(spp)) => {
+                        Some(shard_samples(spp, crop_pixels(&scene), i, n))
+                    }
                     _ => None,
                 },
                 on_checkpoint: Some(&mut on_checkpoint),
@@ -794,7 +796,7 @@ pub fn render_job(
             );
             if let (Some(_), Some(spp), false) = (shard, spp_budget, stats.partial) {
                 let (i, n) = shard_pair;
-                let range = shard_samples(spp, i, n);
+                let range = shard_samples(spp, crop_pixels(&scene), i, n);
                 shard_state = Some(EstimatorState::Pixel(PixelState {
                     first_sample: range.start,
                     next_sample: range.end,
@@ -1098,4 +1100,10 @@ fn print_summary(s: &RenderStats, output: &std::path::Path) {
             ""
         }
     );
+}
+
+/// Pixels of the scene's crop window (the pass plan's film size, `render::spp_passes`).
+fn crop_pixels(scene: &pathspace::scene::Scene) -> u64 {
+    let (_, _, w, h) = scene.film.crop;
+    w as u64 * h as u64
 }
