@@ -35,7 +35,8 @@
 //! ([`crate::integrators::pssmlt::settings::MLT_P_LARGE`]), `chains`, the mutation booleans
 //! `bidirectional_mutation`, `lens_perturbation`, `caustic_perturbation`,
 //! `multi_chain_perturbation`, `medium_perturbation`, `lens_subpath_mutation` (default true)
-//! and their selection weights `<name>_weight` (default 1); pathspace's `camera_walks` (true)
+//! and their selection weights `<name>_weight` (default 1, the lens perturbation's 3:
+//! [`crate::integrators::pssmlt::settings::MLT_MUTATION_WEIGHTS`]); pathspace's `camera_walks` (true)
 //! and `force_media_code`.
 
 pub mod camera_walks;

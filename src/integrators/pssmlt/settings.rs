@@ -66,6 +66,15 @@ pub const PATH_MUTATION_NAMES: [&str; 6] = [
     "lens_subpath_mutation",
 ];
 
+/// Default selection weights `<name>_weight` of the path-space mutations, in
+/// [`PATH_MUTATION_NAMES`] order: 1, except 3 for the lens perturbation. Measured on
+/// volumetric-caustic (256², 38 s, 1 thread, two seeds, relMSE against a 2 503-spp bdpt
+/// render): all weights 1 gave 0.053; lens perturbation 3 gave 0.024, at 1.6× the mutations
+/// per second (a lens perturbation costs one or two rays); 6 gave 0.025; bidirectional
+/// mutation 3 gave 0.14, and caustic and multi-chain perturbations 3 besides the lens's 0.07.
+/// On veach-bidir (between two runs) 0.042 → 0.032.
+pub const MLT_MUTATION_WEIGHTS: [f32; 6] = [1.0, 3.0, 1.0, 1.0, 1.0, 1.0];
+
 /// Default `p_large` of path-space `mlt`: small, because the bidirectional mutation already
 /// regenerates whole subpaths (down to the entire path) and the large step (a fresh BDPT path,
 /// accepted with a density ratio that is rarely close to 1 on hard scenes) is there for
@@ -222,7 +231,7 @@ impl MltSettings {
     /// Settings of path-space `mlt` (Mitsuba 0.6 `mlt`): `max_depth` (default −1 =
     /// unbounded), `luminance_samples` (100 000), `p_large` ([`MLT_P_LARGE`]), `chains`, and
     /// per mutation of [`PATH_MUTATION_NAMES`] a boolean (default true, as Mitsuba 0.6) and a
-    /// selection weight `<name>_weight` (default 1), `camera_walks` (default true, see
+    /// selection weight `<name>_weight` ([`MLT_MUTATION_WEIGHTS`]), `camera_walks` (default true, see
     /// [`PathMutations::camera_walks`]) and `stuck_rejections` (as `pssmlt`). There is no `rr_depth`: mutations and the
     /// large step sample subpaths of chosen lengths without Russian roulette.
     pub fn from_spec_path_space(spec: &IntegratorSpec) -> Result<Self, LoadError> {
@@ -267,7 +276,7 @@ impl MltSettings {
         };
         let mut switches = [(true, 1.0f32); 6];
         for (k, n) in PATH_MUTATION_NAMES.iter().enumerate() {
-            let w = spec_param(spec, &weight_names[k], 1.0f32)?;
+            let w = spec_param(spec, &weight_names[k], MLT_MUTATION_WEIGHTS[k])?;
             if !(w >= 0.0 && w.is_finite()) {
                 return Err(err(format!("{n}_weight must be finite and ≥ 0, got {w}")));
             }
