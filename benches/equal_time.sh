@@ -31,6 +31,8 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 shared="$root/../shared"
+# shellcheck source=scene_lib.sh
+source "$here/scene_lib.sh"
 time_s=60
 threads=2
 seed=1
@@ -55,11 +57,7 @@ if [[ ! -d "$shared/scenes" ]]; then
     echo "equal_time.sh: ../shared not found (scenes and references)" >&2
     exit 1
 fi
-bin="${PATHSPACE_BIN:-}"
-if [[ -z "$bin" ]]; then
-    (cd "$root" && cargo build --release --quiet)
-    bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
-fi
+bin="$(pathspace_bin "$root")"
 if [[ -z "$out" ]]; then
     out="$(mktemp -d)"
     trap 'rm -rf "$out"' EXIT
@@ -70,16 +68,11 @@ fi
 echo "| scene | integrator | seconds | spp / mutations per pixel | relMSE | relMSE / volpath |"
 echo "|---|---|---|---|---|---|"
 for s in $scenes; do
-    ref=$(ls "$shared/references/${s}"_*.exr | grep -v '\.var\.exr$' | head -1)
-    size=$(basename "$ref" .exr | sed 's/.*_//')
-    w=${size%x*}
-    h=${size#*x}
+    shared_scene "$shared" "$s"
     if [[ -n "$refdir" ]]; then
         ref="$refdir/$s.exr"
         [[ -f "$ref" ]] || { echo "equal_time.sh: no reference $ref" >&2; exit 1; }
     fi
-    xml="$shared/scenes/$s/scene.xml"
-    [[ -f "$xml" ]] || xml=$(ls "$shared/scenes/$s"/*.xml | head -1)
     dir="$out/$s"
     "$bin" converge "$xml" --time "$time_s" --reference "$ref" \
         --integrators "$integrators" --runs 1 --seed "$seed" -o "$dir" \

@@ -16,6 +16,8 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 shared="$root/../shared"
+# shellcheck source=scene_lib.sh
+source "$here/scene_lib.sh"
 time_s=3600
 threads=0
 seed=12001
@@ -37,19 +39,10 @@ if [[ ! -d "$shared/scenes" ]]; then
     echo "make_references.sh: ../shared not found (scenes and references)" >&2
     exit 1
 fi
-bin="${PATHSPACE_BIN:-}"
-if [[ -z "$bin" ]]; then
-    (cd "$root" && cargo build --release --quiet)
-    bin="${CARGO_TARGET_DIR:-$root/target}/release/pathspace"
-fi
+bin="$(pathspace_bin "$root")"
 mkdir -p "$out"
 for s in $scenes; do
-    ref=$(ls "$shared/references/${s}"_*.exr | grep -v '\.var\.exr$' | head -1)
-    size=$(basename "$ref" .exr | sed 's/.*_//')
-    w=${size%x*}
-    h=${size#*x}
-    xml="$shared/scenes/$s/scene.xml"
-    [[ -f "$xml" ]] || xml=$(ls "$shared/scenes/$s"/*.xml | head -1)
+    shared_scene "$shared" "$s"
     "$bin" render "$xml" --integrator bdpt -D "resx=$w" -D "resy=$h" -D "res=$w" \
         --time "$time_s" --threads "$threads" --seed "$seed" --variance -q \
         -o "$out/$s.exr" --stats "$out/$s.json"
