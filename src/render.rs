@@ -42,7 +42,7 @@ pub const TILE: u32 = 32;
 /// Longest pass under a time budget, in seconds of rendering at the measured rate. A pass
 /// keeps every tile's light-tracing splats until it ends (they are added in tile order), so
 /// its length bounds that memory: without this cap a pass grew to half the remaining time, and
-/// a 70-minute bdpt render of volumetric-caustic at 256² held 7 GB of splats.
+/// a 70-minute bdpt render of volumetric-caustic at 256² peaked at 8.2 GB resident.
 const MAX_TIME_PASS_SECONDS: f64 = 4.0;
 
 /// When to stop.
@@ -611,7 +611,7 @@ pub fn render_pixels(
                 if done >= end {
                     break;
                 }
-                spp_passes(n, cw as u64 * ch as u64).0.min(end - done)
+                spp_passes(n, scene.film.crop_pixels()).0.min(end - done)
             }
             (None, Budget::Time(t)) => {
                 if done > first && elapsed >= t {

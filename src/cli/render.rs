@@ -778,7 +778,7 @@ pub fn render_job(
                 resume,
                 range: match (shard, spp_budget) {
                     (Some((i, n)), Some(spp)) => {
-                        Some(shard_samples(spp, crop_pixels(&scene), i, n))
+                        Some(shard_samples(spp, scene.film.crop_pixels(), i, n))
                     }
                     _ => None,
                 },
@@ -796,7 +796,7 @@ pub fn render_job(
             );
             if let (Some(_), Some(spp), false) = (shard, spp_budget, stats.partial) {
                 let (i, n) = shard_pair;
-                let range = shard_samples(spp, crop_pixels(&scene), i, n);
+                let range = shard_samples(spp, scene.film.crop_pixels(), i, n);
                 shard_state = Some(EstimatorState::Pixel(PixelState {
                     first_sample: range.start,
                     next_sample: range.end,
@@ -1100,10 +1100,4 @@ fn print_summary(s: &RenderStats, output: &std::path::Path) {
             ""
         }
     );
-}
-
-/// Pixels of the scene's crop window (the pass plan's film size, `render::spp_passes`).
-fn crop_pixels(scene: &pathspace::scene::Scene) -> u64 {
-    let (_, _, w, h) = scene.film.crop;
-    w as u64 * h as u64
 }

@@ -31,6 +31,14 @@ pub struct FilmSettings {
     pub filter: Filter,
 }
 
+impl FilmSettings {
+    /// Pixels of the crop window (the rendered part of the film).
+    pub fn crop_pixels(&self) -> u64 {
+        let (_, _, w, h) = self.crop;
+        w as u64 * h as u64
+    }
+}
+
 pub struct Scene {
     pub shapes: Vec<Shape>,
     pub bsdfs: Vec<Bsdf>,

@@ -65,8 +65,8 @@ pub struct WalkOutcome {
 /// The film rectangle [lo, hi) (pixels of the full film) outside which no camera walk finds
 /// a path in A (see the module header): the bounding rectangle of the film positions of the
 /// corners of the bounding box of every shape with a Dirac reflection or refraction, padded by
-/// a pixel. The projection of
-/// a box in front of the centre of projection lies in the hull of its corners' projections.
+/// a pixel. The projection of a box in front of the centre of projection lies in the hull of
+/// its corners' projections.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WalkRegion {
     pub lo: Vec2,
@@ -83,10 +83,7 @@ impl WalkRegion {
         let mut lo = Vec2::splat(f32::INFINITY);
         let mut hi = Vec2::splat(f32::NEG_INFINITY);
         for shape in &scene.shapes {
-            // A null lobe is no vertex (the walk passes through): reflections and
-            // refractions only.
-            let dirac = LobeFlags::DELTA_REFLECTION.bits() | LobeFlags::DELTA_TRANSMISSION.bits();
-            if scene.bsdfs[shape.bsdf as usize].flags().bits() & dirac == 0 {
+            if !has_dirac_scattering(scene, shape.bsdf) {
                 continue;
             }
             let (blo, bhi) = shape.bounds();
@@ -228,9 +225,14 @@ fn walk_in<const MEDIA: bool>(
 /// a direction was sampled there).
 fn may_become_dirac(scene: &Scene, v: &Vertex) -> bool {
     v.kind == VertexKind::Surface
-        && scene.bsdfs[scene.shapes[v.shape as usize].bsdf as usize]
-            .flags()
-            .is_delta()
+        && has_dirac_scattering(scene, scene.shapes[v.shape as usize].bsdf)
+}
+
+/// True when BSDF `bsdf` has a Dirac reflection or refraction lobe. A null lobe does not
+/// count: a walk passes such a surface without a vertex.
+fn has_dirac_scattering(scene: &Scene, bsdf: u32) -> bool {
+    let dirac = LobeFlags::DELTA_REFLECTION.bits() | LobeFlags::DELTA_TRANSMISSION.bits();
+    scene.bsdfs[bsdf as usize].flags().bits() & dirac != 0
 }
 
 /// Splats the camera prefix `cam` (camera first, ending on an emitter or at infinity) when its
