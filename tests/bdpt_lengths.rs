@@ -368,8 +368,12 @@ fn techniques_match_the_path_tracer_per_length_on_surface_scenes() {
 /// (−12.3 σ); homo_null_envmap (3, 2) −9.8 σ; homo_roughdielectric_spot (2, 4) −56 σ — while
 /// every other technique and every MIS-weighted sum agreed. One 1024-spp render of the first
 /// scene (seed 5) gave (3, 2) 3.45·10⁻³ and (2, 4) 7.70·10⁻⁴ (now 31 % above), beside
-/// (1, 4) 3.43·10⁻³ and (1, 5) 5.75·10⁻⁴: rare large contributions, not a missing part. So
-/// they are tested one-sided here (an excess still fails).
+/// (1, 4) 3.43·10⁻³ and (1, 5) 5.75·10⁻⁴: rare large contributions, not a missing part. The
+/// same holds for homo_roughdielectric_spot: one 4096-spp render (res 32, seed 7) gave (2, 4)
+/// at length 5 a whole-image mean of 0.0338 beside (1, 5) 0.0170, (4, 2) 0.0163 and (5, 1)
+/// 0.0171, with 99.6 % of its sum in 5 of the 1024 pixels (the rest averages 1.5·10⁻⁴): far
+/// low without a spike, and here 2× high from a few. So they are tested one-sided here (an
+/// excess still fails; the test's seeds give none).
 #[test]
 #[ignore]
 fn techniques_match_volpath_per_length_on_the_media_tests() {
