@@ -226,13 +226,27 @@ pub fn for_each_splat_pixel(
     };
     let (xl, xh) = (cx as f32, (cx + cw) as f32);
     let (yl, yh) = (cy as f32, (cy + ch) as f32);
+    // The column weights do not depend on the row: computed once for the footprints of the
+    // usual filters (the same function of the same inputs, so the same bits).
+    const KEPT: usize = 8;
+    let mut wxs = [0.0f32; KEPT];
+    let kept = x_hi >= x_lo && ((x_hi - x_lo) as usize) < KEPT;
+    if kept {
+        for (k, px) in (x_lo..=x_hi).enumerate() {
+            wxs[k] = weight_1d(px as f32 + 0.5, raster.x, xl, xh);
+        }
+    }
     for py in y_lo..=y_hi {
         let wy = weight_1d(py as f32 + 0.5, raster.y, yl, yh);
         if wy == 0.0 {
             continue;
         }
         for px in x_lo..=x_hi {
-            let wx = weight_1d(px as f32 + 0.5, raster.x, xl, xh);
+            let wx = if kept {
+                wxs[(px - x_lo) as usize]
+            } else {
+                weight_1d(px as f32 + 0.5, raster.x, xl, xh)
+            };
             if wx == 0.0 {
                 continue;
             }

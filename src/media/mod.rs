@@ -116,6 +116,10 @@ pub fn channel_probabilities(w: Rgb) -> Rgb {
 #[inline]
 pub fn transmittance_of(sigma_t: Rgb, t: f32) -> Rgb {
     let f = |s: f32| if s == 0.0 { 1.0 } else { (-s * t).exp() };
+    // A grey σ_t (the common case) needs one exponential: the same input gives the same bits.
+    if sigma_t.x == sigma_t.y && sigma_t.y == sigma_t.z {
+        return Rgb::splat(f(sigma_t.x));
+    }
     Rgb::new(f(sigma_t.x), f(sigma_t.y), f(sigma_t.z))
 }
 

@@ -35,8 +35,8 @@ pub struct State {
     pub path: MltPath,
     /// f* (0 for an invalid start: the first valid proposal is then accepted).
     pub f_star: f64,
-    /// The state's splat divided by f* (unit luminance); empty when f* = 0.
-    pub(super) splats: Vec<Splat>,
+    /// The state's splat divided by f* (unit luminance); None when f* = 0.
+    pub(super) splats: Option<Splat>,
     /// p_L(path), computed when a large step first needs it.
     pub(super) p_large: Option<f64>,
 }
@@ -71,12 +71,12 @@ impl State {
         let splats = match value {
             Some(v) if f_star > 0.0 => {
                 let k = |c: f64| (c / f_star) as f32;
-                vec![Splat {
+                Some(Splat {
                     raster: path.raster,
                     value: crate::math::Rgb::new(k(v.x), k(v.y), k(v.z)),
-                }]
+                })
             }
-            _ => Vec::new(),
+            _ => None,
         };
         State {
             path,
@@ -117,12 +117,36 @@ pub struct Kernel<'a> {
 
 /// w_i·s_i(x) of every mutation (non-finite or negative values count as 0) and their sum:
 /// mutation i is selected with probability q_i(x) = w_i·s_i(x) / Σ.
-pub fn selection_weights(ws: impl Iterator<Item = f64>) -> (Vec<f64>, f64) {
-    let w: Vec<f64> = ws
-        .map(|s| if s.is_finite() && s > 0.0 { s } else { 0.0 })
-        .collect();
+pub fn selection_weights(ws: impl Iterator<Item = f64>) -> (Weights, f64) {
+    let mut w = Weights {
+        w: [0.0; MAX_MUTATIONS],
+        n: 0,
+    };
+    for s in ws {
+        assert!(w.n < MAX_MUTATIONS, "more than {MAX_MUTATIONS} mutations");
+        w.w[w.n] = if s.is_finite() && s > 0.0 { s } else { 0.0 };
+        w.n += 1;
+    }
     let total = w.iter().sum();
     (w, total)
+}
+
+/// Most mutations a chain selects among (the registry has
+/// [`crate::integrators::pssmlt::settings::PATH_MUTATION_NAMES`]'s 6).
+pub const MAX_MUTATIONS: usize = 8;
+
+/// Selection weights of a state, held without allocating (one set per proposal and state).
+#[derive(Clone, Copy, Debug)]
+pub struct Weights {
+    w: [f64; MAX_MUTATIONS],
+    n: usize,
+}
+
+impl std::ops::Deref for Weights {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.w[..self.n]
+    }
 }
 
 /// The mutation selected by uniform `u` ∈ [0, 1) from weights `q` with sum `total` > 0.
@@ -190,7 +214,7 @@ pub enum Outcome {
 
 impl Kernel<'_> {
     /// w_i·s_i(x) for every mutation, and their sum.
-    fn selection(&self, path: &MltPath) -> (Vec<f64>, f64) {
+    fn selection(&self, path: &MltPath) -> (Weights, f64) {
         selection_weights(
             self.mutations
                 .iter()
@@ -319,7 +343,7 @@ impl Kernel<'_> {
         };
         // Splats are stored divided by f*, so the f* passed here are 1 (or 0: no state).
         let y_splats: &[Splat] = match &proposal {
-            Some(s) if a > 0.0 => &s.splats,
+            Some(s) if a > 0.0 => s.splats.as_slice(),
             _ => &[],
         };
         let unit = |f: f64| if f > 0.0 { 1.0 } else { 0.0 };
@@ -328,7 +352,7 @@ impl Kernel<'_> {
             a,
             y_splats,
             1.0,
-            &chain.state.splats,
+            chain.state.splats.as_slice(),
             unit(chain.state.f_star),
         );
         if a > 0.0 && (a >= 1.0 || (chain.sampler.next_1d() as f64) < a) {

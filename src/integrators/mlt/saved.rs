@@ -297,6 +297,9 @@ impl PathFamily<'_> {
         if !(f_star.is_finite() && f_star >= 0.0) || (n == 0 && f_star != 0.0) {
             return Err(format!("f* = {f_star} for a path of {n} vertices"));
         }
+        if s.splats.len() > 1 {
+            return Err(format!("{} splats for one path (a path has one)", s.splats.len()));
+        }
         let saved: Vec<&str> = s.per_mutation.iter().map(|c| c.name.as_str()).collect();
         // A chain saved without walk counters by a render whose walks are configured was
         // saved in the fallback (its bootstrap found only the walks' paths, so its chains
@@ -318,14 +321,10 @@ impl PathFamily<'_> {
                     .with_f(v3(s.f).as_dvec3())
                     .at(v2(s.raster)),
                 f_star,
-                splats: s
-                    .splats
-                    .iter()
-                    .map(|&(raster, value)| Splat {
-                        raster: v2(raster),
-                        value: v3(value),
-                    })
-                    .collect(),
+                splats: s.splats.first().map(|&(raster, value)| Splat {
+                    raster: v2(raster),
+                    value: v3(value),
+                }),
                 p_large: s.p_large.map(f64::from_bits),
             },
             sampler: s.sampler,
