@@ -12,7 +12,7 @@
 //! chains with the selection probabilities left out of the ratio must fail (p < 10⁻⁶): the test
 //! can tell a wrong acceptance rule.
 
-use super::{classify, select, selection_weights, Outcome};
+use super::{classify, select, selection_weights, Outcome, Weights};
 use crate::math::chi2::chi2_survival;
 use crate::samplers::{IndependentSampler, Sampler};
 
@@ -26,7 +26,7 @@ fn cdf(x: f64) -> f64 {
     (x + x * x * x) / 2.0
 }
 
-fn weights(x: f64) -> (Vec<f64>, f64) {
+fn weights(x: f64) -> (Weights, f64) {
     selection_weights([1.0 - x / 2.0, 2.0 * x].into_iter())
 }
 
@@ -94,7 +94,7 @@ fn leaving_out_selection_probabilities_is_detected() {
 #[test]
 fn select_follows_weights() {
     let (q, total) = selection_weights([1.0, 0.0, f64::NAN, 3.0].into_iter());
-    assert_eq!(q, [1.0, 0.0, 0.0, 3.0]);
+    assert_eq!(*q, [1.0, 0.0, 0.0, 3.0]);
     assert_eq!(select(&q, total, 0.0), 0);
     assert_eq!(select(&q, total, 0.2499), 0);
     assert_eq!(select(&q, total, 0.25), 3);
