@@ -63,13 +63,19 @@ impl MediumPerturbation {
     /// The medium vertices i the move applies to: 2 ≤ i ≤ n−2, x_{i−1} a non-Dirac surface
     /// with a non-Dirac lobe or a medium vertex, x_{i−2} connectible.
     pub fn candidates(&self, scene: &Scene, path: &MltPath) -> Vec<usize> {
+        self.candidate_indices(scene, path).collect()
+    }
+
+    /// [`Self::candidates`] without collecting them (suitability runs twice per chain step).
+    fn candidate_indices<'p>(
+        &self,
+        scene: &'p Scene,
+        path: &'p MltPath,
+    ) -> impl Iterator<Item = usize> + 'p {
         let p = &path.vertices;
-        let n = p.len();
-        if !(self.theta2 > self.theta1) {
-            return Vec::new();
-        }
+        let n = if self.theta2 > self.theta1 { p.len() } else { 0 };
         (2..n.saturating_sub(1))
-            .filter(|&i| {
+            .filter(move |&i| {
                 p[i].kind == VertexKind::Medium
                     && !p[i - 1].delta
                     && match p[i - 1].kind {
@@ -79,7 +85,6 @@ impl MediumPerturbation {
                     }
                     && connectible_end(scene, &p[i - 2])
             })
-            .collect()
     }
 }
 
@@ -89,7 +94,7 @@ impl Mutation for MediumPerturbation {
     }
 
     fn suitability(&self, ctx: &MutationContext, path: &MltPath) -> f32 {
-        if self.candidates(ctx.scene, path).is_empty() {
+        if self.candidate_indices(ctx.scene, path).next().is_none() {
             0.0
         } else {
             1.0
@@ -103,11 +108,12 @@ impl Mutation for MediumPerturbation {
         sampler: &mut ChainSampler,
     ) -> Option<(MltPath, MutationRecord)> {
         let scene = ctx.scene;
-        let c = self.candidates(scene, current);
-        if c.is_empty() {
+        let count = self.candidate_indices(scene, current).count();
+        if count == 0 {
             return None;
         }
-        let i = c[((sampler.next_1d() * c.len() as f32) as usize).min(c.len() - 1)];
+        let k = ((sampler.next_1d() * count as f32) as usize).min(count - 1);
+        let i = self.candidate_indices(scene, current).nth(k)?;
         let x = &current.vertices;
         let mult = self.medium_density_multiplier;
         let mut v = x.clone();
@@ -150,8 +156,11 @@ impl Mutation for MediumPerturbation {
     ) -> f64 {
         let scene = ctx.scene;
         let i = rec.detail as usize;
-        let c = self.candidates(scene, from);
-        if !same_configuration(from, to) || !c.contains(&i) || rec.first + 1 != i {
+        let count = self.candidate_indices(scene, from).count();
+        if !same_configuration(from, to)
+            || !self.candidate_indices(scene, from).any(|k| k == i)
+            || rec.first + 1 != i
+        {
             return 0.0;
         }
         let (x, y) = (&from.vertices, &to.vertices);
@@ -172,7 +181,7 @@ impl Mutation for MediumPerturbation {
         let t = retraced_density(scene, x, y, i, i, false, mult)
             * pdf_direction_perturbation(axis, w, self.theta1, self.theta2)
             * retraced_density(scene, x, y, i - 1, i - 1, false, mult)
-            / c.len() as f64;
+            / count as f64;
         if t.is_finite() && t > 0.0 {
             t
         } else {
