@@ -73,18 +73,21 @@ impl MediumPerturbation {
         path: &'p MltPath,
     ) -> impl Iterator<Item = usize> + 'p {
         let p = &path.vertices;
-        let n = if self.theta2 > self.theta1 { p.len() } else { 0 };
-        (2..n.saturating_sub(1))
-            .filter(move |&i| {
-                p[i].kind == VertexKind::Medium
-                    && !p[i - 1].delta
-                    && match p[i - 1].kind {
-                        VertexKind::Medium => true,
-                        VertexKind::Surface => p[i - 1].is_connectible(scene),
-                        _ => false,
-                    }
-                    && connectible_end(scene, &p[i - 2])
-            })
+        let n = if self.theta2 > self.theta1 {
+            p.len()
+        } else {
+            0
+        };
+        (2..n.saturating_sub(1)).filter(move |&i| {
+            p[i].kind == VertexKind::Medium
+                && !p[i - 1].delta
+                && match p[i - 1].kind {
+                    VertexKind::Medium => true,
+                    VertexKind::Surface => p[i - 1].is_connectible(scene),
+                    _ => false,
+                }
+                && connectible_end(scene, &p[i - 2])
+        })
     }
 }
 

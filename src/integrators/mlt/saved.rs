@@ -298,7 +298,10 @@ impl PathFamily<'_> {
             return Err(format!("f* = {f_star} for a path of {n} vertices"));
         }
         if s.splats.len() > 1 {
-            return Err(format!("{} splats for one path (a path has one)", s.splats.len()));
+            return Err(format!(
+                "{} splats for one path (a path has one)",
+                s.splats.len()
+            ));
         }
         let saved: Vec<&str> = s.per_mutation.iter().map(|c| c.name.as_str()).collect();
         // A chain saved without walk counters by a render whose walks are configured was
