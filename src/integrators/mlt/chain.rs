@@ -123,7 +123,7 @@ pub fn selection_weights(ws: impl Iterator<Item = f64>) -> (Weights, f64) {
         n: 0,
     };
     for s in ws {
-        assert!(w.n < MAX_MUTATIONS, "more than {MAX_MUTATIONS} mutations");
+        debug_assert!(w.n < MAX_MUTATIONS, "more than {MAX_MUTATIONS} mutations");
         w.w[w.n] = if s.is_finite() && s > 0.0 { s } else { 0.0 };
         w.n += 1;
     }
@@ -134,6 +134,8 @@ pub fn selection_weights(ws: impl Iterator<Item = f64>) -> (Weights, f64) {
 /// Most mutations a chain selects among (the registry has
 /// [`crate::integrators::pssmlt::settings::PATH_MUTATION_NAMES`]'s 6).
 pub const MAX_MUTATIONS: usize = 8;
+const _: () =
+    assert!(crate::integrators::pssmlt::settings::PATH_MUTATION_NAMES.len() <= MAX_MUTATIONS);
 
 /// Selection weights of a state, held without allocating (one set per proposal and state).
 #[derive(Clone, Copy, Debug)]
