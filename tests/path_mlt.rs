@@ -290,10 +290,12 @@ const ALL_MUTATIONS: [(&str, &str); 1] = [("luminance_samples", "20000")];
 /// 16 blocks × 3 channels × 3 scenes if the block means were normal. No proposal may have a
 /// non-finite or negative T or f.
 ///
-/// Known failure (open, see README's MLT section): on cornell-vol the chains hardly move onto or
-/// off the paths that only s = 0 builds (the small light seen through the glass spheres and
-/// mirrors), so each run's value in those blocks is set by its start states and the runs'
-/// spread understates the error (block (0, 2) green 0.2613 ± 0.0035 against Mitsuba 3's 0.3251).
+/// cornell-vol once failed here (README's MLT section): the chains hardly moved onto or off the
+/// paths that only s = 0 builds (the small light seen through the glass spheres and mirrors),
+/// so block (0, 2) green came out 0.2613 ± 0.0035 against Mitsuba 3's 0.3251. The camera walks
+/// now estimate those paths. With them both tests pass (README): the largest block deviation was
+/// 5.12 σ with the bidirectional mutation only (cornell-vol block (2, 0) red, beside the light),
+/// and 2.63 σ with all mutations at d578aea.
 fn agrees_on_shared_scenes(params: &[(&str, &str)], label: &str) {
     let Some(dir) = shared_dir() else { return };
     let res = [("resx", "64"), ("resy", "64"), ("res", "64")];
