@@ -159,11 +159,10 @@ impl Mutation for MediumPerturbation {
     ) -> f64 {
         let scene = ctx.scene;
         let i = rec.detail as usize;
-        let count = self.candidate_indices(scene, from).count();
-        if !same_configuration(from, to)
-            || !self.candidate_indices(scene, from).any(|k| k == i)
-            || rec.first + 1 != i
-        {
+        let (count, listed) = self
+            .candidate_indices(scene, from)
+            .fold((0usize, false), |(c, l), k| (c + 1, l || k == i));
+        if !same_configuration(from, to) || !listed || rec.first + 1 != i {
             return 0.0;
         }
         let (x, y) = (&from.vertices, &to.vertices);
