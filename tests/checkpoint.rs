@@ -285,7 +285,8 @@ fn shards_merge_to_through_in(scene: &Path, integrator: &str) {
     let dir = tempfile::tempdir().unwrap();
     let through = dir.path().join("through.exr");
     // MLT: the batch-means variance too (the group sums travel in the partial films).
-    let mlt = ["pssmlt", "mmlt", "mlt"].contains(&integrator);
+    let base = integrator.split(':').next().unwrap_or(integrator);
+    let mlt = ["pssmlt", "mmlt", "mlt"].contains(&base);
     let var: &[&str] = if mlt { &["--variance"] } else { &[] };
     ok(&render_scene(scene, &through, integrator, 32, var, &[]));
     let parts = dir.path().join("parts");
@@ -578,6 +579,17 @@ fn rerun_batch_resumes_from_the_checkpoint() {
 #[test]
 fn resume_equals_through_mmlt() {
     resume_equals_through("mmlt");
+}
+
+/// Two-stage MLT: the resumed render runs the first stage again (same seed, same map).
+#[test]
+fn resume_equals_through_two_stage_mmlt() {
+    resume_equals_through("mmlt:two_stage=true");
+}
+
+#[test]
+fn shards_merge_to_through_two_stage_pssmlt() {
+    shards_merge_to_through("pssmlt:two_stage=true");
 }
 
 #[test]

@@ -143,7 +143,10 @@ pub fn agreement(
             .iter()
             .any(|m| m.name == "camera_walks" && m.acceptances > 0)
     });
-    let b_var = if walks {
+    // Two-stage chains splat v·P/g, whose luminance per step is not 1: the image's mean is
+    // b/area only in expectation, with the chains' noise on top of b's.
+    let two_stage = runs.iter().any(|(_, s)| s.first_stage.is_some());
+    let b_var = if walks || two_stage {
         means.iter().map(|m| (m - mlt_mean).powi(2)).sum::<f64>() / (r - 1.0) / r
     } else {
         runs.iter()

@@ -136,6 +136,10 @@ pub fn run<F: ChainFamily>(
     let (cx, cy, cw, ch) = scene.film.crop;
     let area = cw as u64 * ch as u64;
     let (w, h) = (scene.film.width, scene.film.height);
+    // Two-stage MLT's map, before the bootstrap: b is the integral of the chains' target.
+    // Its time counts in the render's (and a resumed render's) clock.
+    let first_stage = family.first_stage(opts.seed, w, h, scene.film.crop);
+    let boot_start = Instant::now();
     // The snapshot's fields are the driver's state: from the bootstrap and a fresh chain plan,
     // or from a checkpoint.
     // (A resume without a saver was refused above.)
@@ -200,7 +204,7 @@ pub fn run<F: ChainFamily>(
         None => {
             let boot = run_bootstrap(target, settings.luminance_samples, opts.seed, kernel);
             // The target's speed estimates the chains' (a large step is one of their moves).
-            let target_seconds = start.elapsed().as_secs_f64();
+            let target_seconds = boot_start.elapsed().as_secs_f64();
             let target_total = boot.samples_per_class * target.classes() as u64;
             check_bootstrap(&boot, settings, target_total)?;
             let norm = family.normalisation(settings.luminance_samples, opts.seed, kernel);
@@ -637,6 +641,7 @@ pub fn run<F: ChainFamily>(
         partial,
         mutations_detail: Vec::new(),
         mutation_switches: Vec::new(),
+        first_stage,
         threads: 0,
     };
     family.report(&chains, &mut stats);

@@ -78,19 +78,26 @@ pub fn render_mlt_resumable(
         ),
         MltKind::Pssmlt {
             bidirectional: false,
-        } => run(
-            scene,
-            settings,
-            &PrimarySampleFamily::new(
-                &targets::VolPathTarget::new(scene, settings),
+        } => {
+            // The map from BDPT, as for `mmlt`: a path tracer's first stage has the fireflies
+            // of every caustic.
+            let first_stage = targets::BdptTarget::new(scene, settings);
+            let r = run(
+                scene,
                 settings,
-                fault,
-            ),
-            opts,
-            &mut cont,
-            cancel,
-            progress,
-        ),
+                &PrimarySampleFamily::new(
+                    &targets::VolPathTarget::new(scene, settings),
+                    settings,
+                    fault,
+                )
+                .with_first_stage(&first_stage),
+                opts,
+                &mut cont,
+                cancel,
+                progress,
+            );
+            r
+        }
         MltKind::PathSpace(_) => run(
             scene,
             settings,
@@ -100,15 +107,24 @@ pub fn render_mlt_resumable(
             cancel,
             progress,
         ),
-        MltKind::Mmlt => run(
-            scene,
-            settings,
-            &PrimarySampleFamily::new(&targets::MmltTarget::new(scene, settings), settings, fault),
-            opts,
-            &mut cont,
-            cancel,
-            progress,
-        ),
+        MltKind::Mmlt => {
+            let first_stage = targets::BdptTarget::new(scene, settings);
+            let r = run(
+                scene,
+                settings,
+                &PrimarySampleFamily::new(
+                    &targets::MmltTarget::new(scene, settings),
+                    settings,
+                    fault,
+                )
+                .with_first_stage(&first_stage),
+                opts,
+                &mut cont,
+                cancel,
+                progress,
+            );
+            r
+        }
     });
     if let Ok(run) = &mut r {
         run.stats.threads = threads;

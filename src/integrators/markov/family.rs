@@ -9,6 +9,7 @@ use super::bootstrap::Bootstrap;
 use super::chain::{self, ChainStats, MltTarget, SplatSink};
 use super::chain_seeds;
 use super::continuation::{ChainSaver, SerdeChains};
+use super::importance::{self, FirstStageStats, ImportanceMap, ImportanceTarget, RestoringSink};
 use super::monitor::{self, ChainStateSummary, SplatSummary};
 use super::quarantine::{FaultyTarget, InvalidProposal};
 use super::stats::{MltStats, ProposalLengthStats};
@@ -90,36 +91,76 @@ pub trait ChainFamily: Sync {
     fn set_normalisation(&self, b: f64) {
         let _ = b;
     }
+    /// Two-stage MLT ([`super::importance`]): runs the first stage for a render with user seed
+    /// `seed` on a `width` × `height` film with crop window `crop`, and makes the chains target
+    /// f*/P from then on. Called by the driver before the bootstrap (and again on resume: the
+    /// first stage is deterministic). `None` (the default): the family runs no first stage.
+    fn first_stage(
+        &self,
+        seed: u64,
+        width: u32,
+        height: u32,
+        crop: (u32, u32, u32, u32),
+    ) -> Option<FirstStageStats> {
+        let _ = (seed, width, height, crop);
+        None
+    }
 }
 
 /// The primary-sample chains of `pssmlt` and `mmlt` over the target `T`.
 pub struct PrimarySampleFamily<'a, T: MltTarget> {
-    /// The target with the fault-injection hook (off unless testing).
-    pub target: FaultyTarget<'a, T>,
+    /// The target with the fault-injection hook (off unless testing), divided by the two-stage
+    /// importance map once [`ChainFamily::first_stage`] has set it.
+    pub target: ImportanceTarget<FaultyTarget<'a, T>>,
     pub kernel: SmallStep,
     pub p_large: f64,
+    /// `first_stage_spp` when `two_stage` is on.
+    pub first_stage_spp: Option<u32>,
+    /// The first stage's sampler ([`PrimarySampleFamily::with_first_stage`]); without one the
+    /// family's own target runs it.
+    first_stage_sampler: Option<Box<FirstStageFn<'a>>>,
 }
+
+/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop) → the luminance
+/// image per film pixel and the stage's counts ([`importance::first_stage`]).
+pub type FirstStageFn<'a> = dyn Fn(u64, u32, SmallStep, u32, u32, (u32, u32, u32, u32)) -> (Vec<f64>, FirstStageStats)
+    + Sync
+    + 'a;
 
 impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
     /// The family over `target`; `fault` is the fault-injection threshold
     /// ([`crate::replay::fault_from_env`]).
     pub fn new(target: &'a T, settings: &MltSettings, fault: Option<f32>) -> Self {
         PrimarySampleFamily {
-            target: FaultyTarget {
+            target: ImportanceTarget::new(FaultyTarget {
                 inner: target,
                 fault,
-            },
+            }),
             kernel: settings.kernel,
             p_large: settings.p_large,
+            first_stage_spp: settings.first_stage_spp,
+            first_stage_sampler: None,
         }
+    }
+
+    /// Runs two-stage MLT's first stage with `sampler` instead of the family's target. `mmlt`
+    /// uses full BDPT: its own samples, one technique each, put fireflies into the map where
+    /// only some techniques find the light (caustics), and an overestimated P starves its
+    /// pixel (measured on volumetric-caustic, 256², 38 s: relMSE of the brightest 5 % of the
+    /// pixels 5.1× the luminance target's with its own first stage).
+    pub fn with_first_stage<P: MltTarget>(mut self, sampler: &'a P) -> Self {
+        self.first_stage_sampler = Some(Box::new(move |seed, spp, kernel, w, h, crop| {
+            importance::first_stage(sampler, spp, seed, kernel, w, h, crop)
+        }));
+        self
     }
 }
 
 impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
-    type Target = FaultyTarget<'a, T>;
+    type Target = ImportanceTarget<FaultyTarget<'a, T>>;
     type Chain = crate::integrators::pssmlt::chain::Chain;
     type Scratch = T::Scratch;
-    fn target(&self) -> &FaultyTarget<'a, T> {
+    fn target(&self) -> &Self::Target {
         &self.target
     }
     fn start(
@@ -151,7 +192,44 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
         counters: &mut PathCounters,
         sink: &mut S,
     ) {
-        chain.step(&self.target, scratch, counters, sink);
+        match self.target.map.get() {
+            Some(map) => chain.step(
+                &self.target,
+                scratch,
+                counters,
+                &mut RestoringSink { inner: sink, map },
+            ),
+            None => chain.step(&self.target, scratch, counters, sink),
+        }
+    }
+    fn first_stage(
+        &self,
+        seed: u64,
+        width: u32,
+        height: u32,
+        crop: (u32, u32, u32, u32),
+    ) -> Option<FirstStageStats> {
+        let spp = self.first_stage_spp?;
+        let start = std::time::Instant::now();
+        let (image, mut stats) = match &self.first_stage_sampler {
+            Some(run) => run(seed, spp, self.kernel, width, height, crop),
+            None => importance::first_stage(
+                &self.target.inner,
+                spp,
+                seed,
+                self.kernel,
+                width,
+                height,
+                crop,
+            ),
+        };
+        if let Some(map) = ImportanceMap::from_first_stage(&image, width, height, crop) {
+            stats.dynamic_range = map.dynamic_range();
+            // A resumed render's driver calls this again with the same seed: same map.
+            let _ = self.target.map.set(map);
+        }
+        stats.seconds = start.elapsed().as_secs_f64();
+        Some(stats)
     }
     fn stats(chain: &Self::Chain) -> &ChainStats {
         &chain.stats
@@ -177,13 +255,17 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
             f_star: chain.f_current(),
             dimensions: std::array::from_fn(|k| streams[k].coords.len()),
             first: [first(0), first(1), first(2)],
+            // The image's values (a two-stage state holds them divided by P; its f* is f*/P).
             splats: chain
                 .current()
                 .iter()
                 .take(monitor::MAX_SUMMARY_VERTICES)
                 .map(|s| SplatSummary {
                     raster: s.raster.to_array(),
-                    value: s.value.to_array(),
+                    value: match self.target.map.get() {
+                        Some(map) => (s.value * map.brightness(s.raster)).to_array(),
+                        None => s.value.to_array(),
+                    },
                 })
                 .collect(),
         }

@@ -42,6 +42,7 @@ pub mod continuation;
 pub mod driver;
 pub mod entry;
 pub mod family;
+pub mod importance;
 pub mod monitor;
 pub mod quarantine;
 pub mod stats;

@@ -122,6 +122,11 @@ pub struct MltStats {
     pub rays: u64,
     pub shadow_rays: u64,
     pub partial: bool,
+    /// Two-stage MLT's first stage ([`super::importance`]): its samples, time (included in
+    /// `bootstrap_seconds` and `seconds`) and the map's dynamic range; absent without
+    /// `two_stage`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_stage: Option<super::importance::FirstStageStats>,
     pub threads: usize,
 }
 

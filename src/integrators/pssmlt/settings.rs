@@ -10,8 +10,13 @@
 //!   independent sample).
 //! - `luminance_samples` (default 100 000): bootstrap samples estimating the normalisation b
 //!   (per path length for `mmlt`).
-//! - `two_stage` (default false): Mitsuba 0.6's two-stage MLT is not implemented; true is an
-//!   error.
+//! - `two_stage` (default false): Mitsuba 0.6's two-stage MLT. A first stage estimates each
+//!   pixel's brightness P and the chains target f*/P, so that every pixel gets about the same
+//!   share of the mutations instead of a share ∝ its brightness
+//!   ([`crate::integrators::markov::importance`], which says how pathspace's first stage
+//!   differs from Mitsuba's). With it, pathspace's `first_stage_spp` (default
+//!   [`crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP`] = 2, 1 to 1024):
+//!   the first stage's independent samples per pixel (per path length for `mmlt`).
 //! - `chains` (default from the budget: one chain per 4096 mutations, 1 to 256 chains).
 //! - `sigma` (default: none): when given, small steps are Gaussian of this width instead of
 //!   Kelemen's exponential kernel (s1 = 1/1024, s2 = 1/64).
@@ -100,6 +105,9 @@ pub struct MltSettings {
     /// Loop instance of the underlying sampler (surface-only or general); `Auto` until the
     /// analysis decides.
     pub media_loop: MediaLoop,
+    /// Two-stage MLT: the first stage's samples per pixel (and per chain class); `None` when
+    /// `two_stage` is off (and always for `mlt`).
+    pub first_stage_spp: Option<u32>,
     /// Where the integrator was declared (for errors found while rendering).
     pub location: Location,
 }
@@ -137,6 +145,7 @@ impl MltSettings {
             "pLarge",
             "luminance_samples",
             "two_stage",
+            "first_stage_spp",
             "chains",
             "sigma",
             "stuck_rejections",
@@ -177,9 +186,21 @@ impl MltSettings {
                 "luminance_samples must be in 1..=1e9, got {luminance_samples}"
             )));
         }
-        if spec_param(spec, "two_stage", false)? {
-            return Err(err("two_stage MLT is not supported".into()));
+        let two_stage = spec_param(spec, "two_stage", false)?;
+        let spp = spec_param(
+            spec,
+            "first_stage_spp",
+            crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP as i64,
+        )?;
+        if !(1..=1024).contains(&spp) {
+            return Err(err(format!(
+                "first_stage_spp must be in 1..=1024, got {spp}"
+            )));
         }
+        if !two_stage && spec.params.contains_key("first_stage_spp") {
+            return Err(err("first_stage_spp needs two_stage = true".into()));
+        }
+        let first_stage_spp = two_stage.then_some(spp as u32);
         let chains = match spec.params.get("chains") {
             None => None,
             Some(_) => {
@@ -216,6 +237,7 @@ impl MltSettings {
             kernel,
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
+            first_stage_spp,
             location: spec.location.clone(),
         })
     }
@@ -295,6 +317,7 @@ impl MltSettings {
             kernel: SmallStep::default(),
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
+            first_stage_spp: None,
             location: spec.location.clone(),
         })
     }

@@ -9,6 +9,7 @@ use super::chain::{Chain, MltTarget, SplatSink};
 use super::check_bootstrap;
 use super::settings::MltSettings;
 use crate::integrators::bdpt::tracer::Splat;
+use crate::integrators::markov::importance::{ImportanceMap, ImportanceTarget, RestoringSink};
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::chi2::chi2_survival;
 use crate::math::{luminance, Rgb};
@@ -300,4 +301,166 @@ fn chain_states_follow_target() {
             dof - 1
         );
     }
+}
+
+/// Two-stage MLT's importance target on the toy: a map P over the 8×8 cells (from the exact
+/// cell luminances, filtered as a first stage's image would be), the target divided by P
+/// ([`ImportanceTarget`]) and the splats multiplied back ([`RestoringSink`]).
+fn toy_importance() -> (ImportanceTarget<Toy>, Vec<f64>) {
+    let mut image = vec![0.0f64; CELLS * CELLS];
+    for (cell, v) in image.iter_mut().enumerate() {
+        let (u, w) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
+        *v = (0..2).map(|k| lum(cell_integral(k, u, w))).sum::<f64>();
+    }
+    let c = CELLS as u32;
+    let map = ImportanceMap::from_first_stage(&image, c, c, (0, 0, c, c)).unwrap();
+    let p: Vec<f64> = (0..CELLS * CELLS)
+        .map(|cell| {
+            let r = Vec2::new((cell % CELLS) as f32 + 0.5, (cell / CELLS) as f32 + 0.5);
+            map.brightness(r) as f64
+        })
+        .collect();
+    let target = ImportanceTarget::new(Toy { dark: false });
+    assert!(target.map.set(map).is_ok());
+    (target, p)
+}
+
+/// With the importance target the chains still estimate every cell's integral (the splats
+/// multiplied back by P, the bootstrap's b of f*/P): as `chains_estimate_cell_integrals`,
+/// |estimate − exact| < 4.5σ for the 192 (cell, channel) pairs.
+#[test]
+fn importance_chains_estimate_cell_integrals() {
+    let (target, _) = toy_importance();
+    let map = target.map.get().unwrap();
+    let kernel = SmallStep::default();
+    let seed = 12;
+    let boot = run_bootstrap(&target, 20_000, seed, kernel);
+    let (batches, per_batch, steps) = (40usize, 100u64, 100u64);
+    let mut batch_est = Vec::new();
+    for bi in 0..batches {
+        let mut hist = Hist(vec![[0.0; 3]; CELLS * CELLS]);
+        for ci in 0..per_batch {
+            let c = bi as u64 * per_batch + ci;
+            let (class, index) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
+            let mut chain = Chain::new(
+                &target,
+                class,
+                bootstrap_seeds(seed, index),
+                [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
+                derive_seed(seed, 9, c),
+                kernel,
+                0.3,
+                &mut (),
+                &mut PathCounters::default(),
+            );
+            for _ in 0..steps {
+                let mut sink = RestoringSink {
+                    inner: &mut hist,
+                    map,
+                };
+                chain.step(&target, &mut (), &mut PathCounters::default(), &mut sink);
+            }
+        }
+        let scale = boot.b / (per_batch * steps) as f64;
+        batch_est.push(
+            hist.0
+                .iter()
+                .map(|v| v.map(|x| x * scale))
+                .collect::<Vec<_>>(),
+        );
+    }
+    let rel_b = boot.std_error / boot.b;
+    for cell in 0..CELLS * CELLS {
+        let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
+        let (e0, e1) = (cell_integral(0, u, v), cell_integral(1, u, v));
+        for c in 0..3 {
+            let exact = e0[c] + e1[c];
+            let xs: Vec<f64> = batch_est.iter().map(|b| b[cell][c]).collect();
+            let mean = xs.iter().sum::<f64>() / batches as f64;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (batches - 1) as f64;
+            let sigma = (var / batches as f64 + (mean * rel_b).powi(2)).sqrt();
+            assert!(
+                (mean - exact).abs() < 4.5 * sigma,
+                "cell {cell} channel {c}: {mean} vs {exact} (σ {sigma})"
+            );
+        }
+    }
+}
+
+/// The chains' states follow f*/P, not f*: as `chain_states_follow_target` (6000 chains, 64
+/// steps from uniform starts, chi-square over (class, cell), α = 10⁻³), with the expected
+/// counts ∝ ∫_cell f*/P. The cells' shares of the states then differ by far less than their
+/// brightness (checked: the brightest cell's share over the darkest's is below a fifth of
+/// their brightness ratio).
+#[test]
+fn importance_chain_states_follow_f_over_p() {
+    let (target, p) = toy_importance();
+    let kernel = SmallStep::default();
+    let seed = 24;
+    let boot = run_bootstrap(&target, 100_000, seed, kernel);
+    let n = 6000u64;
+    let mut counts = vec![0u64; 2 * CELLS * CELLS];
+    for c in 0..n {
+        let (class, _) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
+        let mut chain = Chain::new(
+            &target,
+            class,
+            [0, 1, 2].map(|s| derive_seed(seed, 20 + s, c)),
+            [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
+            derive_seed(seed, 9, c),
+            kernel,
+            0.3,
+            &mut (),
+            &mut PathCounters::default(),
+        );
+        let mut sink = Hist(vec![[0.0; 3]; CELLS * CELLS]);
+        for _ in 0..64 {
+            chain.step(&target, &mut (), &mut PathCounters::default(), &mut sink);
+        }
+        let r = chain.current()[0].raster;
+        let cell = (r.y as usize).min(CELLS - 1) * CELLS + (r.x as usize).min(CELLS - 1);
+        counts[class as usize * CELLS * CELLS + cell] += 1;
+    }
+    let mut g = Vec::new();
+    for k in 0..2u32 {
+        for (cell, pc) in p.iter().enumerate() {
+            let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
+            g.push(lum(cell_integral(k, u, v)) / pc);
+        }
+    }
+    let b_g: f64 = g.iter().sum();
+    let expected: Vec<f64> = g.iter().map(|x| n as f64 * x / b_g).collect();
+    let (mut chi2, mut dof) = (0.0, 0usize);
+    let (mut pool_o, mut pool_e) = (0.0, 0.0);
+    for (o, e) in counts.iter().zip(&expected) {
+        if *e < 5.0 {
+            pool_o += *o as f64;
+            pool_e += e;
+        } else {
+            chi2 += (*o as f64 - e).powi(2) / e;
+            dof += 1;
+        }
+    }
+    if pool_e > 0.0 {
+        chi2 += (pool_o - pool_e).powi(2) / pool_e;
+        dof += 1;
+    }
+    let pv = chi2_survival(chi2, dof - 1);
+    assert!(pv > 1e-3, "chi2 = {chi2} with {} dof, p = {pv}", dof - 1);
+    // Per cell over both classes: the states' spread against the brightness spread.
+    let per_cell = |v: &[f64], cell: usize| v[cell] + v[CELLS * CELLS + cell];
+    let e: Vec<f64> = (0..CELLS * CELLS).map(|c| per_cell(&expected, c)).collect();
+    let bright: Vec<f64> = (0..CELLS * CELLS).map(|c| per_cell(&g, c) * p[c]).collect();
+    let (lo, hi) = (0..CELLS * CELLS).fold((0, 0), |(lo, hi), c| {
+        (
+            if bright[c] < bright[lo] { c } else { lo },
+            if bright[c] > bright[hi] { c } else { hi },
+        )
+    });
+    let share_ratio = e[hi] / e[lo];
+    let brightness_ratio = bright[hi] / bright[lo];
+    assert!(
+        share_ratio < brightness_ratio / 5.0,
+        "states: brightest/darkest cell {share_ratio}, brightness {brightness_ratio}"
+    );
 }

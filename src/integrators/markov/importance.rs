@@ -1,0 +1,355 @@
+//! Two-stage MLT (Mitsuba 0.6 `pssmlt` `twoStage`; Hoberock and Hart 2010, "Arbitrary
+//! importance functions for Metropolis light transport"): a first stage estimates how bright
+//! each pixel is, and the chains then target f*(u)/P(pixel) instead of the luminance f*(u), so
+//! that every pixel gets about the same number of mutations and dark regions are not starved
+//! by bright ones (a luminance target spends a pixel's share of the budget in proportion to
+//! its brightness: relative error is uniform in absolute, not relative, terms).
+//!
+//! Any positive function of the sample is a valid target: with g = Σ_splats Y(v)/P(raster)
+//! the chains' splats v/g, multiplied back by P at the film, have expectation I_j/b_g, and b_g
+//! (the bootstrap of g) restores the scale. [`ImportanceTarget`] divides every splat value by
+//! P at its pixel (so the unchanged chain code sees g), [`RestoringSink`] multiplies by the
+//! same P (the same pixel lookup) before the film.
+//!
+//! The first stage ([`first_stage`]) runs the family's own independent sampler (the
+//! bootstrap's target): `first_stage_spp` samples per pixel of the crop window and per chain
+//! class, with their own seeds, binned into the pixel containing each splat. Mitsuba 0.6 runs a
+//! nested MLT at 1/16 of the resolution instead; pathspace keeps full resolution because a
+//! 16×16 block around a directly seen light takes the light's brightness and starves the
+//! block's other pixels. The map ([`ImportanceMap::from_first_stage`]) is robust to the first
+//! stage's noise: P_j = max(median of the 3×3 neighbourhood, value_j / [`PIXEL_SHARE`],
+//! [`FLOOR`] × mean over the crop window). The median removes isolated fireflies (an
+//! overestimated P starves its pixel); the pixel's own value divided by 16 keeps a bright
+//! feature the median would erase (a light seen in one or two pixels) from drawing most of the
+//! chains; the floor bounds the weight of pixels the first stage saw black. Modelled on
+//! volumetric-caustic (256², the 60-s `mmlt` error of benches/README.md, a 2-spp BDPT first
+//! stage): this map gave 0.61× the relMSE, the exact pixel values 0.60×, the raw first-stage
+//! pixels 0.74×.
+
+use super::bootstrap::bootstrap_seeds;
+use super::chain::{MltTarget, SplatSink};
+use crate::integrators::bdpt::tracer::Splat;
+use crate::integrators::path::tracer::PathCounters;
+use crate::math::{luminance, Rgb};
+use crate::samplers::primary_sample::{PrimarySample, SmallStep};
+use glam::Vec2;
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+/// Seed tag of the first stage's samples (apart from the bootstrap's and the chains').
+const FIRST_STAGE_TAG: u64 = 0x6669_7273_7473_7467;
+
+/// Samples per parallel work item of the first stage.
+const CHUNK: u64 = 4096;
+
+/// P_j ≥ value_j / PIXEL_SHARE (see the module header).
+pub const PIXEL_SHARE: f64 = 16.0;
+
+/// P_j ≥ FLOOR × the first stage's mean over the crop window.
+pub const FLOOR: f64 = 0.1;
+
+/// Default `first_stage_spp`.
+pub const DEFAULT_FIRST_STAGE_SPP: u32 = 2;
+
+/// Per-pixel brightness P_j of the film (luminance, the first stage's estimate, filtered).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImportanceMap {
+    width: u32,
+    height: u32,
+    brightness: Vec<f32>,
+}
+
+impl ImportanceMap {
+    /// The map from a first-stage image `value` (luminance per film pixel, `width` × `height`,
+    /// zero outside `crop`); `None` if it is black (or not finite) everywhere in the crop window.
+    pub fn from_first_stage(
+        value: &[f64],
+        width: u32,
+        height: u32,
+        crop: (u32, u32, u32, u32),
+    ) -> Option<ImportanceMap> {
+        let (cx, cy, cw, ch) = crop;
+        debug_assert_eq!(value.len(), width as usize * height as usize);
+        let at = |x: u32, y: u32| value[(y * width + x) as usize];
+        let mut sum = 0.0f64;
+        for y in cy..cy + ch {
+            for x in cx..cx + cw {
+                sum += at(x, y);
+            }
+        }
+        let mean = sum / (cw as f64 * ch as f64);
+        if !(mean > 0.0 && mean.is_finite()) {
+            return None;
+        }
+        let floor = FLOOR * mean;
+        let mut brightness = vec![floor as f32; value.len()];
+        let mut window = Vec::with_capacity(9);
+        for y in cy..cy + ch {
+            for x in cx..cx + cw {
+                window.clear();
+                for wy in y.saturating_sub(1)..=(y + 1).min(cy + ch - 1) {
+                    for wx in x.saturating_sub(1)..=(x + 1).min(cx + cw - 1) {
+                        if wx >= cx && wy >= cy {
+                            window.push(at(wx, wy));
+                        }
+                    }
+                }
+                window.sort_by(f64::total_cmp);
+                let median = window[window.len() / 2];
+                let p = median.max(at(x, y) / PIXEL_SHARE).max(floor);
+                brightness[(y * width + x) as usize] = p as f32;
+            }
+        }
+        Some(ImportanceMap {
+            width,
+            height,
+            brightness,
+        })
+    }
+
+    /// P at the pixel containing `raster` (film pixels; clamped to the film, so splats off the
+    /// film, which the film ignores, still get a positive P).
+    #[inline]
+    pub fn brightness(&self, raster: Vec2) -> f32 {
+        // `as u32` saturates (NaN → 0): an invalid raster is rejected by the chain anyway.
+        let x = (raster.x.max(0.0) as u32).min(self.width - 1);
+        let y = (raster.y.max(0.0) as u32).min(self.height - 1);
+        self.brightness[(y * self.width + x) as usize]
+    }
+
+    /// The largest P over the film divided by the smallest: how much more one pixel's paths
+    /// weigh than another's in the luminance target.
+    pub fn dynamic_range(&self) -> f64 {
+        let (lo, hi) = self
+            .brightness
+            .iter()
+            .fold((f32::INFINITY, 0.0f32), |(lo, hi), &p| {
+                (lo.min(p), hi.max(p))
+            });
+        hi as f64 / lo as f64
+    }
+}
+
+/// What the first stage cost, for the statistics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FirstStageStats {
+    /// Samples evaluated (over all chain classes).
+    pub samples: u64,
+    /// Samples with a NaN, infinite or negative contribution (left out of the map).
+    pub non_finite: u64,
+    pub seconds: f64,
+    pub rays: u64,
+    pub shadow_rays: u64,
+    /// [`ImportanceMap::dynamic_range`]; 0 when the first stage found no light (the chains then
+    /// target the luminance).
+    pub dynamic_range: f64,
+}
+
+/// Runs `spp` independent samples per pixel of the crop window and per class of `target`
+/// (seeds from (`seed`, sample index), so the result does not depend on the thread count) and
+/// returns the luminance image they estimate, per film pixel (box-binned), with the counts.
+pub fn first_stage<T: MltTarget>(
+    target: &T,
+    spp: u32,
+    seed: u64,
+    kernel: SmallStep,
+    width: u32,
+    height: u32,
+    crop: (u32, u32, u32, u32),
+) -> (Vec<f64>, FirstStageStats) {
+    let n = spp as u64 * crop.2 as u64 * crop.3 as u64;
+    let total = n * target.classes() as u64;
+    let pixel = |r: Vec2| -> Option<usize> {
+        let ok = r.x >= 0.0 && r.y >= 0.0 && r.x < width as f32 && r.y < height as f32;
+        ok.then(|| (r.y as u32 * width + r.x as u32) as usize)
+    };
+    // Per chunk: (pixel, luminance) of its splats, its invalid samples, its rays.
+    type Chunk = (Vec<(u32, f64)>, u64, PathCounters);
+    let chunks: Vec<Chunk> = (0..total.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut scratch = T::Scratch::default();
+            let mut counters = PathCounters::default();
+            let mut out: Vec<Splat> = Vec::new();
+            let mut bins = Vec::new();
+            let mut bad = 0u64;
+            for i in c * CHUNK..((c + 1) * CHUNK).min(total) {
+                let class = (i / n) as u32;
+                let mut ps = PrimarySample::new(bootstrap_seeds(seed ^ FIRST_STAGE_TAG, i), kernel);
+                out.clear();
+                target.eval(class, &mut ps, &mut scratch, &mut counters, &mut out);
+                if out.iter().any(|s| !valid(s.value) || !s.raster.is_finite()) {
+                    bad += 1;
+                    continue;
+                }
+                for s in &out {
+                    if let Some(j) = pixel(s.raster) {
+                        bins.push((j as u32, luminance(s.value) as f64));
+                    }
+                }
+            }
+            (bins, bad, counters)
+        })
+        .collect();
+    let mut image = vec![0.0f64; width as usize * height as usize];
+    let mut stats = FirstStageStats {
+        samples: total,
+        ..Default::default()
+    };
+    // Added in sample order, so the sums do not depend on the thread count.
+    for (bins, bad, pc) in chunks {
+        stats.non_finite += bad;
+        stats.rays += pc.rays;
+        stats.shadow_rays += pc.shadow_rays;
+        for (j, v) in bins {
+            image[j as usize] += v;
+        }
+    }
+    // Every class estimates its own share of the image from n samples.
+    let inv_n = 1.0 / n.max(1) as f64;
+    for v in &mut image {
+        *v *= inv_n;
+    }
+    (image, stats)
+}
+
+fn valid(v: Rgb) -> bool {
+    v.is_finite() && v.min_element() >= 0.0
+}
+
+/// A target whose splat values are divided by P at their pixels once the map is set (the
+/// luminance target until then, and for good when the first stage found no light).
+pub struct ImportanceTarget<T: MltTarget> {
+    pub inner: T,
+    pub map: OnceLock<ImportanceMap>,
+}
+
+impl<T: MltTarget> ImportanceTarget<T> {
+    pub fn new(inner: T) -> Self {
+        ImportanceTarget {
+            inner,
+            map: OnceLock::new(),
+        }
+    }
+}
+
+impl<T: MltTarget> MltTarget for ImportanceTarget<T> {
+    type Scratch = T::Scratch;
+    fn classes(&self) -> u32 {
+        self.inner.classes()
+    }
+    fn class_label(&self, class: u32) -> u32 {
+        self.inner.class_label(class)
+    }
+    fn eval(
+        &self,
+        class: u32,
+        ps: &mut PrimarySample,
+        scratch: &mut T::Scratch,
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
+        self.inner.eval(class, ps, scratch, counters, out);
+        if let Some(map) = self.map.get() {
+            for s in out.iter_mut() {
+                s.value /= map.brightness(s.raster);
+            }
+        }
+    }
+    fn proposal_length(&self, scratch: &T::Scratch) -> Option<u32> {
+        self.inner.proposal_length(scratch)
+    }
+}
+
+/// Multiplies each splat by P at its pixel before passing it on: undoes
+/// [`ImportanceTarget`]'s division, so the film receives the image's own values.
+pub struct RestoringSink<'a, S: SplatSink> {
+    pub inner: &'a mut S,
+    pub map: &'a ImportanceMap,
+}
+
+impl<S: SplatSink> SplatSink for RestoringSink<'_, S> {
+    #[inline]
+    fn add(&mut self, raster: Vec2, value: Rgb) {
+        self.inner.add(raster, value * self.map.brightness(raster));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_removes_a_firefly_and_the_pixel_share_keeps_a_small_light() {
+        let (w, h) = (5u32, 5u32);
+        // Background 10, an isolated firefly of 1000 at (1, 1): mean 49.6, floor 4.96.
+        let mut v = vec![10.0f64; 25];
+        v[6] = 1000.0;
+        let map = ImportanceMap::from_first_stage(&v, w, h, (0, 0, w, h)).unwrap();
+        // The median of its 3×3 neighbourhood is 10; its own value / 16 = 62.5 bounds it below.
+        assert_eq!(map.brightness(Vec2::new(1.5, 1.5)), 62.5);
+        // A neighbour of the firefly keeps the median, not the firefly's value.
+        assert_eq!(map.brightness(Vec2::new(2.5, 2.5)), 10.0);
+    }
+
+    #[test]
+    fn floor_is_a_tenth_of_the_mean_and_black_is_none() {
+        let (w, h) = (4u32, 4u32);
+        let mut v = vec![0.0f64; 16];
+        v[0] = 16.0; // mean 1
+        let map = ImportanceMap::from_first_stage(&v, w, h, (0, 0, w, h)).unwrap();
+        assert_eq!(map.brightness(Vec2::new(3.5, 3.5)), 0.1);
+        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 1.0); // 16 / 16
+        assert!(ImportanceMap::from_first_stage(&[0.0; 16], w, h, (0, 0, w, h)).is_none());
+        let nan = [f64::NAN; 16];
+        assert!(ImportanceMap::from_first_stage(&nan, w, h, (0, 0, w, h)).is_none());
+    }
+
+    #[test]
+    fn crop_window_bounds_the_neighbourhood_and_off_film_rasters_clamp() {
+        let (w, h) = (6u32, 4u32);
+        // Outside the crop window (2..5, 1..3) the values must not enter any median.
+        let mut v = vec![1000.0f64; 24];
+        for y in 1..3 {
+            for x in 2..5 {
+                v[y * 6 + x] = 2.0;
+            }
+        }
+        let map = ImportanceMap::from_first_stage(&v, w, h, (2, 1, 3, 2)).unwrap();
+        assert_eq!(map.brightness(Vec2::new(2.5, 1.5)), 2.0);
+        // Outside the crop: the floor (0.1 × mean 2).
+        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 0.2);
+        assert_eq!(map.brightness(Vec2::new(-3.0, 100.0)), 0.2);
+        assert!(map.brightness(Vec2::new(f32::NAN, 0.0)) > 0.0);
+        assert!((map.dynamic_range() - 10.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn restoring_sink_undoes_the_targets_division() {
+        struct Collect(Vec<(Vec2, Rgb)>);
+        impl SplatSink for Collect {
+            fn add(&mut self, raster: Vec2, value: Rgb) {
+                self.0.push((raster, value));
+            }
+        }
+        let v: Vec<f64> = (0..16).map(|i| 1.0 + i as f64).collect();
+        let map = ImportanceMap::from_first_stage(&v, 4, 4, (0, 0, 4, 4)).unwrap();
+        let mut c = Collect(Vec::new());
+        let value = Rgb::new(0.3, 1.7, 2.9);
+        for k in 0..16 {
+            let r = Vec2::new((k % 4) as f32 + 0.25, (k / 4) as f32 + 0.75);
+            let divided = value / map.brightness(r);
+            RestoringSink {
+                inner: &mut c,
+                map: &map,
+            }
+            .add(r, divided);
+        }
+        for (_, got) in &c.0 {
+            assert!(
+                ((*got - value).abs().max_element()) <= 1e-6 * 3.0,
+                "{got:?}"
+            );
+        }
+    }
+}
