@@ -103,6 +103,9 @@ pub struct MutationContext<'a> {
     /// The chain's target leaves out the paths only a camera walk builds (f* = 0 there):
     /// `mlt`'s `camera_walks` ([`crate::integrators::mlt::camera_walks`]).
     pub camera_walk_paths_apart: bool,
+    /// Two-stage MLT's map: the chain's target is f*/P at the path's film position
+    /// ([`crate::integrators::markov::importance`]); None: f*.
+    pub importance: Option<&'a crate::integrators::markov::importance::ImportanceMap>,
 }
 
 /// A mutation strategy over paths (Veach 1997 §11.4; Mitsuba 0.6 `MutatorBase`).

@@ -588,6 +588,11 @@ fn resume_equals_through_two_stage_mmlt() {
 }
 
 #[test]
+fn resume_equals_through_two_stage_mlt() {
+    resume_equals_through("mlt:two_stage=true");
+}
+
+#[test]
 fn shards_merge_to_through_two_stage_pssmlt() {
     shards_merge_to_through("pssmlt:two_stage=true");
 }

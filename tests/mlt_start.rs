@@ -59,7 +59,7 @@ fn start_states_follow_the_normalisation_weights() {
             start_seeds(seed, NORMALISATION_CLASS, i),
             SmallStep::default(),
         );
-        for c in family.normalisation.techniques_of(&mut ps, &mut pc) {
+        for c in family.normalisation.techniques_of(&mut ps, &mut pc, None) {
             per_length[c.s + c.t - 1] += c.share;
         }
     }

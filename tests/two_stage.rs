@@ -3,12 +3,12 @@
 //! beyond noise.
 //!
 //! * Agreement on cbox (32², whose ceiling light is in view: the map's dynamic range is over
-//!   100): `pssmlt` and `mmlt` with `two_stage`, R = 8 independent runs (seeds 100…107, 64
+//!   100): `pssmlt`, `mmlt` and `mlt` with `two_stage`, R = 8 independent runs (seeds 100…107, 64
 //!   mutations per pixel, 20 000 bootstrap samples per class) against a 1024-spp `bdpt`
 //!   render, asserted as in `tests/mlt.rs`: image mean within 4.5σ (σ from the runs' spread, a
 //!   t with 7 degrees of freedom: the image's mean is b/area only in expectation), 16×16 block means within
 //!   k = 6σ (σ² = spread of the R runs' block means / R + the reference block's variance; 7
-//!   degrees of freedom, P(|t₇| > 6) ≈ 5·10⁻⁴ per comparison, ≈ 0.7 % over the 12).
+//!   degrees of freedom, P(|t₇| > 6) ≈ 5·10⁻⁴ per comparison, ≈ 1 % over the 18).
 //! * The first stage is reported (samples = spp × pixels, for `mmlt` from BDPT), and 1 and 2
 //!   threads give the same bytes.
 //! * That the chains' states follow f*/P (the redistribution itself) is checked on the toy
@@ -16,7 +16,7 @@
 //!   mutations per pixel (32 chains) the run-to-run relative spread did not show it: it rose
 //!   by 12–23 % in both the darkest and the brightest tenth of the pixels above the map's
 //!   floor; benches/README.md has what it does on the caustic and fog scenes at 256².
-//! * `first_stage_spp` is checked (range, needs `two_stage`); `mlt` has no `two_stage`.
+//! * `first_stage_spp` is checked (range, needs `two_stage`), for `mlt` too.
 
 mod common;
 
@@ -32,7 +32,7 @@ fn two_stage_pssmlt_and_mmlt_agree_with_bdpt_on_cbox() {
     let Some(dir) = shared_dir() else { return };
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
     let bdpt = reference(&scene, "bdpt", &[], 1024);
-    for name in ["pssmlt", "mmlt"] {
+    for name in ["pssmlt", "mmlt", "mlt"] {
         let rs = runs(&scene, name, &TWO_STAGE, 64, 8);
         for (_, s) in &rs {
             assert_eq!(s.non_finite_proposals, 0, "{name}: non-finite proposals");
@@ -66,7 +66,7 @@ fn two_stage_is_identical_for_one_and_two_threads() {
     let Some(dir) = shared_dir() else { return };
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
     let tmp = tempfile::tempdir().unwrap();
-    for name in ["pssmlt", "mmlt"] {
+    for name in ["pssmlt", "mmlt", "mlt"] {
         let params = [
             ("chains", "20"),
             ("luminance_samples", "5000"),
@@ -123,6 +123,10 @@ fn first_stage_spp_is_checked() {
         let e = Integrator::from_spec(&spec("pssmlt", &params)).unwrap_err();
         assert!(e.to_string().contains(says), "{params:?}: {e}");
     }
-    let e = Integrator::from_spec(&spec("mlt", &[("two_stage", "true")])).unwrap_err();
-    assert!(e.to_string().contains("two_stage"), "{e}");
+    match Integrator::from_spec(&spec("mlt", &[("two_stage", "true")])) {
+        Ok(Integrator::Mlt(s)) => assert_eq!(s.first_stage_spp, Some(2)),
+        other => panic!("{other:?}"),
+    }
+    let e = Integrator::from_spec(&spec("mlt", &[("first_stage_spp", "3")])).unwrap_err();
+    assert!(e.to_string().contains("needs two_stage"), "{e}");
 }

@@ -18,6 +18,7 @@ pub fn ctx(scene: &Scene) -> MutationContext<'_> {
         media: true,
         // The perturbations' own densities: every path is a state.
         camera_walk_paths_apart: false,
+        importance: None,
     }
 }
 

@@ -41,6 +41,30 @@ pub trait MltTarget: Sync {
     }
 }
 
+/// A borrowed target is a target (the two-stage wrapper then borrows `mlt`'s BDPT target).
+impl<T: MltTarget> MltTarget for &T {
+    type Scratch = T::Scratch;
+    fn classes(&self) -> u32 {
+        (**self).classes()
+    }
+    fn class_label(&self, class: u32) -> u32 {
+        (**self).class_label(class)
+    }
+    fn eval(
+        &self,
+        class: u32,
+        ps: &mut PrimarySample,
+        scratch: &mut Self::Scratch,
+        counters: &mut PathCounters,
+        out: &mut Vec<Splat>,
+    ) {
+        (**self).eval(class, ps, scratch, counters, out)
+    }
+    fn proposal_length(&self, scratch: &Self::Scratch) -> Option<u32> {
+        (**self).proposal_length(scratch)
+    }
+}
+
 /// Receives weighted splats.
 pub trait SplatSink {
     fn add(&mut self, raster: Vec2, value: Rgb);

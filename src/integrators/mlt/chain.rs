@@ -5,7 +5,8 @@
 //!
 //! a = min(1, f*(y)·q_i(y)·T_i(y→x) / (f*(x)·q_i(x)·T_i(x→y))),
 //!
-//! f* = luminance of W·H·f (zero off the crop window). Every step splats both states by
+//! f* = luminance of W·H·f (zero off the crop window), divided by the two-stage map's P at
+//! the path's film position when `two_stage` is on. Every step splats both states by
 //! expected value ([`crate::integrators::markov::chain::splat_expected`]). A proposal with T or
 //! f zero, negative or not finite is rejected and counted per mutation
 //! ([`crate::integrators::markov::MutationStats`]); one whose contribution f is NaN,
@@ -61,6 +62,11 @@ impl State {
         // is no state to be in.
         let value = value.filter(|&v| crate::math::is_valid_f64(v));
         let f_star = value.map_or(0.0, crate::math::luminance_f64);
+        // Two-stage: the target is f*/P; the splat below, value/(f*/P), carries P back.
+        let f_star = match ctx.importance {
+            Some(m) => f_star / m.brightness(path.raster) as f64,
+            None => f_star,
+        };
         let f_star = if f_star.is_finite() && f_star > 0.0 {
             f_star
         } else {

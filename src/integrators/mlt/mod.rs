@@ -24,6 +24,12 @@
 //!   place where mutations are registered and switched on or off for a scene.
 //! * Chains are saved bit for bit ([`saved`]), so checkpoints, `--resume` and `--shard` work
 //!   as for `pssmlt` and `mmlt`.
+//! * Two-stage MLT (`two_stage`, Mitsuba 0.6's `mlt` has it too;
+//!   [`crate::integrators::markov::importance`]): a full-BDPT first stage gives the map P; the
+//!   chain's f* is divided by P at the path's film position
+//!   ([`crate::mutations::MutationContext::importance`]), and b and the start techniques weigh
+//!   the BDPT samples' splats and shares by 1/P the same way. The camera walks' splats do not
+//!   change (they are scaled by 1/b of that target).
 //! * Media policy (issue 10): `settings.media_loop`, decided at load time like `bdpt`'s, picks
 //!   the instance of the subpath walks, connections, f_j and densities that the large step,
 //!   the bidirectional mutation, every evaluation and the normalisation's BDPT run
@@ -36,8 +42,9 @@
 //! `bidirectional_mutation`, `lens_perturbation`, `caustic_perturbation`,
 //! `multi_chain_perturbation`, `medium_perturbation`, `lens_subpath_mutation` (default true)
 //! and their selection weights `<name>_weight` (default 1, the lens perturbation's 3:
-//! [`crate::integrators::pssmlt::settings::MLT_MUTATION_WEIGHTS`]); pathspace's `camera_walks` (true)
-//! and `force_media_code`.
+//! [`crate::integrators::pssmlt::settings::MLT_MUTATION_WEIGHTS`]), `two_stage` (false);
+//! pathspace's `camera_walks` (true), `first_stage_spp` (2, with `two_stage`) and
+//! `force_media_code`.
 
 pub mod camera_walks;
 pub mod chain;
@@ -49,6 +56,9 @@ use crate::integrators::markov::bootstrap::{
     run_bootstrap, Bootstrap, NORMALISATION_CLASS, NORMALISATION_TAG,
 };
 use crate::integrators::markov::chain::{ChainStats, SplatSink};
+use crate::integrators::markov::importance::{
+    self, FirstStageStats, ImportanceMap, ImportanceTarget,
+};
 use crate::integrators::markov::monitor::{ChainStateSummary, MAX_SUMMARY_VERTICES};
 use crate::integrators::markov::quarantine::{vertex_summary, InvalidProposal};
 use crate::integrators::markov::uniform_from;
@@ -73,6 +83,7 @@ use crate::scene::Scene;
 use chain::{Kernel, PathChain, State};
 use large_step::{LargeStep, LargeStepTarget};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 /// Seed tag of the path-space chains' streams.
 const PATH_CHAIN_TAG: u64 = 0x0070_6174_686d_6c74;
@@ -172,8 +183,12 @@ pub struct PathFamily<'a> {
     /// only s = 0 builds, e.g. a light seen only in a mirror): b and the start states then come
     /// from `normalisation_all`, and the walks are off (the chains render everything).
     walks_fallback: AtomicBool,
-    /// The BDPT target with every technique (the fallback's).
+    /// The BDPT target with every technique (the fallback's, and two-stage MLT's first stage).
     normalisation_all: BdptTarget<'a>,
+    /// `first_stage_spp` when `two_stage` is on.
+    first_stage_spp: Option<u32>,
+    /// Two-stage MLT's map, set by [`ChainFamily::first_stage`] before the bootstrap.
+    importance: OnceLock<ImportanceMap>,
 }
 
 impl<'a> PathFamily<'a> {
@@ -242,6 +257,8 @@ impl<'a> PathFamily<'a> {
             walk_scale: AtomicU64::new(0),
             walk_region: camera_walks::WalkRegion::of_scene(scene),
             walks_fallback: AtomicBool::new(false),
+            first_stage_spp: settings.first_stage_spp,
+            importance: OnceLock::new(),
         }
     }
 
@@ -278,6 +295,7 @@ impl<'a> PathFamily<'a> {
             limits: self.limits,
             media: self.target.media,
             camera_walk_paths_apart: self.walks_on(),
+            importance: self.importance.get(),
         }
     }
 
@@ -377,7 +395,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             let mut sampler =
                 IndependentSampler::new(derive_seed(seed ^ START_TECHNIQUE_TAG, c, 1));
             self.normalisation_target()
-                .pick_technique(&mut ps, u, counters)
+                .pick_technique(&mut ps, u, counters, self.importance.get())
                 .and_then(|c| start_path(self.context().media, self.scene, c.path, &mut sampler))
         } else {
             self.target.path(&mut ps, counters)
@@ -417,8 +435,16 @@ impl<'a> ChainFamily for PathFamily<'a> {
         self.walk_scale.store(scale.to_bits(), Ordering::Relaxed);
     }
     fn normalisation(&self, n: u64, seed: u64, kernel: SmallStep) -> Option<Bootstrap> {
+        // Two-stage: b of f*/P, as the chains' states and `pick_technique` weigh them.
+        let weighted = |t| {
+            let w = ImportanceTarget::new(t);
+            if let Some(m) = self.importance.get() {
+                let _ = w.map.set(m.clone());
+            }
+            w
+        };
         let boot = run_bootstrap(
-            self.normalisation_target(),
+            &weighted(self.normalisation_target()),
             n,
             seed ^ NORMALISATION_TAG,
             kernel,
@@ -426,13 +452,39 @@ impl<'a> ChainFamily for PathFamily<'a> {
         if self.walks_on() && boot.b == 0.0 && boot.non_finite == 0 {
             self.set_walks_fallback();
             return Some(run_bootstrap(
-                &self.normalisation_all,
+                &weighted(&self.normalisation_all),
                 n,
                 seed ^ NORMALISATION_TAG,
                 kernel,
             ));
         }
         Some(boot)
+    }
+    fn first_stage(
+        &self,
+        seed: u64,
+        width: u32,
+        height: u32,
+        crop: (u32, u32, u32, u32),
+    ) -> Option<FirstStageStats> {
+        let spp = self.first_stage_spp?;
+        let start = std::time::Instant::now();
+        // The whole image's brightness, the camera walks' paths included.
+        let (image, mut stats) = importance::first_stage(
+            &self.normalisation_all,
+            spp,
+            seed,
+            SmallStep::default(),
+            width,
+            height,
+            crop,
+        );
+        if let Some(map) = ImportanceMap::from_first_stage(&image, width, height, crop) {
+            stats.dynamic_range = map.dynamic_range();
+            let _ = self.importance.set(map);
+        }
+        stats.seconds = start.elapsed().as_secs_f64();
+        Some(stats)
     }
     fn describe(&self, chain: &PathChain) -> ChainStateSummary {
         let p = &chain.state.path;

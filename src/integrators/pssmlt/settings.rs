@@ -105,8 +105,7 @@ pub struct MltSettings {
     /// Loop instance of the underlying sampler (surface-only or general); `Auto` until the
     /// analysis decides.
     pub media_loop: MediaLoop,
-    /// Two-stage MLT: the first stage's samples per pixel (and per chain class); `None` when
-    /// `two_stage` is off (and always for `mlt`).
+    /// Two-stage MLT: the first stage's samples per pixel; `None` when `two_stage` is off.
     pub first_stage_spp: Option<u32>,
     /// Where the integrator was declared (for errors found while rendering).
     pub location: Location,
@@ -126,6 +125,28 @@ fn stuck_rejections(spec: &IntegratorSpec) -> Result<u64, LoadError> {
         ));
     }
     Ok(n as u64)
+}
+
+/// `two_stage` (default false) and `first_stage_spp` (1..=1024, default
+/// [`crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP`]; only with
+/// `two_stage`): the first stage's samples per pixel, or None without two-stage MLT.
+fn first_stage_spp(spec: &IntegratorSpec) -> Result<Option<u32>, LoadError> {
+    let err = |m: String| LoadError::at(&spec.location, format!("integrator '{}': {m}", spec.name));
+    let two_stage = spec_param(spec, "two_stage", false)?;
+    let spp = spec_param(
+        spec,
+        "first_stage_spp",
+        crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP as i64,
+    )?;
+    if !(1..=1024).contains(&spp) {
+        return Err(err(format!(
+            "first_stage_spp must be in 1..=1024, got {spp}"
+        )));
+    }
+    if !two_stage && spec.params.contains_key("first_stage_spp") {
+        return Err(err("first_stage_spp needs two_stage = true".into()));
+    }
+    Ok(two_stage.then_some(spp as u32))
 }
 
 /// Mutations per chain aimed at by the default chain count.
@@ -186,21 +207,7 @@ impl MltSettings {
                 "luminance_samples must be in 1..=1e9, got {luminance_samples}"
             )));
         }
-        let two_stage = spec_param(spec, "two_stage", false)?;
-        let spp = spec_param(
-            spec,
-            "first_stage_spp",
-            crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP as i64,
-        )?;
-        if !(1..=1024).contains(&spp) {
-            return Err(err(format!(
-                "first_stage_spp must be in 1..=1024, got {spp}"
-            )));
-        }
-        if !two_stage && spec.params.contains_key("first_stage_spp") {
-            return Err(err("first_stage_spp needs two_stage = true".into()));
-        }
-        let first_stage_spp = two_stage.then_some(spp as u32);
+        let first_stage_spp = first_stage_spp(spec)?;
         let chains = match spec.params.get("chains") {
             None => None,
             Some(_) => {
@@ -254,7 +261,9 @@ impl MltSettings {
     /// unbounded), `luminance_samples` (100 000), `p_large` ([`MLT_P_LARGE`]), `chains`, and
     /// per mutation of [`PATH_MUTATION_NAMES`] a boolean (default true, as Mitsuba 0.6) and a
     /// selection weight `<name>_weight` ([`MLT_MUTATION_WEIGHTS`]), `camera_walks` (default true, see
-    /// [`PathMutations::camera_walks`]) and `stuck_rejections` (as `pssmlt`). There is no `rr_depth`: mutations and the
+    /// [`PathMutations::camera_walks`]), `stuck_rejections`, `two_stage` and `first_stage_spp` (as
+    /// `pssmlt`; the first stage is full BDPT and the chains' f* is divided by P at the path's
+    /// film position). There is no `rr_depth`: mutations and the
     /// large step sample subpaths of chosen lengths without Russian roulette.
     pub fn from_spec_path_space(spec: &IntegratorSpec) -> Result<Self, LoadError> {
         let name = &spec.name;
@@ -271,6 +280,8 @@ impl MltSettings {
             "stuck_rejections",
             "force_media_code",
             "camera_walks",
+            "two_stage",
+            "first_stage_spp",
         ];
         known.extend(PATH_MUTATION_NAMES);
         known.extend(weight_names.iter().map(|s| s.as_str()));
@@ -317,7 +328,7 @@ impl MltSettings {
             kernel: SmallStep::default(),
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
-            first_stage_spp: None,
+            first_stage_spp: first_stage_spp(spec)?,
             location: spec.location.clone(),
         })
     }

@@ -31,6 +31,7 @@ use crate::integrators::bdpt::settings::BdptSettings;
 use crate::integrators::bdpt::tracer::{
     connect_bdpt, sample_bdpt, BdptOutput, BdptScratch, Splat, TechniqueSample,
 };
+use crate::integrators::markov::importance::ImportanceMap;
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::volpath::settings::VolPathSettings;
 use crate::integrators::volpath::tracer::trace_volpath;
@@ -157,16 +158,19 @@ impl BdptTarget<'_> {
     }
 
     /// Replays the BDPT sample of `ps` exactly as [`MltTarget::eval`] evaluates it (the same
-    /// random numbers in the same order) and returns every technique that contributed.
+    /// random numbers in the same order) and returns every technique that contributed. With a
+    /// two-stage `map` each share is divided by P at the technique's film position, as
+    /// [`crate::integrators::markov::importance::ImportanceTarget`] divides the splats.
     pub fn techniques_of(
         &self,
         ps: &mut PrimarySample,
         counters: &mut PathCounters,
+        map: Option<&ImportanceMap>,
     ) -> Vec<TechniqueShare> {
         let mut scratch = BdptScratch::default();
         let mut splats = Vec::new();
         let mut connections = Vec::new();
-        self.sample(
+        let (pos, _) = self.sample(
             ps,
             counters,
             &mut scratch,
@@ -184,7 +188,10 @@ impl BdptTarget<'_> {
                 } else {
                     self.frame.area
                 };
-                let v = luminance(c.l * c.weight) as f64 * scale as f64;
+                let mut v = luminance(c.l * c.weight) as f64 * scale as f64;
+                if let Some(m) = map {
+                    v /= m.brightness(c.raster.unwrap_or(pos)) as f64;
+                }
                 TechniqueShare {
                     s: *s,
                     t: *t,
@@ -206,8 +213,9 @@ impl BdptTarget<'_> {
         ps: &mut PrimarySample,
         u: f64,
         counters: &mut PathCounters,
+        map: Option<&ImportanceMap>,
     ) -> Option<TechniqueShare> {
-        let all = self.techniques_of(ps, counters);
+        let all = self.techniques_of(ps, counters, map);
         let total: f64 = all.iter().map(|c| c.share).sum();
         if !(total > 0.0) {
             return None;
