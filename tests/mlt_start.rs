@@ -85,7 +85,7 @@ fn start_states_follow_the_normalisation_weights() {
         (NORMALISATION_CLASS, index)
     };
     for c in 0..chains {
-        let (chain, _) = start_chain(&family, seed, c, &pick, &mut pc);
+        let (chain, _) = start_chain(&family, seed, c, chains, &pick, &mut pc);
         if chain.state.f_star > 0.0 {
             counts[chain.state.path.segments()] += 1;
         } else {

@@ -2,9 +2,9 @@
 //! target f*/P with P a first stage's per-pixel brightness, and the image must not change
 //! beyond noise.
 //!
-//! * Agreement on cbox (32², whose ceiling light is in view: the map's dynamic range is over
-//!   100): `pssmlt`, `mmlt` and `mlt` with `two_stage`, R = 8 independent runs (seeds 100…107, 64
-//!   mutations per pixel, 20 000 bootstrap samples per class) against a 1024-spp `bdpt`
+//! * Agreement on cbox (32², whose ceiling light is in view: the map's dynamic range, P over
+//!   its floor the mean, is about 11): `pssmlt`, `mmlt` and `mlt` with `two_stage`, R = 8 independent runs (seeds 100…107, 64
+//!   mutations per pixel, 20 000 bootstrap samples per class, 64 chains) against a 1024-spp `bdpt`
 //!   render, asserted as in `tests/mlt.rs`: image mean within 4.5σ (σ from the runs' spread, a
 //!   t with 7 degrees of freedom: the image's mean is b/area only in expectation), 16×16 block means within
 //!   k = 6σ (σ² = spread of the R runs' block means / R + the reference block's variance; 7
@@ -15,7 +15,7 @@
 //!   target with a closed form (`pssmlt::toy_tests::importance_*`). On cbox at 64² and 32
 //!   mutations per pixel (32 chains) the run-to-run relative spread did not show it: it rose
 //!   by 12–23 % in both the darkest and the brightest tenth of the pixels above the map's
-//!   floor; benches/README.md has what it does on the caustic and fog scenes at 256².
+//!   floor (then a tenth of the mean; it is the mean now); benches/README.md has what it does on the caustic and fog scenes at 256².
 //! * `first_stage_spp` is checked (range, needs `two_stage`), for `mlt` too.
 
 mod common;
@@ -33,7 +33,12 @@ fn two_stage_pssmlt_and_mmlt_agree_with_bdpt_on_cbox() {
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "32")]);
     let bdpt = reference(&scene, "bdpt", &[], 1024);
     for name in ["pssmlt", "mmlt", "mlt"] {
-        let rs = runs(&scene, name, &TWO_STAGE, 64, 8);
+        // 64 chains (the budget's default would be 16): `mmlt`'s chains split over 5 path
+        // lengths, and with two per batch-means group the split, which scales each length's
+        // part of the image, spread single runs' means by ±20 % (12 seeds: 1.06 ± 0.06 of
+        // `bdpt`'s); 8 per group stratify it.
+        let params = [TWO_STAGE[0], TWO_STAGE[1], ("chains", "64")];
+        let rs = runs(&scene, name, &params, 64, 8);
         for (_, s) in &rs {
             assert_eq!(s.non_finite_proposals, 0, "{name}: non-finite proposals");
             assert_eq!(s.mutations, 64 * 32 * 32);
@@ -41,7 +46,8 @@ fn two_stage_pssmlt_and_mmlt_agree_with_bdpt_on_cbox() {
             // 2 spp of BDPT over 32²: one class, whatever the integrator's classes.
             assert_eq!(fs.samples, 2 * 32 * 32, "{name}");
             assert_eq!(fs.non_finite, 0);
-            assert!(fs.dynamic_range > 100.0, "{name}: {}", fs.dynamic_range);
+            // The light in view is ≈ 11× the mean, the map's floor.
+            assert!(fs.dynamic_range > 5.0, "{name}: {}", fs.dynamic_range);
         }
         let a = agreement(
             &format!("cbox {name} two_stage vs bdpt"),

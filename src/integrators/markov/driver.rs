@@ -62,6 +62,28 @@ const START_TAG: u64 = 0x0073_7461_7274;
 /// Bootstrap samples drawn at most for one chain's start (see [`start_chain`]).
 pub const START_TRIES: u64 = 16;
 
+/// The uniform number that picks chain `c`'s (of `n_chains`) first start: stratified within
+/// its batch-means group ([`variance::group_of`]): the group's n chains take (j + U)/n for
+/// j = 0…n − 1 with one uniform U per group (from the seed). The group's starts are then a
+/// systematic sample of the bootstrap ∝ f*: their mixture is the target, so the image stays
+/// unbiased, and `mmlt`'s chains split over path lengths as N·b_k/b up to one per group, where
+/// independent draws scatter them by √(N·b_k/b). Each length's part of every pixel is scaled
+/// by that split over b_k/b: with `two_stage` (whose image mean is not b) `mmlt`'s image mean
+/// spread by 4.4 % run to run at 256 chains on cbox 32² (16 seeds, mean 1.005 ± 0.011 of
+/// `bdpt`'s) with independent draws. Groups keep their own U, so they stay independent and
+/// the batch-means variance stays honest (a single lattice over all chains made the groups
+/// dependent and the estimate 2.2× too large, `tests/mlt.rs`).
+pub fn start_number(seed: u64, c: u64, n_chains: u64) -> f64 {
+    let n_chains = n_chains.max(c + 1);
+    let g = variance::group_of(c, n_chains) as u64;
+    let groups = variance::group_count(n_chains);
+    // Chains c with ⌊c·G/N⌋ = g: from ⌈g·N/G⌉ to ⌈(g + 1)·N/G⌉.
+    let lo = (g * n_chains).div_ceil(groups);
+    let hi = ((g + 1) * n_chains).div_ceil(groups);
+    let u = uniform_from(derive_seed(seed ^ START_TAG, u64::MAX, g));
+    (((c - lo) as f64 + u) / (hi - lo) as f64).min(1.0 - f64::EPSILON / 2.0)
+}
+
 /// Chain `c` of a render with user seed `seed`, started from the bootstrap sample (class,
 /// index) that `pick` gives for a uniform number (∝ its f*), and that sample. A start that is
 /// no state of the chain ([`ChainFamily::has_state`]: `mlt` re-evaluates the start path, and
@@ -73,11 +95,16 @@ pub fn start_chain<F: ChainFamily>(
     family: &F,
     seed: u64,
     c: u64,
+    n_chains: u64,
     pick: &dyn Fn(f64) -> (u32, u64),
     counters: &mut PathCounters,
 ) -> (F::Chain, (u32, u64)) {
     let mut draw = |k: u64| {
-        let (class, index) = pick(uniform_from(derive_seed(seed ^ START_TAG, c, k)));
+        let u = match k {
+            0 => start_number(seed, c, n_chains),
+            _ => uniform_from(derive_seed(seed ^ START_TAG, c, k)),
+        };
+        let (class, index) = pick(u);
         let chain = family.start(seed, c, class, start_seeds(seed, class, index), counters);
         (chain, (class, index))
     };
@@ -243,7 +270,8 @@ pub fn run<F: ChainFamily>(
                         None => boot.pick(u).unwrap_or((0, 0)),
                     };
                     let mut pc = PathCounters::default();
-                    let (chain, start) = start_chain(family, opts.seed, c, &pick, &mut pc);
+                    let (chain, start) =
+                        start_chain(family, opts.seed, c, n_chains, &pick, &mut pc);
                     (chain, pc, ChainMonitor::new(c, Some(start)))
                 })
                 .collect::<Vec<_>>()
@@ -731,4 +759,37 @@ pub(crate) fn check_bootstrap(
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod start_tests {
+    use super::{start_number, variance};
+
+    /// Each batch-means group's start numbers are stratified: its n chains have one number in
+    /// each [j/n, (j + 1)/n), all in [0, 1); groups have their own offsets; and the numbers
+    /// depend only on (seed, chain, chain count).
+    #[test]
+    fn start_numbers_are_stratified_per_group() {
+        for n_chains in [1u64, 5, 8, 20, 256, 1000] {
+            let groups = variance::group_count(n_chains) as usize;
+            let mut per_group: Vec<Vec<f64>> = vec![Vec::new(); groups];
+            for c in 0..n_chains {
+                let u = start_number(7, c, n_chains);
+                assert!((0.0..1.0).contains(&u), "{u}");
+                assert_eq!(u, start_number(7, c, n_chains));
+                per_group[variance::group_of(c, n_chains)].push(u);
+            }
+            let mut offsets = Vec::new();
+            for us in &per_group {
+                let n = us.len() as f64;
+                for (j, &u) in us.iter().enumerate() {
+                    assert!(u * n >= j as f64 && u * n < j as f64 + 1.0, "{u} {j} {n}");
+                }
+                offsets.push(us[0] * n);
+            }
+            offsets.dedup();
+            assert_eq!(offsets.len(), groups, "groups share an offset: {offsets:?}");
+        }
+        assert_ne!(start_number(7, 3, 20), start_number(8, 3, 20));
+    }
 }

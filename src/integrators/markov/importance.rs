@@ -21,10 +21,14 @@
 //! [`FLOOR`] × mean over the crop window). The median removes isolated fireflies (an
 //! overestimated P starves its pixel); the pixel's own value divided by 16 keeps a bright
 //! feature the median would erase (a light seen in one or two pixels) from drawing most of the
-//! chains; the floor bounds the weight of pixels the first stage saw black. Modelled on
-//! volumetric-caustic (256², the 60-s `mmlt` error of benches/README.md, a 2-spp BDPT first
-//! stage): this map gave 0.61× the relMSE, the exact pixel values 0.60×, the raw first-stage
-//! pixels 0.74×.
+//! chains. The floor is the image mean: g = f*/P ≤ f*/mean, so two-stage only takes mutations
+//! from the pixels the first stage saw brighter than average and never draws chains to a pixel
+//! more than the luminance target does. A floor of a tenth of the mean did: a pixel whose light
+//! the 2-spp first stage missed (veach-bidir (149, 146), seen through the bulb's glass, ≈ 50
+//! in `mlt`'s runs, ≈ 0.4 in the first stage) then weighed 10× more than under the luminance
+//! target, and held the chains: `mlt`'s relMSE went from 0.018 to 0.36 at 60 s. With the mean
+//! as floor the 38-s pairs of benches/README.md were as good or better (`mmlt`
+//! volumetric-caustic 0.0079 against 0.0084, veach-bidir 0.0106 against 0.0120).
 
 use super::bootstrap::bootstrap_seeds;
 use super::chain::{MltTarget, SplatSink};
@@ -46,7 +50,7 @@ const CHUNK: u64 = 4096;
 pub const PIXEL_SHARE: f64 = 16.0;
 
 /// P_j ≥ FLOOR × the first stage's mean over the crop window.
-pub const FLOOR: f64 = 0.1;
+pub const FLOOR: f64 = 1.0;
 
 /// Default `first_stage_spp`.
 pub const DEFAULT_FIRST_STAGE_SPP: u32 = 2;
@@ -279,27 +283,48 @@ impl<S: SplatSink> SplatSink for RestoringSink<'_, S> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn median_removes_a_firefly_and_the_pixel_share_keeps_a_small_light() {
-        let (w, h) = (5u32, 5u32);
-        // Background 10, an isolated firefly of 1000 at (1, 1): mean 49.6, floor 4.96.
-        let mut v = vec![10.0f64; 25];
-        v[6] = 1000.0;
-        let map = ImportanceMap::from_first_stage(&v, w, h, (0, 0, w, h)).unwrap();
-        // The median of its 3×3 neighbourhood is 10; its own value / 16 = 62.5 bounds it below.
-        assert_eq!(map.brightness(Vec2::new(1.5, 1.5)), 62.5);
-        // A neighbour of the firefly keeps the median, not the firefly's value.
-        assert_eq!(map.brightness(Vec2::new(2.5, 2.5)), 10.0);
+    /// A 6×6 image: left half 100, right half 1, with `extra` set.
+    fn halves(extra: &[((usize, usize), f64)]) -> Vec<f64> {
+        let mut v: Vec<f64> = (0..36)
+            .map(|i| if i % 6 < 3 { 100.0 } else { 1.0 })
+            .collect();
+        for &((x, y), value) in extra {
+            v[y * 6 + x] = value;
+        }
+        v
     }
 
     #[test]
-    fn floor_is_a_tenth_of_the_mean_and_black_is_none() {
+    fn median_removes_a_firefly() {
+        // A firefly of 1600 at (1, 1) in the bright half: mean (17·100 + 1600 + 18)/36 = 92.2.
+        let v = halves(&[((1, 1), 1600.0)]);
+        let map = ImportanceMap::from_first_stage(&v, 6, 6, (0, 0, 6, 6)).unwrap();
+        // Its 3×3 median is 100 (and 1600/16 = 100): not 1600.
+        assert_eq!(map.brightness(Vec2::new(1.5, 1.5)), 100.0);
+        // A neighbour keeps the median, not the firefly's value.
+        assert_eq!(map.brightness(Vec2::new(2.5, 2.5)), 100.0);
+        // The dark half is floored at the mean.
+        let mean = (17.0 * 100.0 + 1600.0 + 18.0) / 36.0;
+        assert!((map.brightness(Vec2::new(4.5, 4.5)) as f64 - mean).abs() < 1e-4 * mean);
+    }
+
+    #[test]
+    fn pixel_share_keeps_a_small_light_the_median_erases() {
+        // A light of 4800 in one pixel of the dark half: mean (18·100 + 17 + 4800)/36 = 183.8;
+        // its median is 1, its own value / 16 = 300 decides.
+        let v = halves(&[((4, 4), 4800.0)]);
+        let map = ImportanceMap::from_first_stage(&v, 6, 6, (0, 0, 6, 6)).unwrap();
+        assert_eq!(map.brightness(Vec2::new(4.5, 4.5)), 300.0);
+    }
+
+    #[test]
+    fn floor_is_the_mean_and_black_is_none() {
         let (w, h) = (4u32, 4u32);
         let mut v = vec![0.0f64; 16];
         v[0] = 16.0; // mean 1
         let map = ImportanceMap::from_first_stage(&v, w, h, (0, 0, w, h)).unwrap();
-        assert_eq!(map.brightness(Vec2::new(3.5, 3.5)), 0.1);
-        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 1.0); // 16 / 16
+        assert_eq!(map.brightness(Vec2::new(3.5, 3.5)), 1.0);
+        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 1.0); // max(median 0, 16/16, 1)
         assert!(ImportanceMap::from_first_stage(&[0.0; 16], w, h, (0, 0, w, h)).is_none());
         let nan = [f64::NAN; 16];
         assert!(ImportanceMap::from_first_stage(&nan, w, h, (0, 0, w, h)).is_none());
@@ -308,20 +333,25 @@ mod tests {
     #[test]
     fn crop_window_bounds_the_neighbourhood_and_off_film_rasters_clamp() {
         let (w, h) = (6u32, 4u32);
-        // Outside the crop window (2..5, 1..3) the values must not enter any median.
+        // Outside the crop window (2..5, 1..3) the values must not enter any median or the
+        // mean: inside, 2 everywhere but 8 at (4, 2); mean (5·2 + 8)/6 = 3.
         let mut v = vec![1000.0f64; 24];
         for y in 1..3 {
             for x in 2..5 {
                 v[y * 6 + x] = 2.0;
             }
         }
+        v[2 * 6 + 4] = 8.0;
         let map = ImportanceMap::from_first_stage(&v, w, h, (2, 1, 3, 2)).unwrap();
-        assert_eq!(map.brightness(Vec2::new(2.5, 1.5)), 2.0);
-        // Outside the crop: the floor (0.1 × mean 2).
-        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 0.2);
-        assert_eq!(map.brightness(Vec2::new(-3.0, 100.0)), 0.2);
+        assert_eq!(map.brightness(Vec2::new(2.5, 1.5)), 3.0);
+        // (4, 2): median of its 4 in-crop neighbours {2, 2, 2, 8} (upper middle) is 2, 8/16
+        // is 0.5: the mean decides.
+        assert_eq!(map.brightness(Vec2::new(4.5, 2.5)), 3.0);
+        // Outside the crop: the floor.
+        assert_eq!(map.brightness(Vec2::new(0.5, 0.5)), 3.0);
+        assert_eq!(map.brightness(Vec2::new(-3.0, 100.0)), 3.0);
         assert!(map.brightness(Vec2::new(f32::NAN, 0.0)) > 0.0);
-        assert!((map.dynamic_range() - 10.0).abs() < 1e-6);
+        assert!((map.dynamic_range() - 1.0).abs() < 1e-6);
     }
 
     #[test]

@@ -389,9 +389,10 @@ fn importance_chains_estimate_cell_integrals() {
 
 /// The chains' states follow f*/P, not f*: as `chain_states_follow_target` (6000 chains, 64
 /// steps from uniform starts, chi-square over (class, cell), α = 10⁻³), with the expected
-/// counts ∝ ∫_cell f*/P. The cells' shares of the states then differ by far less than their
-/// brightness (checked: the brightest cell's share over the darkest's is below a fifth of
-/// their brightness ratio).
+/// counts ∝ ∫_cell f*/P. Among the cells brighter than the map's floor (the mean), the
+/// shares then spread by less than the square root of their brightness spread (which the
+/// luminance target's shares would have; written: 1.29 against 2.52, the rest is the median
+/// filter on the toy's gradient).
 #[test]
 fn importance_chain_states_follow_f_over_p() {
     let (target, p) = toy_importance();
@@ -447,20 +448,24 @@ fn importance_chain_states_follow_f_over_p() {
     }
     let pv = chi2_survival(chi2, dof - 1);
     assert!(pv > 1e-3, "chi2 = {chi2} with {} dof, p = {pv}", dof - 1);
-    // Per cell over both classes: the states' spread against the brightness spread.
+    // Per cell over both classes: among the cells brighter than the map's floor (the mean),
+    // whose P is their own brightness up to the median filter, the states' shares are nearly
+    // equal, while the luminance target would give them shares ∝ brightness.
     let per_cell = |v: &[f64], cell: usize| v[cell] + v[CELLS * CELLS + cell];
-    let e: Vec<f64> = (0..CELLS * CELLS).map(|c| per_cell(&expected, c)).collect();
     let bright: Vec<f64> = (0..CELLS * CELLS).map(|c| per_cell(&g, c) * p[c]).collect();
-    let (lo, hi) = (0..CELLS * CELLS).fold((0, 0), |(lo, hi), c| {
-        (
-            if bright[c] < bright[lo] { c } else { lo },
-            if bright[c] > bright[hi] { c } else { hi },
-        )
-    });
-    let share_ratio = e[hi] / e[lo];
-    let brightness_ratio = bright[hi] / bright[lo];
+    let mean = bright.iter().sum::<f64>() / bright.len() as f64;
+    let above: Vec<usize> = (0..CELLS * CELLS).filter(|&c| bright[c] > mean).collect();
+    let ratio = |v: &dyn Fn(usize) -> f64| {
+        let (lo, hi) = above.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &c| {
+            (lo.min(v(c)), hi.max(v(c)))
+        });
+        hi / lo
+    };
+    let share_ratio = ratio(&|c| per_cell(&expected, c));
+    let brightness_ratio = ratio(&|c| bright[c]);
     assert!(
-        share_ratio < brightness_ratio / 5.0,
-        "states: brightest/darkest cell {share_ratio}, brightness {brightness_ratio}"
+        above.len() >= 10 && brightness_ratio > 2.0 && share_ratio < brightness_ratio.sqrt(),
+        "{} cells above the mean: shares spread {share_ratio}, brightness {brightness_ratio}",
+        above.len()
     );
 }
