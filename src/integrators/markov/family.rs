@@ -9,7 +9,7 @@ use super::bootstrap::Bootstrap;
 use super::chain::{self, ChainStats, MltTarget, SplatSink};
 use super::chain_seeds;
 use super::continuation::{ChainSaver, SerdeChains};
-use super::importance::{self, FirstStageStats, ImportanceMap, ImportanceTarget, RestoringSink};
+use super::importance::{self, FirstStageStats, ImportanceTarget, RestoringSink};
 use super::monitor::{self, ChainStateSummary, SplatSummary};
 use super::quarantine::{FaultyTarget, InvalidProposal};
 use super::stats::{MltStats, ProposalLengthStats};
@@ -210,26 +210,24 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
         crop: (u32, u32, u32, u32),
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
-        let start = std::time::Instant::now();
-        let (image, mut stats) = match &self.first_stage_sampler {
-            Some(run) => run(seed, spp, self.kernel, width, height, crop),
-            None => importance::first_stage(
-                &self.target.inner,
-                spp,
-                seed,
-                self.kernel,
-                width,
-                height,
-                crop,
-            ),
-        };
-        if let Some(map) = ImportanceMap::from_first_stage(&image, width, height, crop) {
-            stats.dynamic_range = map.dynamic_range();
-            // A resumed render's driver calls this again with the same seed: same map.
-            let _ = self.target.map.set(map);
-        }
-        stats.seconds = start.elapsed().as_secs_f64();
-        Some(stats)
+        Some(importance::first_stage_into(
+            &self.target.map,
+            width,
+            height,
+            crop,
+            || match &self.first_stage_sampler {
+                Some(run) => run(seed, spp, self.kernel, width, height, crop),
+                None => importance::first_stage(
+                    &self.target.inner,
+                    spp,
+                    seed,
+                    self.kernel,
+                    width,
+                    height,
+                    crop,
+                ),
+            },
+        ))
     }
     fn stats(chain: &Self::Chain) -> &ChainStats {
         &chain.stats

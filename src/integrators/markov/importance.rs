@@ -217,6 +217,26 @@ pub fn first_stage<T: MltTarget>(
     (image, stats)
 }
 
+/// Runs a first stage (`run`, timed), builds its map and sets it in `cell` (a resumed render
+/// sets the same map again, which `OnceLock` ignores): what every family's
+/// [`super::ChainFamily::first_stage`] does around its own sampler.
+pub fn first_stage_into(
+    cell: &OnceLock<ImportanceMap>,
+    width: u32,
+    height: u32,
+    crop: (u32, u32, u32, u32),
+    run: impl FnOnce() -> (Vec<f64>, FirstStageStats),
+) -> FirstStageStats {
+    let start = std::time::Instant::now();
+    let (image, mut stats) = run();
+    if let Some(map) = ImportanceMap::from_first_stage(&image, width, height, crop) {
+        stats.dynamic_range = map.dynamic_range();
+        let _ = cell.set(map);
+    }
+    stats.seconds = start.elapsed().as_secs_f64();
+    stats
+}
+
 fn valid(v: Rgb) -> bool {
     v.is_finite() && v.min_element() >= 0.0
 }

@@ -468,23 +468,24 @@ impl<'a> ChainFamily for PathFamily<'a> {
         crop: (u32, u32, u32, u32),
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
-        let start = std::time::Instant::now();
         // The whole image's brightness, the camera walks' paths included.
-        let (image, mut stats) = importance::first_stage(
-            &self.normalisation_all,
-            spp,
-            seed,
-            SmallStep::default(),
+        Some(importance::first_stage_into(
+            &self.importance,
             width,
             height,
             crop,
-        );
-        if let Some(map) = ImportanceMap::from_first_stage(&image, width, height, crop) {
-            stats.dynamic_range = map.dynamic_range();
-            let _ = self.importance.set(map);
-        }
-        stats.seconds = start.elapsed().as_secs_f64();
-        Some(stats)
+            || {
+                importance::first_stage(
+                    &self.normalisation_all,
+                    spp,
+                    seed,
+                    SmallStep::default(),
+                    width,
+                    height,
+                    crop,
+                )
+            },
+        ))
     }
     fn describe(&self, chain: &PathChain) -> ChainStateSummary {
         let p = &chain.state.path;

@@ -172,6 +172,83 @@ fn dark_target_is_no_light_error() {
     );
 }
 
+/// Batch estimates of every cell's integral: 40 batches of 100 chains started from `boot`'s
+/// samples (as the driver does), 100 steps each, splatting by expected value into a histogram
+/// (through [`RestoringSink`] when `map` is given), scaled by b / mutations. Also the chains'
+/// summed counts.
+fn batch_cell_estimates<T: MltTarget<Scratch = ()>>(
+    target: &T,
+    boot: &super::bootstrap::Bootstrap,
+    seed: u64,
+    kernel: SmallStep,
+    map: Option<&ImportanceMap>,
+) -> (Vec<Vec<[f64; 3]>>, super::chain::ChainStats) {
+    let (batches, per_batch, steps) = (40usize, 100u64, 100u64);
+    let mut batch_est = Vec::new();
+    let mut acc_stats = super::chain::ChainStats::default();
+    for bi in 0..batches {
+        let mut hist = Hist(vec![[0.0; 3]; CELLS * CELLS]);
+        for ci in 0..per_batch {
+            let c = bi as u64 * per_batch + ci;
+            let (class, index) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
+            let mut chain = Chain::new(
+                target,
+                class,
+                bootstrap_seeds(seed, index),
+                [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
+                derive_seed(seed, 9, c),
+                kernel,
+                0.3,
+                &mut (),
+                &mut PathCounters::default(),
+            );
+            for _ in 0..steps {
+                let mut pc = PathCounters::default();
+                match map {
+                    Some(map) => {
+                        let mut sink = RestoringSink {
+                            inner: &mut hist,
+                            map,
+                        };
+                        chain.step(target, &mut (), &mut pc, &mut sink)
+                    }
+                    None => chain.step(target, &mut (), &mut pc, &mut hist),
+                }
+            }
+            acc_stats.merge(&chain.stats);
+        }
+        let scale = boot.b / (per_batch * steps) as f64;
+        batch_est.push(
+            hist.0
+                .iter()
+                .map(|v| v.map(|x| x * scale))
+                .collect::<Vec<_>>(),
+        );
+    }
+    (batch_est, acc_stats)
+}
+
+/// |estimate − exact| < 4.5σ for all 64 cells × 3 channels, σ² = (spread of the batches)² /
+/// batches + (estimate · σ_b/b)².
+fn assert_cells_match(batch_est: &[Vec<[f64; 3]>], rel_b: f64, label: &str) {
+    let batches = batch_est.len();
+    for cell in 0..CELLS * CELLS {
+        let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
+        let (e0, e1) = (cell_integral(0, u, v), cell_integral(1, u, v));
+        for c in 0..3 {
+            let exact = e0[c] + e1[c];
+            let xs: Vec<f64> = batch_est.iter().map(|b| b[cell][c]).collect();
+            let mean = xs.iter().sum::<f64>() / batches as f64;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (batches - 1) as f64;
+            let sigma = (var / batches as f64 + (mean * rel_b).powi(2)).sqrt();
+            assert!(
+                (mean - exact).abs() < 4.5 * sigma,
+                "{label} cell {cell} channel {c}: {mean} vs {exact} (σ {sigma})"
+            );
+        }
+    }
+}
+
 /// Chains started from bootstrap samples (as the driver does) and splatting by expected value
 /// give every cell's integral of every channel: |estimate − exact| < 4.5σ for all 64 cells ×
 /// 3 channels, σ² = (spread of 40 batches of 100 chains)²/40 + (estimate · σ_b/b)². With 39
@@ -182,59 +259,66 @@ fn chains_estimate_cell_integrals() {
         let target = Toy { dark: false };
         let seed = 11;
         let boot = run_bootstrap(&target, 20_000, seed, kernel);
-        let (batches, per_batch, steps) = (40usize, 100u64, 100u64);
-        let mut batch_est = Vec::new();
-        let mut acc_stats = super::chain::ChainStats::default();
-        for bi in 0..batches {
-            let mut hist = Hist(vec![[0.0; 3]; CELLS * CELLS]);
-            for ci in 0..per_batch {
-                let c = bi as u64 * per_batch + ci;
-                let (class, index) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
-                let mut chain = Chain::new(
-                    &target,
-                    class,
-                    bootstrap_seeds(seed, index),
-                    [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
-                    derive_seed(seed, 9, c),
-                    kernel,
-                    0.3,
-                    &mut (),
-                    &mut PathCounters::default(),
-                );
-                for _ in 0..steps {
-                    chain.step(&target, &mut (), &mut PathCounters::default(), &mut hist);
-                }
-                acc_stats.merge(&chain.stats);
-            }
-            let scale = boot.b / (per_batch * steps) as f64;
-            batch_est.push(
-                hist.0
-                    .iter()
-                    .map(|v| v.map(|x| x * scale))
-                    .collect::<Vec<_>>(),
-            );
-        }
+        let (batch_est, acc_stats) = batch_cell_estimates(&target, &boot, seed, kernel, None);
         assert_eq!(acc_stats.non_finite, 0);
         let acc = acc_stats.acceptance();
         assert!(acc > 0.2 && acc < 0.99, "acceptance {acc}");
-        let rel_b = boot.std_error / boot.b;
-        for cell in 0..CELLS * CELLS {
-            let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
-            let e0 = cell_integral(0, u, v);
-            let e1 = cell_integral(1, u, v);
-            for c in 0..3 {
-                let exact = e0[c] + e1[c];
-                let xs: Vec<f64> = batch_est.iter().map(|b| b[cell][c]).collect();
-                let mean = xs.iter().sum::<f64>() / batches as f64;
-                let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (batches - 1) as f64;
-                let sigma = (var / batches as f64 + (mean * rel_b).powi(2)).sqrt();
-                assert!(
-                    (mean - exact).abs() < 4.5 * sigma,
-                    "{kernel:?} cell {cell} channel {c}: {mean} vs {exact} (σ {sigma})"
-                );
-            }
+        assert_cells_match(&batch_est, boot.std_error / boot.b, &format!("{kernel:?}"));
+    }
+}
+
+/// The (class, cell) of each of 6000 chains' states after 64 steps from plain uniform starts
+/// (the class drawn ∝ b_k from `boot`; chains do not change class).
+fn final_state_counts<T: MltTarget<Scratch = ()>>(
+    target: &T,
+    boot: &super::bootstrap::Bootstrap,
+    seed: u64,
+    kernel: SmallStep,
+) -> Vec<u64> {
+    let mut counts = vec![0u64; 2 * CELLS * CELLS];
+    for c in 0..6000u64 {
+        let (class, _) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
+        let mut chain = Chain::new(
+            target,
+            class,
+            [0, 1, 2].map(|s| derive_seed(seed, 20 + s, c)),
+            [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
+            derive_seed(seed, 9, c),
+            kernel,
+            0.3,
+            &mut (),
+            &mut PathCounters::default(),
+        );
+        let mut sink = Hist(vec![[0.0; 3]; CELLS * CELLS]);
+        for _ in 0..64 {
+            chain.step(target, &mut (), &mut PathCounters::default(), &mut sink);
+        }
+        let r = chain.current()[0].raster;
+        let cell = (r.y as usize).min(CELLS - 1) * CELLS + (r.x as usize).min(CELLS - 1);
+        counts[class as usize * CELLS * CELLS + cell] += 1;
+    }
+    counts
+}
+
+/// Pearson's chi-square of `counts` against `expected`, bins expecting fewer than 5 pooled:
+/// (chi2, degrees of freedom, p).
+fn pearson(counts: &[u64], expected: &[f64]) -> (f64, usize, f64) {
+    let (mut chi2, mut dof) = (0.0, 0usize);
+    let (mut pool_o, mut pool_e) = (0.0, 0.0);
+    for (o, e) in counts.iter().zip(expected) {
+        if *e < 5.0 {
+            pool_o += *o as f64;
+            pool_e += e;
+        } else {
+            chi2 += (*o as f64 - e).powi(2) / e;
+            dof += 1;
         }
     }
+    if pool_e > 0.0 {
+        chi2 += (pool_o - pool_e).powi(2) / pool_e;
+        dof += 1;
+    }
+    (chi2, dof - 1, chi2_survival(chi2, dof - 1))
 }
 
 /// Chains started from plain uniform samples (not resampled) forget their start: after 64
@@ -247,58 +331,20 @@ fn chain_states_follow_target() {
         let target = Toy { dark: false };
         let seed = 23;
         let boot = run_bootstrap(&target, 100_000, seed, kernel);
-        let n = 6000u64;
-        let mut counts = vec![0u64; 2 * CELLS * CELLS];
-        for c in 0..n {
-            let (class, _) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
-            let mut chain = Chain::new(
-                &target,
-                class,
-                [0, 1, 2].map(|s| derive_seed(seed, 20 + s, c)),
-                [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
-                derive_seed(seed, 9, c),
-                kernel,
-                0.3,
-                &mut (),
-                &mut PathCounters::default(),
-            );
-            let mut sink = Hist(vec![[0.0; 3]; CELLS * CELLS]);
-            for _ in 0..64 {
-                chain.step(&target, &mut (), &mut PathCounters::default(), &mut sink);
-            }
-            let r = chain.current()[0].raster;
-            let cell = (r.y as usize).min(CELLS - 1) * CELLS + (r.x as usize).min(CELLS - 1);
-            counts[class as usize * CELLS * CELLS + cell] += 1;
-        }
+        let counts = final_state_counts(&target, &boot, seed, kernel);
         // Expected counts from the exact normalised target; the class split uses the exact b_k.
         let b = exact_b();
         let mut expected = Vec::new();
         for k in 0..2u32 {
             for cell in 0..CELLS * CELLS {
                 let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
-                expected.push(n as f64 * lum(cell_integral(k, u, v)) / b);
+                expected.push(6000.0 * lum(cell_integral(k, u, v)) / b);
             }
         }
-        let (mut chi2, mut dof) = (0.0, 0usize);
-        let (mut pool_o, mut pool_e) = (0.0, 0.0);
-        for (o, e) in counts.iter().zip(&expected) {
-            if *e < 5.0 {
-                pool_o += *o as f64;
-                pool_e += e;
-            } else {
-                chi2 += (*o as f64 - e).powi(2) / e;
-                dof += 1;
-            }
-        }
-        if pool_e > 0.0 {
-            chi2 += (pool_o - pool_e).powi(2) / pool_e;
-            dof += 1;
-        }
-        let p = chi2_survival(chi2, dof - 1);
+        let (chi2, dof, p) = pearson(&counts, &expected);
         assert!(
             p > 1e-3,
-            "{kernel:?}: chi2 = {chi2} with {} dof, p = {p}",
-            dof - 1
+            "{kernel:?}: chi2 = {chi2} with {dof} dof, p = {p}"
         );
     }
 }
@@ -331,60 +377,11 @@ fn toy_importance() -> (ImportanceTarget<Toy>, Vec<f64>) {
 #[test]
 fn importance_chains_estimate_cell_integrals() {
     let (target, _) = toy_importance();
-    let map = target.map.get().unwrap();
     let kernel = SmallStep::default();
     let seed = 12;
     let boot = run_bootstrap(&target, 20_000, seed, kernel);
-    let (batches, per_batch, steps) = (40usize, 100u64, 100u64);
-    let mut batch_est = Vec::new();
-    for bi in 0..batches {
-        let mut hist = Hist(vec![[0.0; 3]; CELLS * CELLS]);
-        for ci in 0..per_batch {
-            let c = bi as u64 * per_batch + ci;
-            let (class, index) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
-            let mut chain = Chain::new(
-                &target,
-                class,
-                bootstrap_seeds(seed, index),
-                [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
-                derive_seed(seed, 9, c),
-                kernel,
-                0.3,
-                &mut (),
-                &mut PathCounters::default(),
-            );
-            for _ in 0..steps {
-                let mut sink = RestoringSink {
-                    inner: &mut hist,
-                    map,
-                };
-                chain.step(&target, &mut (), &mut PathCounters::default(), &mut sink);
-            }
-        }
-        let scale = boot.b / (per_batch * steps) as f64;
-        batch_est.push(
-            hist.0
-                .iter()
-                .map(|v| v.map(|x| x * scale))
-                .collect::<Vec<_>>(),
-        );
-    }
-    let rel_b = boot.std_error / boot.b;
-    for cell in 0..CELLS * CELLS {
-        let (u, v) = (cell_bounds(cell % CELLS), cell_bounds(cell / CELLS));
-        let (e0, e1) = (cell_integral(0, u, v), cell_integral(1, u, v));
-        for c in 0..3 {
-            let exact = e0[c] + e1[c];
-            let xs: Vec<f64> = batch_est.iter().map(|b| b[cell][c]).collect();
-            let mean = xs.iter().sum::<f64>() / batches as f64;
-            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (batches - 1) as f64;
-            let sigma = (var / batches as f64 + (mean * rel_b).powi(2)).sqrt();
-            assert!(
-                (mean - exact).abs() < 4.5 * sigma,
-                "cell {cell} channel {c}: {mean} vs {exact} (σ {sigma})"
-            );
-        }
-    }
+    let (batch_est, _) = batch_cell_estimates(&target, &boot, seed, kernel, target.map.get());
+    assert_cells_match(&batch_est, boot.std_error / boot.b, "importance");
 }
 
 /// The chains' states follow f*/P, not f*: as `chain_states_follow_target` (6000 chains, 64
@@ -400,28 +397,7 @@ fn importance_chain_states_follow_f_over_p() {
     let seed = 24;
     let boot = run_bootstrap(&target, 100_000, seed, kernel);
     let n = 6000u64;
-    let mut counts = vec![0u64; 2 * CELLS * CELLS];
-    for c in 0..n {
-        let (class, _) = boot.pick(uniform(derive_seed(seed, 1, c))).unwrap();
-        let mut chain = Chain::new(
-            &target,
-            class,
-            [0, 1, 2].map(|s| derive_seed(seed, 20 + s, c)),
-            [0, 1, 2].map(|s| derive_seed(seed, 2 + s, c)),
-            derive_seed(seed, 9, c),
-            kernel,
-            0.3,
-            &mut (),
-            &mut PathCounters::default(),
-        );
-        let mut sink = Hist(vec![[0.0; 3]; CELLS * CELLS]);
-        for _ in 0..64 {
-            chain.step(&target, &mut (), &mut PathCounters::default(), &mut sink);
-        }
-        let r = chain.current()[0].raster;
-        let cell = (r.y as usize).min(CELLS - 1) * CELLS + (r.x as usize).min(CELLS - 1);
-        counts[class as usize * CELLS * CELLS + cell] += 1;
-    }
+    let counts = final_state_counts(&target, &boot, seed, kernel);
     let mut g = Vec::new();
     for k in 0..2u32 {
         for (cell, pc) in p.iter().enumerate() {
@@ -431,23 +407,8 @@ fn importance_chain_states_follow_f_over_p() {
     }
     let b_g: f64 = g.iter().sum();
     let expected: Vec<f64> = g.iter().map(|x| n as f64 * x / b_g).collect();
-    let (mut chi2, mut dof) = (0.0, 0usize);
-    let (mut pool_o, mut pool_e) = (0.0, 0.0);
-    for (o, e) in counts.iter().zip(&expected) {
-        if *e < 5.0 {
-            pool_o += *o as f64;
-            pool_e += e;
-        } else {
-            chi2 += (*o as f64 - e).powi(2) / e;
-            dof += 1;
-        }
-    }
-    if pool_e > 0.0 {
-        chi2 += (pool_o - pool_e).powi(2) / pool_e;
-        dof += 1;
-    }
-    let pv = chi2_survival(chi2, dof - 1);
-    assert!(pv > 1e-3, "chi2 = {chi2} with {} dof, p = {pv}", dof - 1);
+    let (chi2, dof, pv) = pearson(&counts, &expected);
+    assert!(pv > 1e-3, "chi2 = {chi2} with {dof} dof, p = {pv}");
     // Per cell over both classes: among the cells brighter than the map's floor (the mean),
     // whose P is their own brightness up to the median filter, the states' shares are nearly
     // equal, while the luminance target would give them shares ∝ brightness.
