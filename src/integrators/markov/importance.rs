@@ -46,6 +46,9 @@ const FIRST_STAGE_TAG: u64 = 0x6669_7273_7473_7467;
 /// Samples per parallel work item of the first stage.
 const CHUNK: u64 = 4096;
 
+/// Work items run (and their binned splats held) at a time.
+const BATCH: u64 = 64;
+
 /// P_j ≥ value_j / PIXEL_SHARE (see the module header).
 pub const PIXEL_SHARE: f64 = 16.0;
 
@@ -167,46 +170,55 @@ pub fn first_stage<T: MltTarget>(
         let ok = r.x >= 0.0 && r.y >= 0.0 && r.x < width as f32 && r.y < height as f32;
         ok.then(|| (r.y as u32 * width + r.x as u32) as usize)
     };
-    // Per chunk: (pixel, luminance) of its splats, its invalid samples, its rays.
-    type Chunk = (Vec<(u32, f64)>, u64, PathCounters);
-    let chunks: Vec<Chunk> = (0..total.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut scratch = T::Scratch::default();
-            let mut counters = PathCounters::default();
-            let mut out: Vec<Splat> = Vec::new();
-            let mut bins = Vec::new();
-            let mut bad = 0u64;
-            for i in c * CHUNK..((c + 1) * CHUNK).min(total) {
-                let class = (i / n) as u32;
-                let mut ps = PrimarySample::new(bootstrap_seeds(seed ^ FIRST_STAGE_TAG, i), kernel);
-                out.clear();
-                target.eval(class, &mut ps, &mut scratch, &mut counters, &mut out);
-                if out.iter().any(|s| !valid(s.value) || !s.raster.is_finite()) {
-                    bad += 1;
-                    continue;
-                }
-                for s in &out {
-                    if let Some(j) = pixel(s.raster) {
-                        bins.push((j as u32, luminance(s.value) as f64));
-                    }
-                }
-            }
-            (bins, bad, counters)
-        })
-        .collect();
     let mut image = vec![0.0f64; width as usize * height as usize];
     let mut stats = FirstStageStats {
         samples: total,
         ..Default::default()
     };
-    // Added in sample order, so the sums do not depend on the thread count.
-    for (bins, bad, pc) in chunks {
-        stats.non_finite += bad;
-        stats.rays += pc.rays;
-        stats.shadow_rays += pc.shadow_rays;
-        for (j, v) in bins {
-            image[j as usize] += v;
+    // Chunks run in parallel in batches of BATCH and are added in sample order, so the sums do
+    // not depend on the thread count; a batch at a time bounds the memory of the binned splats
+    // (16 bytes each) whatever the film size.
+    let chunks = total.div_ceil(CHUNK);
+    let mut next = 0u64;
+    while next < chunks {
+        let batch = next..(next + BATCH).min(chunks);
+        next = batch.end;
+        // Per chunk: (pixel, luminance) of its splats, its invalid samples, its rays.
+        type Chunk = (Vec<(u32, f64)>, u64, PathCounters);
+        let done: Vec<Chunk> = batch
+            .into_par_iter()
+            .map(|c| {
+                let mut scratch = T::Scratch::default();
+                let mut counters = PathCounters::default();
+                let mut out: Vec<Splat> = Vec::new();
+                let mut bins = Vec::new();
+                let mut bad = 0u64;
+                for i in c * CHUNK..((c + 1) * CHUNK).min(total) {
+                    let class = (i / n) as u32;
+                    let mut ps =
+                        PrimarySample::new(bootstrap_seeds(seed ^ FIRST_STAGE_TAG, i), kernel);
+                    out.clear();
+                    target.eval(class, &mut ps, &mut scratch, &mut counters, &mut out);
+                    if out.iter().any(|s| !valid(s.value) || !s.raster.is_finite()) {
+                        bad += 1;
+                        continue;
+                    }
+                    for s in &out {
+                        if let Some(j) = pixel(s.raster) {
+                            bins.push((j as u32, luminance(s.value) as f64));
+                        }
+                    }
+                }
+                (bins, bad, counters)
+            })
+            .collect();
+        for (bins, bad, pc) in done {
+            stats.non_finite += bad;
+            stats.rays += pc.rays;
+            stats.shadow_rays += pc.shadow_rays;
+            for (j, v) in bins {
+                image[j as usize] += v;
+            }
         }
     }
     // Every class estimates its own share of the image from n samples.
