@@ -16,6 +16,7 @@ use super::stats::{MltStats, ProposalLengthStats};
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::MltSettings;
 use crate::samplers::primary_sample::{SmallStep, STREAMS};
+use std::sync::atomic::AtomicBool;
 
 /// A kind of Markov chain the driver runs: how to bootstrap it, start a chain from a bootstrap
 /// sample and take one step. `pssmlt`/`mmlt` chains mutate primary samples
@@ -101,8 +102,9 @@ pub trait ChainFamily: Sync {
         width: u32,
         height: u32,
         crop: (u32, u32, u32, u32),
+        cancel: &AtomicBool,
     ) -> Option<FirstStageStats> {
-        let _ = (seed, width, height, crop);
+        let _ = (seed, width, height, crop, cancel);
         None
     }
 }
@@ -121,9 +123,17 @@ pub struct PrimarySampleFamily<'a, T: MltTarget> {
     first_stage_sampler: Option<Box<FirstStageFn<'a>>>,
 }
 
-/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop) → the luminance
-/// image per film pixel and the stage's counts ([`importance::first_stage`]).
-pub type FirstStageFn<'a> = dyn Fn(u64, u32, SmallStep, u32, u32, (u32, u32, u32, u32)) -> (Vec<f64>, FirstStageStats)
+/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop, cancel) → the
+/// luminance image per film pixel and the stage's counts ([`importance::first_stage`]).
+pub type FirstStageFn<'a> = dyn Fn(
+        u64,
+        u32,
+        SmallStep,
+        u32,
+        u32,
+        (u32, u32, u32, u32),
+        &AtomicBool,
+    ) -> (Vec<f64>, FirstStageStats)
     + Sync
     + 'a;
 
@@ -149,8 +159,8 @@ impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
     /// pixel (measured on volumetric-caustic, 256², 38 s: relMSE of the brightest 5 % of the
     /// pixels 5.1× the luminance target's with its own first stage).
     pub fn with_first_stage<P: MltTarget>(mut self, sampler: &'a P) -> Self {
-        self.first_stage_sampler = Some(Box::new(move |seed, spp, kernel, w, h, crop| {
-            importance::first_stage(sampler, spp, seed, kernel, w, h, crop)
+        self.first_stage_sampler = Some(Box::new(move |seed, spp, kernel, w, h, crop, cancel| {
+            importance::first_stage(sampler, spp, seed, kernel, w, h, crop, cancel)
         }));
         self
     }
@@ -208,6 +218,7 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
         width: u32,
         height: u32,
         crop: (u32, u32, u32, u32),
+        cancel: &AtomicBool,
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
         Some(importance::first_stage_into(
@@ -216,7 +227,7 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
             height,
             crop,
             || match &self.first_stage_sampler {
-                Some(run) => run(seed, spp, self.kernel, width, height, crop),
+                Some(run) => run(seed, spp, self.kernel, width, height, crop, cancel),
                 None => importance::first_stage(
                     &self.target.inner,
                     spp,
@@ -225,6 +236,7 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
                     width,
                     height,
                     crop,
+                    cancel,
                 ),
             },
         ))

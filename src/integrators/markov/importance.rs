@@ -38,6 +38,7 @@ use crate::math::{luminance, Rgb};
 use crate::samplers::primary_sample::{PrimarySample, SmallStep};
 use glam::Vec2;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
 /// Seed tag of the first stage's samples (apart from the bootstrap's and the chains').
@@ -140,7 +141,7 @@ impl ImportanceMap {
 /// What the first stage cost, for the statistics.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FirstStageStats {
-    /// Samples evaluated (over all chain classes).
+    /// Samples evaluated (over all chain classes; fewer than asked when cancelled).
     pub samples: u64,
     /// Samples with a NaN, infinite or negative contribution (left out of the map).
     pub non_finite: u64,
@@ -155,6 +156,10 @@ pub struct FirstStageStats {
 /// Runs `spp` independent samples per pixel of the crop window and per class of `target`
 /// (seeds from (`seed`, sample index), so the result does not depend on the thread count) and
 /// returns the luminance image they estimate, per film pixel (box-binned), with the counts.
+/// `cancel` (Ctrl-C) is read between batches of [`BATCH`] work items: a cancelled stage
+/// returns what it has (`samples` says how many ran; the render stops at the driver's next
+/// check).
+#[allow(clippy::too_many_arguments)]
 pub fn first_stage<T: MltTarget>(
     target: &T,
     spp: u32,
@@ -163,6 +168,7 @@ pub fn first_stage<T: MltTarget>(
     width: u32,
     height: u32,
     crop: (u32, u32, u32, u32),
+    cancel: &AtomicBool,
 ) -> (Vec<f64>, FirstStageStats) {
     let n = spp as u64 * crop.2 as u64 * crop.3 as u64;
     let total = n * target.classes() as u64;
@@ -171,17 +177,15 @@ pub fn first_stage<T: MltTarget>(
         ok.then(|| (r.y as u32 * width + r.x as u32) as usize)
     };
     let mut image = vec![0.0f64; width as usize * height as usize];
-    let mut stats = FirstStageStats {
-        samples: total,
-        ..Default::default()
-    };
+    let mut stats = FirstStageStats::default();
     // Chunks run in parallel in batches of BATCH and are added in sample order, so the sums do
     // not depend on the thread count; a batch at a time bounds the memory of the binned splats
     // (16 bytes each) whatever the film size.
     let chunks = total.div_ceil(CHUNK);
     let mut next = 0u64;
-    while next < chunks {
+    while next < chunks && !cancel.load(Ordering::Relaxed) {
         let batch = next..(next + BATCH).min(chunks);
+        stats.samples = (batch.end * CHUNK).min(total);
         next = batch.end;
         // Per chunk: (pixel, luminance) of its splats, its invalid samples, its rays.
         type Chunk = (Vec<(u32, f64)>, u64, PathCounters);
@@ -384,6 +388,47 @@ mod tests {
         assert_eq!(map.brightness(Vec2::new(-3.0, 100.0)), 3.0);
         assert!(map.brightness(Vec2::new(f32::NAN, 0.0)) > 0.0);
         assert!((map.dynamic_range() - 1.0).abs() < 1e-6);
+    }
+
+    /// A stage cancelled before it starts evaluates nothing and gives no map; one that runs
+    /// evaluates spp × pixels × classes samples.
+    #[test]
+    fn cancelled_first_stage_stops_between_batches() {
+        struct Flat;
+        impl MltTarget for Flat {
+            type Scratch = ();
+            fn classes(&self) -> u32 {
+                2
+            }
+            fn eval(
+                &self,
+                _: u32,
+                ps: &mut PrimarySample,
+                _: &mut (),
+                _: &mut PathCounters,
+                out: &mut Vec<Splat>,
+            ) {
+                use crate::samplers::Sampler;
+                let (cam, _, _) = ps.split();
+                // A flat image of luminance 1: the value × the film's 16 pixels (a splat's
+                // value is the pixel's over the density of its position).
+                out.push(Splat {
+                    raster: cam.next_2d() * 4.0,
+                    value: Rgb::splat(16.0),
+                });
+            }
+        }
+        let crop = (0, 0, 4, 4);
+        let k = SmallStep::default();
+        let (image, stats) = first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(true));
+        assert_eq!(stats.samples, 0);
+        assert!(ImportanceMap::from_first_stage(&image, 4, 4, crop).is_none());
+        let (image, stats) = first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(false));
+        assert_eq!(stats.samples, 3 * 16 * 2);
+        // Two classes, each an estimate of the flat image, summed: every splat lands on the
+        // film, so the mean is exactly 2.
+        let mean = image.iter().sum::<f64>() / 16.0;
+        assert!((mean - 2.0).abs() < 1e-9, "{mean}");
     }
 
     #[test]

@@ -466,6 +466,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
         width: u32,
         height: u32,
         crop: (u32, u32, u32, u32),
+        cancel: &AtomicBool,
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
         // The whole image's brightness, the camera walks' paths included.
@@ -483,6 +484,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
                     width,
                     height,
                     crop,
+                    cancel,
                 )
             },
         ))
