@@ -82,21 +82,10 @@ pub fn render_mlt_resumable(
             // The map from BDPT, as for `mmlt`: a path tracer's first stage has the fireflies
             // of every caustic.
             let first_stage = targets::BdptTarget::new(scene, settings);
-            let r = run(
-                scene,
-                settings,
-                &PrimarySampleFamily::new(
-                    &targets::VolPathTarget::new(scene, settings),
-                    settings,
-                    fault,
-                )
-                .with_first_stage(&first_stage),
-                opts,
-                &mut cont,
-                cancel,
-                progress,
-            );
-            r
+            let target = targets::VolPathTarget::new(scene, settings);
+            let family =
+                PrimarySampleFamily::new(&target, settings, fault).with_first_stage(&first_stage);
+            run(scene, settings, &family, opts, &mut cont, cancel, progress)
         }
         MltKind::PathSpace(_) => run(
             scene,
@@ -109,21 +98,10 @@ pub fn render_mlt_resumable(
         ),
         MltKind::Mmlt => {
             let first_stage = targets::BdptTarget::new(scene, settings);
-            let r = run(
-                scene,
-                settings,
-                &PrimarySampleFamily::new(
-                    &targets::MmltTarget::new(scene, settings),
-                    settings,
-                    fault,
-                )
-                .with_first_stage(&first_stage),
-                opts,
-                &mut cont,
-                cancel,
-                progress,
-            );
-            r
+            let target = targets::MmltTarget::new(scene, settings);
+            let family =
+                PrimarySampleFamily::new(&target, settings, fault).with_first_stage(&first_stage);
+            run(scene, settings, &family, opts, &mut cont, cancel, progress)
         }
     });
     if let Ok(run) = &mut r {
