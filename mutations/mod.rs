@@ -106,6 +106,10 @@ pub struct MutationContext<'a> {
     /// Two-stage MLT's map: the chain's target is f*/P at the path's film position
     /// ([`crate::integrators::markov::importance`]); None: f*.
     pub importance: Option<&'a crate::integrators::markov::importance::ImportanceMap>,
+    /// The shortest path (segments) that is a state of the chain: 3 when `direct_samples`
+    /// renders the paths of one and two segments apart
+    /// ([`crate::integrators::markov::direct`]; f* = 0 below it), else 1.
+    pub min_segments: usize,
 }
 
 /// A mutation strategy over paths (Veach 1997 §11.4; Mitsuba 0.6 `MutatorBase`).

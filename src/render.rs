@@ -206,7 +206,8 @@ impl RenderStats {
             shadow_rays: m.shadow_rays,
             samples_per_second: m.mutations_per_second,
             rays_per_second: (m.rays + m.shadow_rays) as f64 / m.seconds.max(1e-9),
-            invalid_samples: m.non_finite_proposals,
+            invalid_samples: m.non_finite_proposals
+                + m.direct.as_ref().map_or(0, |d| d.invalid_samples),
             partial: m.partial,
             threads: m.threads,
             mlt: Some(m),

@@ -19,6 +19,7 @@ pub fn ctx(scene: &Scene) -> MutationContext<'_> {
         // The perturbations' own densities: every path is a state.
         camera_walk_paths_apart: false,
         importance: None,
+        min_segments: 1,
     }
 }
 

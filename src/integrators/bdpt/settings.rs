@@ -30,6 +30,11 @@ pub struct BdptSettings {
     /// ([`crate::mutations::subpaths::only_camera_walks_build`]): set only for `mlt`'s
     /// normalisation, whose chains leave those paths to separate camera walks. Default false.
     pub skip_camera_walk_only: bool,
+    /// Shortest path (segments) whose contributions count; 0 or 1 counts every path. The
+    /// Metropolis integrators set 3 when `direct_samples` renders the paths of one and two
+    /// segments apart ([`crate::integrators::markov::direct`]). Skipping whole path lengths
+    /// keeps the MIS weights of the rest exact: all techniques of a path have its length.
+    pub min_depth: u32,
 }
 
 impl Default for BdptSettings {
@@ -41,6 +46,7 @@ impl Default for BdptSettings {
             sample_direct: true,
             media_loop: MediaLoop::Auto,
             skip_camera_walk_only: false,
+            min_depth: 0,
         }
     }
 }
@@ -76,6 +82,7 @@ impl BdptSettings {
             sample_direct: spec_param(spec, "sample_direct", true)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             skip_camera_walk_only: false,
+            min_depth: 0,
         })
     }
 

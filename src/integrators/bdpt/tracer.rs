@@ -163,7 +163,10 @@ fn sample<const MEDIA: bool>(
     for t in 1..=n_cam {
         for s in 0..=s_max {
             let depth = s + t - 1;
-            if s + t < 2 || depth as u64 > settings.max_depth as u64 {
+            if s + t < 2
+                || depth as u64 > settings.max_depth as u64
+                || (depth as u64) < settings.min_depth as u64
+            {
                 continue;
             }
             if t == 1 && !settings.light_image {

@@ -191,7 +191,10 @@ pub fn check_random_paths(
         );
         for t in 1..=scratch.camera.len() {
             for s in 0..=scratch.light.len() {
-                if s + t < 2 || (s + t - 1) as u64 > settings.max_depth as u64 {
+                if s + t < 2
+                    || (s + t - 1) as u64 > settings.max_depth as u64
+                    || ((s + t - 1) as u64) < settings.min_depth as u64
+                {
                     continue;
                 }
                 let Some(c) = connect_bdpt::<true>(

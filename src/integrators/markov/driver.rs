@@ -670,6 +670,7 @@ pub fn run<F: ChainFamily>(
         mutations_detail: Vec::new(),
         mutation_switches: Vec::new(),
         first_stage,
+        direct: None,
         threads: 0,
     };
     family.report(&chains, &mut stats);

@@ -3,8 +3,11 @@
 //! with a checkpoint observer, as an [`MltContinuation`] asks). Both build the rayon pool with
 //! the requested threads, pick the chain family of the integrator (`pssmlt` over BDPT or
 //! volpath, `mmlt`, path-space `mlt`) and hand it to the driver ([`super::driver::run`]).
+//! With `direct_samples` > 0 the direct component is rendered first ([`super::direct`]) and
+//! added to every image the render returns or shows.
 
-use super::continuation::{MltContinuation, MltRun};
+use super::continuation::{MltCheckpointFn, MltContinuation, MltRoundFn, MltRun};
+use super::direct::{render_direct, DirectComponent};
 use super::driver::run;
 use super::family::PrimarySampleFamily;
 use super::stats::{MltProgressFn, MltStats};
@@ -12,7 +15,7 @@ use super::MltError;
 use crate::film::Film;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings};
 use crate::integrators::pssmlt::targets;
-use crate::render::RenderOptions;
+use crate::render::{Budget, RenderOptions};
 use crate::scene::Scene;
 use std::sync::atomic::AtomicBool;
 
@@ -43,6 +46,121 @@ pub fn render_mlt_resumable(
     scene: &Scene,
     settings: &MltSettings,
     opts: &RenderOptions,
+    cont: MltContinuation,
+    cancel: &AtomicBool,
+    progress: &MltProgressFn,
+) -> Result<MltRun, MltError> {
+    if settings.direct_samples > 0 && cont.shard.is_some() {
+        return Err(MltError::Unsupported {
+            location: settings.location.clone(),
+            name: settings.name(),
+            message: "a sharded render cannot hold the direct component rendered apart \
+                      (direct_samples > 0): set direct_samples = -1 (the chains render direct \
+                      light too) for --shard"
+                .into(),
+        });
+    }
+    let Some(direct) = render_direct(scene, settings, opts, cancel) else {
+        return render_chains(scene, settings, opts, cont, cancel, progress);
+    };
+    let spent = direct.stats.seconds;
+    let chain_opts = RenderOptions {
+        budget: match opts.budget {
+            // The chains get what the direct pass left (at least a moment: the bootstrap and
+            // one round still run, as under any short budget).
+            Budget::Time(t) => Budget::Time((t - spent).max(1e-3)),
+            b => b,
+        },
+        ..opts.clone()
+    };
+    let MltContinuation {
+        resume,
+        shard,
+        on_checkpoint,
+        on_group,
+        on_round,
+    } = cont;
+    let mut inner = on_round;
+    let observe = inner.is_some();
+    let mut with_direct = |film: &crate::film::Film, m: u64, t: f64| {
+        let inner = inner.as_mut()?;
+        let mut f = film.clone();
+        direct.add_to(&mut f);
+        inner(&f, m, t + spent)
+    };
+    let cont = MltContinuation {
+        resume,
+        shard,
+        on_checkpoint: on_checkpoint.map(|f| f as &mut MltCheckpointFn),
+        on_group,
+        on_round: observe.then_some(&mut with_direct as &mut MltRoundFn),
+    };
+    // Nothing left for the chains (every path the integrator renders is short): the image is
+    // the direct component.
+    let result = if settings.max_depth < settings.chain_min_depth() {
+        Err(None)
+    } else {
+        render_chains(scene, settings, &chain_opts, cont, cancel, progress).map_err(Some)
+    };
+    let mut run = match result {
+        Ok(run) => run,
+        // The bootstrap found no longer path: the direct component is the image, unless it
+        // found no light either.
+        Err(None) | Err(Some(MltError::NoLight { .. })) if direct.found_light() => {
+            direct_only(scene, settings)
+        }
+        Err(Some(e)) => return Err(e),
+        Err(None) => {
+            return Err(MltError::NoLight {
+                location: settings.location.clone(),
+                name: settings.name(),
+                samples: direct.stats.samples,
+            })
+        }
+    };
+    add_direct(&mut run, &direct);
+    Ok(run)
+}
+
+/// The run of a render whose chains had nothing to render.
+fn direct_only(scene: &Scene, settings: &MltSettings) -> MltRun {
+    let w = scene.film.width;
+    let h = scene.film.height;
+    let mut film = Film::new(w, h);
+    let (cx, cy, cw, ch) = scene.film.crop;
+    for y in cy..cy + ch {
+        for x in cx..cx + cw {
+            film.count[(y * w + x) as usize] = 1;
+        }
+    }
+    MltRun {
+        film,
+        stats: MltStats {
+            integrator: settings.name().to_string(),
+            ..MltStats::default()
+        },
+        splats: vec![[0.0; 3]; w as usize * h as usize],
+        snapshot: Default::default(),
+    }
+}
+
+/// Adds the direct component to the run's image and its figures to the statistics.
+fn add_direct(run: &mut MltRun, direct: &DirectComponent) {
+    direct.add_to(&mut run.film);
+    let d = &direct.stats;
+    let s = &mut run.stats;
+    s.seconds += d.seconds;
+    s.rays += d.rays;
+    s.shadow_rays += d.shadow_rays;
+    s.partial |= d.partial;
+    s.direct = Some(d.clone());
+}
+
+/// The chains' part of [`render_mlt_resumable`].
+fn render_chains(
+    scene: &Scene,
+    settings: &MltSettings,
+    opts: &RenderOptions,
     mut cont: MltContinuation,
     cancel: &AtomicBool,
     progress: &MltProgressFn,
@@ -64,24 +182,25 @@ pub fn render_mlt_resumable(
         _ => settings.clone(),
     };
     let settings = &specialised;
+    // Two-stage MLT's first stage measures each pixel's whole brightness (the direct
+    // component's paths included): the relative error it equalises is the whole pixel's.
+    let whole = settings.with_direct_in_chains();
     let mut r = pool.install(|| match settings.kind {
         MltKind::Pssmlt {
             bidirectional: true,
-        } => run(
-            scene,
-            settings,
-            &PrimarySampleFamily::new(&targets::BdptTarget::new(scene, settings), settings, fault),
-            opts,
-            &mut cont,
-            cancel,
-            progress,
-        ),
+        } => {
+            let first_stage = targets::BdptTarget::new(scene, &whole);
+            let target = targets::BdptTarget::new(scene, settings);
+            let family =
+                PrimarySampleFamily::new(&target, settings, fault).with_first_stage(&first_stage);
+            run(scene, settings, &family, opts, &mut cont, cancel, progress)
+        }
         MltKind::Pssmlt {
             bidirectional: false,
         } => {
             // The map from BDPT, as for `mmlt`: a path tracer's first stage has the fireflies
             // of every caustic.
-            let first_stage = targets::BdptTarget::new(scene, settings);
+            let first_stage = targets::BdptTarget::new(scene, &whole);
             let target = targets::VolPathTarget::new(scene, settings);
             let family =
                 PrimarySampleFamily::new(&target, settings, fault).with_first_stage(&first_stage);
@@ -97,7 +216,7 @@ pub fn render_mlt_resumable(
             progress,
         ),
         MltKind::Mmlt => {
-            let first_stage = targets::BdptTarget::new(scene, settings);
+            let first_stage = targets::BdptTarget::new(scene, &whole);
             let target = targets::MmltTarget::new(scene, settings);
             let family =
                 PrimarySampleFamily::new(&target, settings, fault).with_first_stage(&first_stage);

@@ -39,6 +39,7 @@
 pub mod bootstrap;
 pub mod chain;
 pub mod continuation;
+pub mod direct;
 pub mod driver;
 pub mod entry;
 pub mod family;
@@ -55,6 +56,7 @@ pub use continuation::{
     mlt_image_film, shard_chains, ChainSaver, MltCheckpoint, MltCheckpointFn, MltContinuation,
     MltRoundFn, MltRun, MltSnapshot, SerdeChains,
 };
+pub use direct::{DirectStats, DEFAULT_DIRECT_SAMPLES};
 #[cfg(test)]
 pub(crate) use driver::check_bootstrap;
 pub use driver::run;
@@ -92,6 +94,12 @@ pub enum MltError {
         location: Location,
         name: &'static str,
         what: &'static str,
+    },
+    #[error("{location}: integrator '{name}': {message}")]
+    Unsupported {
+        location: Location,
+        name: &'static str,
+        message: String,
     },
     #[error("{location}: integrator '{name}': the checkpoint's MLT state does not fit this render: {message}")]
     BadSnapshot {

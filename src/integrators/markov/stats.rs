@@ -127,6 +127,10 @@ pub struct MltStats {
     /// `two_stage`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub first_stage: Option<super::importance::FirstStageStats>,
+    /// The direct component rendered apart (`direct_samples` > 0, [`super::direct`]): its
+    /// samples, rays and time (included in `seconds`, `rays` and `shadow_rays`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direct: Option<super::direct::DirectStats>,
     pub threads: usize,
 }
 

@@ -184,7 +184,8 @@ fn walk_in<const MEDIA: bool>(
     };
     loop {
         let last = cam[cam.len() - 1];
-        if last.infinite || last.emitter.is_some() {
+        // Paths shorter than `min_segments` are the direct pass's.
+        if (last.infinite || last.emitter.is_some()) && cam.len() > ctx.min_segments {
             add_prefix::<MEDIA>(scene, &cam, sampler, w, out, &mut outcome);
         }
         let n = cam.len();

@@ -46,9 +46,11 @@ impl State {
     pub fn new(ctx: &MutationContext, path: Option<MltPath>) -> State {
         let (path, value) = match path {
             Some(p) => {
-                // Paths left to the camera walks are no states of the chain (f* = 0).
-                let apart =
-                    ctx.camera_walk_paths_apart && only_camera_walks_build(ctx.scene, &p.vertices);
+                // Paths left to the camera walks, or to the direct pass (too short), are no
+                // states of the chain (f* = 0).
+                let apart = p.vertices.len() < ctx.min_segments + 1
+                    || ctx.camera_walk_paths_apart
+                        && only_camera_walks_build(ctx.scene, &p.vertices);
                 let v = if apart {
                     None
                 } else {

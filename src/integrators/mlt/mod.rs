@@ -183,10 +183,15 @@ pub struct PathFamily<'a> {
     /// only s = 0 builds, e.g. a light seen only in a mirror): b and the start states then come
     /// from `normalisation_all`, and the walks are off (the chains render everything).
     walks_fallback: AtomicBool,
-    /// The BDPT target with every technique (the fallback's, and two-stage MLT's first stage).
+    /// The BDPT target with every technique (the fallback's).
     normalisation_all: BdptTarget<'a>,
     /// `first_stage_spp` when `two_stage` is on.
     first_stage_spp: Option<u32>,
+    /// [`MutationContext::min_segments`].
+    min_segments: usize,
+    /// Two-stage MLT's first stage: BDPT with every technique and every path length (the
+    /// whole pixel's brightness, as for `pssmlt` and `mmlt`).
+    first_stage_target: BdptTarget<'a>,
     /// Two-stage MLT's map, set by [`ChainFamily::first_stage`] before the bootstrap.
     importance: OnceLock<ImportanceMap>,
 }
@@ -259,6 +264,14 @@ impl<'a> PathFamily<'a> {
             walks_fallback: AtomicBool::new(false),
             first_stage_spp: settings.first_stage_spp,
             importance: OnceLock::new(),
+            min_segments: settings.chain_min_depth() as usize,
+            first_stage_target: BdptTarget::new(
+                scene,
+                &MltSettings {
+                    rr_depth: settings.rr_depth.min(NORMALISATION_RR_DEPTH),
+                    ..settings.with_direct_in_chains()
+                },
+            ),
         }
     }
 
@@ -296,6 +309,7 @@ impl<'a> PathFamily<'a> {
             media: self.target.media,
             camera_walk_paths_apart: self.walks_on(),
             importance: self.importance.get(),
+            min_segments: self.min_segments,
         }
     }
 
@@ -469,7 +483,8 @@ impl<'a> ChainFamily for PathFamily<'a> {
         cancel: &AtomicBool,
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
-        // The whole image's brightness, the camera walks' paths included.
+        // The whole image's brightness, the camera walks' and the direct pass's paths
+        // included.
         Some(importance::first_stage_into(
             &self.importance,
             width,
@@ -477,7 +492,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             crop,
             || {
                 importance::first_stage(
-                    &self.normalisation_all,
+                    &self.first_stage_target,
                     spp,
                     seed,
                     SmallStep::default(),

@@ -17,6 +17,11 @@
 //!   differs from Mitsuba's). With it, pathspace's `first_stage_spp` (default
 //!   [`crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP`] = 2, 1 to 1024):
 //!   the first stage's independent samples per pixel (per path length for `mmlt`).
+//! - `direct_samples` (Mitsuba 0.6 `directSamples`, default 16; also for `mlt`): with N > 0,
+//!   the paths of one and two segments (emitters seen directly, direct illumination of
+//!   surfaces and single scattering in media) are rendered apart with N BDPT samples per
+//!   pixel, and the chains render only the longer paths; 0 leaves the short paths out of the
+//!   image; −1 leaves them to the chains ([`crate::integrators::markov::direct`]).
 //! - `chains` (default from the budget: one chain per 4096 mutations, 1 to 256 chains).
 //! - `sigma` (default: none): when given, small steps are Gaussian of this width instead of
 //!   Kelemen's exponential kernel (s1 = 1/1024, s2 = 1/64).
@@ -107,6 +112,11 @@ pub struct MltSettings {
     pub media_loop: MediaLoop,
     /// Two-stage MLT: the first stage's samples per pixel; `None` when `two_stage` is off.
     pub first_stage_spp: Option<u32>,
+    /// Mitsuba 0.6's `directSamples`: N > 0 renders the paths of one and two segments (emitters
+    /// seen directly and direct illumination) apart, with N BDPT samples per pixel, and the
+    /// chains only the longer paths; 0 leaves those paths out of the image; −1 leaves them to
+    /// the chains ([`crate::integrators::markov::direct`]).
+    pub direct_samples: i32,
     /// Where the integrator was declared (for errors found while rendering).
     pub location: Location,
 }
@@ -126,6 +136,28 @@ fn stuck_rejections(spec: &IntegratorSpec) -> Result<u64, LoadError> {
     }
     Ok(n as u64)
 }
+
+/// `direct_samples` (Mitsuba 0.6 `directSamples`; one of the two names): −1, or 0 to
+/// [`MAX_DIRECT_SAMPLES`]; default [`crate::integrators::markov::direct::DEFAULT_DIRECT_SAMPLES`].
+fn direct_samples(spec: &IntegratorSpec) -> Result<i32, LoadError> {
+    let err = |m: String| LoadError::at(&spec.location, format!("integrator '{}': {m}", spec.name));
+    let (a, b) = ("direct_samples", "directSamples");
+    if spec.params.contains_key(a) && spec.params.contains_key(b) {
+        return Err(err(format!("give {a} or {b}, not both")));
+    }
+    let name = if spec.params.contains_key(b) { b } else { a };
+    let default = crate::integrators::markov::direct::DEFAULT_DIRECT_SAMPLES as i64;
+    let n = spec_param(spec, name, default)?;
+    if !(-1..=MAX_DIRECT_SAMPLES as i64).contains(&n) {
+        return Err(err(format!(
+            "{name} must be -1 (the chains render direct light too), 0 (direct light left out) or a sample count up to {MAX_DIRECT_SAMPLES}, got {n}"
+        )));
+    }
+    Ok(n as i32)
+}
+
+/// Largest `direct_samples`.
+pub const MAX_DIRECT_SAMPLES: i32 = 1 << 16;
 
 /// `two_stage` (default false) and `first_stage_spp` (1..=1024, default
 /// [`crate::integrators::markov::importance::DEFAULT_FIRST_STAGE_SPP`]; only with
@@ -171,6 +203,8 @@ impl MltSettings {
             "sigma",
             "stuck_rejections",
             "force_media_code",
+            "direct_samples",
+            "directSamples",
         ];
         if !mmlt {
             known.push("bidirectional");
@@ -245,6 +279,7 @@ impl MltSettings {
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             first_stage_spp,
+            direct_samples: direct_samples(spec)?,
             location: spec.location.clone(),
         })
     }
@@ -282,6 +317,8 @@ impl MltSettings {
             "camera_walks",
             "two_stage",
             "first_stage_spp",
+            "direct_samples",
+            "directSamples",
         ];
         known.extend(PATH_MUTATION_NAMES);
         known.extend(weight_names.iter().map(|s| s.as_str()));
@@ -329,6 +366,7 @@ impl MltSettings {
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             first_stage_spp: first_stage_spp(spec)?,
+            direct_samples: direct_samples(spec)?,
             location: spec.location.clone(),
         })
     }
@@ -340,6 +378,32 @@ impl MltSettings {
             None => mutations
                 .div_ceil(MUTATIONS_PER_CHAIN)
                 .clamp(1, MAX_DEFAULT_CHAINS) as u32,
+        }
+    }
+
+    /// Whether the paths of one and two segments are rendered apart (or left out) rather than
+    /// by the chains: `direct_samples` ≥ 0.
+    pub fn direct_apart(&self) -> bool {
+        self.direct_samples >= 0
+    }
+
+    /// The shortest path (segments) the chains render: 3 with [`MltSettings::direct_apart`],
+    /// else 1.
+    pub fn chain_min_depth(&self) -> u32 {
+        if self.direct_apart() {
+            3
+        } else {
+            1
+        }
+    }
+
+    /// These settings with every path left to the chains (`direct_samples` = −1): the
+    /// first stage of two-stage MLT measures each pixel's whole brightness, since the
+    /// relative error the map equalises is relative to the whole pixel.
+    pub fn with_direct_in_chains(&self) -> MltSettings {
+        MltSettings {
+            direct_samples: -1,
+            ..self.clone()
         }
     }
 
@@ -355,6 +419,7 @@ impl MltSettings {
             sample_direct: true,
             media_loop: self.media_loop,
             skip_camera_walk_only: false,
+            min_depth: self.chain_min_depth(),
         }
     }
 
@@ -366,6 +431,7 @@ impl MltSettings {
             hide_emitters: false,
             variant: VolPathVariant::VolPath,
             media_loop: self.media_loop,
+            min_depth: self.chain_min_depth(),
         }
     }
 }

@@ -354,6 +354,9 @@ pub struct MmltTarget<'a> {
     settings: BdptSettings,
     frame: FilmFrame,
     max_depth: u32,
+    /// The shortest path length of a class: 3 when `direct_samples` renders the shorter
+    /// paths apart, else 1.
+    min_len: u32,
 }
 
 impl<'a> MmltTarget<'a> {
@@ -363,6 +366,7 @@ impl<'a> MmltTarget<'a> {
             settings: settings.bdpt(),
             frame: FilmFrame::new(scene),
             max_depth: settings.max_depth,
+            min_len: settings.chain_min_depth(),
         }
     }
 }
@@ -370,13 +374,13 @@ impl<'a> MmltTarget<'a> {
 impl MltTarget for MmltTarget<'_> {
     type Scratch = BdptScratch;
 
-    /// Path lengths 1..=max_depth segments.
+    /// Path lengths min_len..=max_depth segments (none when max_depth < min_len).
     fn classes(&self) -> u32 {
-        self.max_depth
+        (self.max_depth + 1).saturating_sub(self.min_len)
     }
 
     fn class_label(&self, class: u32) -> u32 {
-        class + 1
+        class + self.min_len
     }
 
     fn eval(
@@ -406,7 +410,7 @@ impl MmltTarget<'_> {
         counters: &mut PathCounters,
         out: &mut Vec<Splat>,
     ) {
-        let k = class as usize + 1;
+        let k = (class + self.min_len) as usize;
         let (cam, light, conn) = ps.split();
         // Paths of k segments have k + 1 vertices: s light-side and t = k + 1 − s camera-side
         // vertices, t ≥ 1.

@@ -65,6 +65,10 @@ pub struct VolPathSettings {
     pub hide_emitters: bool,
     pub variant: VolPathVariant,
     pub media_loop: MediaLoop,
+    /// Shortest path (segments) whose contributions count; 0 or 1 counts every path. Set to
+    /// 3 by `pssmlt` (`bidirectional` false) when `direct_samples` renders the paths of one
+    /// and two segments apart ([`crate::integrators::markov::direct`]).
+    pub min_depth: u32,
 }
 
 impl Default for VolPathSettings {
@@ -75,6 +79,7 @@ impl Default for VolPathSettings {
             hide_emitters: false,
             variant: VolPathVariant::VolPath,
             media_loop: MediaLoop::Auto,
+            min_depth: 0,
         }
     }
 }
@@ -100,6 +105,7 @@ impl VolPathSettings {
             hide_emitters: spec_param(spec, "hide_emitters", false)?,
             variant,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
+            min_depth: 0,
         })
     }
 }

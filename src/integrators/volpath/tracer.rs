@@ -23,6 +23,10 @@
 //!   sampling, with the emitter's solid-angle density seen from the last real scattering
 //!   vertex (possibly several null interfaces back); after a delta lobe, or from a medium with
 //!   `sample_emitters = false`, or before any scattering, emission counts fully.
+//! * `min_depth` (pathspace's own, for `pssmlt` with `direct_samples`; 0 in `volpath`): a
+//!   contribution counts only when its path has at least that many segments (an emitter hit
+//!   after `depth` real interactions ends a path of depth + 1 segments; NEE from a medium
+//!   vertex, counted already, of depth + 1; NEE from a surface vertex of depth + 2).
 //!
 //! Differences from Mitsuba, in variance only: free-flight sampling uses the library's
 //! spectral one-sample MIS with **uniform** channel weights (`Rgb::ONE`, Mitsuba's uniform
@@ -294,7 +298,7 @@ fn trace<const MEDIA: bool>(
                         let phase = med.phase();
                         let sample_emitters = med.sample_emitters();
                         specular_chain = !sample_emitters;
-                        if sample_emitters {
+                        if sample_emitters && depth + 1 >= settings.min_depth {
                             if let Some((ls, pdf_light)) = sample_emitter(scene, p, sampler) {
                                 let f = phase.eval(wo, ls.wi);
                                 if f > 0.0 {
@@ -343,7 +347,7 @@ fn trace<const MEDIA: bool>(
 
         let Some(si) = hit else {
             // Escaped: emitters at infinity.
-            if !(depth == 0 && settings.hide_emitters) {
+            if !(depth == 0 && settings.hide_emitters) && depth + 1 >= settings.min_depth {
                 for &e in &scene.infinite_emitters {
                     let emitter = &scene.emitters[e as usize];
                     let le = emitter.eval_infinite(ray.d);
@@ -367,7 +371,7 @@ fn trace<const MEDIA: bool>(
         let wo = -ray.d;
 
         if let Some(e) = shape.emitter {
-            if !(depth == 0 && settings.hide_emitters) {
+            if !(depth == 0 && settings.hide_emitters) && depth + 1 >= settings.min_depth {
                 let emitter = &scene.emitters[e as usize];
                 let le = emitter.eval_area(si.frame.n, si.uv, wo);
                 if le != Rgb::ZERO {
@@ -387,7 +391,10 @@ fn trace<const MEDIA: bool>(
         let wo_local = si.frame.to_local(wo);
 
         // Next-event estimation (a path of depth + 1 real interactions).
-        if bsdf.flags().has_non_delta() && depth + 1 < settings.max_depth {
+        if bsdf.flags().has_non_delta()
+            && depth + 1 < settings.max_depth
+            && depth + 2 >= settings.min_depth
+        {
             if let Some((ls, pdf_light)) = sample_emitter(scene, si.p, sampler) {
                 let wi_local = si.frame.to_local(ls.wi);
                 let f = bsdf.eval(wo_local, wi_local, si.uv, TransportMode::Radiance)
