@@ -33,8 +33,13 @@ use pathspace::mutations::ChainSampler;
 use pathspace::samplers::IndependentSampler;
 use pathspace::scene::Scene;
 
+/// The walks' paths here are camera → mirror → light, two segments: with the default
+/// `direct_samples` those are the direct pass's, not the walks' (`tests/direct_samples.rs`),
+/// so these tests give every path to the chains and walks.
+const DIRECT_IN_CHAINS: (&str, &str) = ("direct_samples", "-1");
+
 fn settings(scene: &Scene) -> MltSettings {
-    match Integrator::from_spec(&spec(scene, "mlt", &[])).expect("mlt spec") {
+    match Integrator::from_spec(&spec(scene, "mlt", &[DIRECT_IN_CHAINS])).expect("mlt spec") {
         Integrator::Mlt(s) => s,
         _ => panic!("mlt is not an MLT integrator"),
     }
@@ -151,7 +156,7 @@ fn walks_find_paths_only_inside_their_region() {
 #[test]
 fn mlt_falls_back_to_its_chains_when_every_path_is_the_walks() {
     let scene = load(&repo_path("tests/data/walks-mirror.xml"), &[]);
-    let params = [("luminance_samples", "20000")];
+    let params = [("luminance_samples", "20000"), DIRECT_IN_CHAINS];
     let rs = runs(&scene, "mlt", &params, 64, 4);
     for (_, s) in &rs {
         let sw = s
@@ -203,7 +208,13 @@ fn mlt_with_walks_agrees_with_bdpt_where_a_mirror_shows_the_light() {
         visited > 100_000,
         "the chain held a state only {visited} times"
     );
-    let rs = runs(&scene, "mlt", &[("luminance_samples", "20000")], 64, 8);
+    let rs = runs(
+        &scene,
+        "mlt",
+        &[("luminance_samples", "20000"), DIRECT_IN_CHAINS],
+        64,
+        8,
+    );
     for (_, s) in &rs {
         let walks = s
             .mutations_detail

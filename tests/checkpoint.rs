@@ -158,11 +158,13 @@ fn resume_equals_through_mlt_in_fog() {
 
 /// `tests/data/walks-mirror.xml`: every path is one only s = 0 builds, so `mlt`'s bootstrap
 /// falls back to chains over every path with the camera walks off; a resumed render must keep
-/// that choice (the checkpoint holds no bootstrap to make it again).
+/// that choice (the checkpoint holds no bootstrap to make it again). Those paths have two
+/// segments, which the default `direct_samples` renders apart (no chain would run): the chains
+/// get them here.
 #[test]
 fn resume_equals_through_mlt_when_the_walks_fall_back() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/walks-mirror.xml");
-    resume_equals_through_in(&scene, "mlt");
+    resume_equals_through_in(&scene, "mlt:direct_samples=-1");
 }
 
 /// SIGTERM in the middle of a pass or round (not at a boundary the hook chooses): the final

@@ -237,7 +237,18 @@ fn pssmlt_reports_acceptance_per_proposal_length() {
         }
     };
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "16")]);
-    let params = [("luminance_samples", "5000"), ("max_depth", "3")];
+    // With the default `direct_samples` the chains hold only paths of ≥ 3 segments.
+    let params = [("luminance_samples", "5000"), ("max_depth", "4")];
+    let (_, s) = mlt(&scene, "pssmlt", &params, 16, 3, 0).unwrap();
+    check_sums(&s);
+    let lengths: Vec<u32> = s.per_proposal_length.iter().map(|l| l.length).collect();
+    assert_eq!(lengths, [3, 4], "default direct_samples");
+    // The chains render every length with direct_samples = -1.
+    let params = [
+        ("luminance_samples", "5000"),
+        ("max_depth", "3"),
+        ("direct_samples", "-1"),
+    ];
     let (_, s) = mlt(&scene, "pssmlt", &params, 16, 3, 0).unwrap();
     check_sums(&s);
     let lengths: Vec<u32> = s.per_proposal_length.iter().map(|l| l.length).collect();
@@ -275,7 +286,10 @@ fn pssmlt_reports_acceptance_per_proposal_length() {
     let p = tmp.path().join("lone-light.xml");
     std::fs::write(&p, xml).unwrap();
     let scene = load(&p, &[]);
-    let (_, s) = mlt(&scene, "pssmlt", &[("luminance_samples", "2000")], 16, 5, 0).unwrap();
+    // A light seen directly: a path of one segment, which the chains hold only with
+    // direct_samples = -1 (by default it is the direct pass's and no chain runs).
+    let params = [("luminance_samples", "2000"), ("direct_samples", "-1")];
+    let (_, s) = mlt(&scene, "pssmlt", &params, 16, 5, 0).unwrap();
     check_sums(&s);
     let lengths: Vec<u32> = s.per_proposal_length.iter().map(|l| l.length).collect();
     assert_eq!(lengths, vec![1], "{:?}", s.per_proposal_length);

@@ -110,7 +110,17 @@ fn mlt_faults_are_quarantined_and_replayed() {
         let out = dir.join(format!("{integrator}.exr"));
         let stats = dir.join(format!("{integrator}.json"));
         let s = render_with_faults(&scene, &out, &stats, integrator, "8", "res=16");
-        let invalid = s["stats"]["invalid_samples"].as_u64().unwrap();
+        // The render's count adds the direct pass's (`direct_samples`; a pixel render whose
+        // invalid samples are counted, not listed) to the chains' quarantined proposals.
+        let invalid = s["stats"]["mlt"]["non_finite_proposals"].as_u64().unwrap();
+        let direct = s["stats"]["mlt"]["direct"]["invalid_samples"]
+            .as_u64()
+            .unwrap();
+        assert_eq!(
+            s["stats"]["invalid_samples"].as_u64().unwrap(),
+            invalid + direct,
+            "{integrator}"
+        );
         let listed = s["stats"]["mlt"]["invalid_proposals"].as_array().unwrap();
         // The faults hit only proposals reaching the film's left edge (the chains move
         // locally), so their number is not binomial(mutations, p); any positive count will do.

@@ -13,6 +13,7 @@ use clap::Args;
 use pathspace::checkpoint::{beside, read, EstimatorState, FileKind, StateFile};
 use pathspace::film::output::{write_exr, write_png};
 use pathspace::film::Film;
+use pathspace::integrators::markov::direct::DirectComponent;
 use pathspace::integrators::markov::variance::GroupSums;
 use pathspace::integrators::markov::{mlt_image_film, MltSnapshot};
 use std::path::{Path, PathBuf};
@@ -121,6 +122,8 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
     let mut mlt: Option<(f64, u64)> = None;
     // The batch-means groups' sums (None once a shard lacks them: then no variance).
     let mut groups: Option<Option<GroupSums>> = None;
+    // The direct component rendered apart (`direct_samples`), which shard 0 alone holds.
+    let mut direct: Option<DirectComponent> = None;
     for (path, f) in shards {
         if f.film.width != w || f.film.height != h {
             return Err(format!("{}: film size differs", path.display()));
@@ -139,6 +142,15 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
                     ));
                 }
                 *m += snap.mutations_done();
+                if let Some(d) = snap.direct.clone() {
+                    if direct.is_some() {
+                        return Err(format!(
+                            "{}: a second shard holding the direct component",
+                            path.display()
+                        ));
+                    }
+                    direct = Some(d);
+                }
                 let pixels = w as usize * h as usize;
                 let mine = snap
                     .groups
@@ -173,6 +185,9 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
         let crop = first.header.crop;
         let groups = groups.flatten().unwrap_or_default();
         film = mlt_image_film(&film.splat, w, h, crop, b, m, &groups);
+        if let Some(d) = &direct {
+            d.add_to(&mut film);
+        }
     }
     Ok(film)
 }

@@ -711,6 +711,15 @@ pub fn render_job(
                     m.acceptance_small,
                     m.non_finite_proposals
                 );
+                if let Some(d) = &m.direct {
+                    eprintln!(
+                        "{}: direct component (paths of ≤ {} segments) rendered apart (direct_samples): {} bdpt samples per pixel in {:.2} s; the chains render the longer paths",
+                        integrator.name(),
+                        d.max_depth,
+                        d.samples_per_pixel,
+                        d.seconds
+                    );
+                }
                 if m.b_tails.heavy {
                     eprintln!(
                         "warning: heavy-tailed bootstrap: its 10 largest samples carry {:.0} % of b (the largest {:.0} %; {:.0} effective samples of {}), so b's standard error {:.2e} is likely too small; raise luminance_samples",

@@ -149,8 +149,18 @@ pub fn agreement(
     let b_var = if walks || two_stage {
         means.iter().map(|m| (m - mlt_mean).powi(2)).sum::<f64>() / (r - 1.0) / r
     } else {
+        // With the direct component rendered apart (`direct_samples`), the image is the
+        // chains' b/area plus that component, whose own standard error (from its batches)
+        // adds: the two estimates are independent.
         runs.iter()
-            .map(|(_, s)| (s.b_std_error / area).powi(2))
+            .map(|(_, s)| {
+                let direct = s.direct.as_ref().map_or(0.0, |d| {
+                    d.mean_std_error
+                        .expect("the direct pass reports its mean's error")
+                        .powi(2)
+                });
+                (s.b_std_error / area).powi(2) + direct
+            })
             .sum::<f64>()
             / (r * r)
     };

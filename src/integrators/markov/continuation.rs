@@ -73,6 +73,11 @@ pub struct MltSnapshot {
     /// variance estimate).
     #[serde(default)]
     pub groups: GroupSums,
+    /// The direct component rendered apart ([`super::direct`]), in the partial film of a
+    /// sharded render's shard 0 only (the other shards render none): `merge` adds it to the
+    /// merged chains' image as a whole render adds it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direct: Option<super::direct::DirectComponent>,
 }
 
 impl MltSnapshot {

@@ -26,16 +26,23 @@
 //! directly or through a null interface (volumetric-caustic's 5 × 4 mm light, which camera
 //! rays hit about once in 10⁴ samples of its pixel) and whose MIS covers single scattering.
 //! Its time counts in a `--time` budget (the chains get the rest); under `--spp` it comes on
-//! top. A resumed render renders it again (same seed, same bytes); a sharded render cannot
-//! hold it yet (an error names the way out).
+//! top. In a sharded render shard 0 renders it and keeps it in its partial film, which
+//! `merge` adds to the merged image (the other shards' chains still skip the short paths).
+//! It runs in [`BATCHES`] runs of passes (the sample ranges of a sharded pixel render,
+//! whose films add up to the whole render's), and the spread of their image means gives the
+//! standard error of the component's mean (`mlt.direct.mean_std_error`; the bootstrap's
+//! error covers only the chains' part). A resumed render renders it again (same seed, same
+//! bytes).
 
 use crate::film::Film;
 use crate::integrators::bdpt::settings::BdptSettings;
 use crate::integrators::pssmlt::settings::MltSettings;
 use crate::integrators::Integrator;
-use crate::render::{render_pixels, Budget, Continuation, RenderOptions};
+use crate::math::luminance_f64;
+use crate::render::{render_pixels, shard_samples, Budget, Continuation, RenderOptions};
 use crate::samplers::derive_seed;
 use crate::scene::Scene;
+use glam::DVec3;
 use std::sync::atomic::AtomicBool;
 
 /// Default `direct_samples` (Mitsuba 0.6's `directSamples` default).
@@ -45,7 +52,7 @@ pub const DEFAULT_DIRECT_SAMPLES: i32 = 16;
 pub const DIRECT_TAG: u64 = 0x6469_7265_6374;
 
 /// What the direct pass did (in the stats JSON under `mlt.direct`).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DirectStats {
     /// `direct_samples`: BDPT samples per pixel.
     pub samples_per_pixel: u32,
@@ -59,10 +66,18 @@ pub struct DirectStats {
     pub invalid_samples: u64,
     /// Cancelled before its last sample.
     pub partial: bool,
+    /// Independent runs of whole passes it was rendered in ([`BATCHES`], fewer when
+    /// `direct_samples` is smaller).
+    pub batches: u32,
+    /// Standard error of the component's image mean (luminance, per pixel of the crop
+    /// window), from the spread of the batches' image means; None with fewer than two
+    /// batches or when cancelled.
+    pub mean_std_error: Option<f64>,
 }
 
 /// The rendered direct component: per pixel of the full film (zero outside the crop window)
 /// its mean radiance and the variance of that mean.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DirectComponent {
     image: Vec<[f64; 3]>,
     var_of_mean: Vec<[f64; 3]>,
@@ -99,17 +114,121 @@ pub fn render_direct(
         seed: derive_seed(opts.seed ^ DIRECT_TAG, 0, 0),
         threads: opts.threads,
     };
-    let (film, stats) = render_pixels(
-        scene,
-        &Integrator::Bdpt(bdpt),
-        &o,
-        Continuation::default(),
-        cancel,
-        &|_, _, _| {},
-        &mut |_, _, _| None,
-    );
+    // In BATCHES runs of whole passes (the sample indices of a sharded pixel render, so the
+    // sum of their films is the whole render's), each an independent estimate of the image:
+    // the spread of their image means is the standard error of the component's mean, which
+    // per-pixel variances cannot give (a light path's splats land on many pixels).
+    let integrator = Integrator::Bdpt(bdpt);
+    let (cx, cy, cw, ch) = scene.film.crop;
+    let pixels = cw as u64 * ch as u64;
+    let mut film: Option<Film> = None;
+    let mut batch_means = Vec::new();
+    // Per batch: its samples per pixel and its image (for the per-pixel variance).
+    let mut batch_images: Vec<(u32, Vec<[f64; 3]>)> = Vec::new();
+    let (mut seconds, mut samples, mut rays, mut shadow_rays, mut invalid) = (0.0, 0, 0, 0, 0);
+    let mut partial = false;
+    for k in 0..BATCHES {
+        let range = shard_samples(spp, pixels, k, BATCHES);
+        if range.is_empty() {
+            continue;
+        }
+        let batch_spp = range.len() as u32;
+        let (part, st) = render_pixels(
+            scene,
+            &integrator,
+            &o,
+            Continuation {
+                range: Some(range),
+                ..Continuation::default()
+            },
+            cancel,
+            &|_, _, _| {},
+            &mut |_, _, _| None,
+        );
+        seconds += st.seconds;
+        samples += st.samples;
+        rays += st.rays;
+        shadow_rays += st.shadow_rays;
+        invalid += st.invalid_samples;
+        partial |= st.partial;
+        let img = image_of(&part);
+        batch_means.push(
+            (cy..cy + ch)
+                .flat_map(|y| (cx..cx + cw).map(move |x| (y * part.width + x) as usize))
+                .map(|i| luminance_f64(DVec3::from_array(img[i])))
+                .sum::<f64>()
+                / pixels.max(1) as f64,
+        );
+        batch_images.push((batch_spp, img));
+        film = Some(match film {
+            None => part,
+            Some(mut f) => {
+                add_film(&mut f, &part);
+                f
+            }
+        });
+        if partial {
+            break;
+        }
+    }
+    let film = film?;
+    let image = image_of(&film);
+    // The variance of each pixel's mean from the batches' spread, weighted by their samples
+    // as the chains' batch means are (Σ_k (n_k/n)(x_k − x)²/(K − 1)): the film's own
+    // sample variance leaves out the light-tracing splats, which carry a light seen directly.
+    let var_of_mean = if batch_images.len() >= 2 && !partial {
+        let n: f64 = batch_images.iter().map(|(s, _)| *s as f64).sum();
+        let k1 = batch_images.len() as f64 - 1.0;
+        (0..image.len())
+            .map(|i| {
+                std::array::from_fn(|c| {
+                    batch_images
+                        .iter()
+                        .map(|(s, img)| *s as f64 / n * (img[i][c] - image[i][c]).powi(2))
+                        .sum::<f64>()
+                        / k1
+                })
+            })
+            .collect()
+    } else {
+        film.variance_of_mean()
+            .iter()
+            .map(|v| [v.x as f64, v.y as f64, v.z as f64])
+            .collect()
+    };
+    let k = batch_means.len() as f64;
+    let mean_std_error = (batch_means.len() >= 2 && !partial).then(|| {
+        let m = batch_means.iter().sum::<f64>() / k;
+        let s2 = batch_means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1.0);
+        (s2 / k).sqrt()
+    });
+    Some(DirectComponent {
+        image,
+        var_of_mean,
+        crop: scene.film.crop,
+        width: film.width,
+        stats: DirectStats {
+            samples_per_pixel: spp,
+            max_depth,
+            seconds,
+            samples,
+            rays,
+            shadow_rays,
+            invalid_samples: invalid,
+            partial,
+            batches: batch_means.len() as u32,
+            mean_std_error,
+        },
+    })
+}
+
+/// Independent runs of passes the direct pass is rendered in ([`DirectStats::mean_std_error`]).
+pub const BATCHES: u32 = 8;
+
+/// A pixel film's image in f64: mean of the camera samples plus the scaled splats.
+fn image_of(film: &Film) -> Vec<[f64; 3]> {
     let scale = film.splat_scale();
-    let image = (0..film.sum.len())
+    (0..film.sum.len())
         .map(|i| {
             let n = film.count[i];
             std::array::from_fn(|c| {
@@ -121,28 +240,28 @@ pub fn render_direct(
                 mean + film.splat.get(i).map_or(0.0, |s| s[c] * scale)
             })
         })
-        .collect();
-    let var_of_mean = film
-        .variance_of_mean()
-        .iter()
-        .map(|v| [v.x as f64, v.y as f64, v.z as f64])
-        .collect();
-    Some(DirectComponent {
-        image,
-        var_of_mean,
-        crop: scene.film.crop,
-        width: film.width,
-        stats: DirectStats {
-            samples_per_pixel: spp,
-            max_depth,
-            seconds: stats.seconds,
-            samples: stats.samples,
-            rays: stats.rays,
-            shadow_rays: stats.shadow_rays,
-            invalid_samples: stats.invalid_samples,
-            partial: stats.partial,
-        },
-    })
+        .collect()
+}
+
+/// Adds the sums of `b` (a film of another run of sample indices of the same render) to `a`.
+fn add_film(a: &mut Film, b: &Film) {
+    for i in 0..a.sum.len() {
+        for c in 0..3 {
+            a.sum[i][c] += b.sum[i][c];
+            a.sum_sq[i][c] += b.sum_sq[i][c];
+        }
+        a.count[i] += b.count[i];
+    }
+    if !b.splat.is_empty() {
+        if a.splat.is_empty() {
+            a.splat = vec![[0.0; 3]; a.sum.len()];
+        }
+        for (x, y) in a.splat.iter_mut().zip(&b.splat) {
+            for c in 0..3 {
+                x[c] += y[c];
+            }
+        }
+    }
 }
 
 impl DirectComponent {

@@ -305,6 +305,7 @@ pub fn run<F: ChainFamily>(
                 monitors: Vec::new(),
                 invalid_records: Vec::new(),
                 groups: Default::default(),
+                direct: None,
             };
             let pixels = w as usize * h as usize;
             (

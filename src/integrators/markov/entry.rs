@@ -50,18 +50,34 @@ pub fn render_mlt_resumable(
     cancel: &AtomicBool,
     progress: &MltProgressFn,
 ) -> Result<MltRun, MltError> {
-    if settings.direct_samples > 0 && cont.shard.is_some() {
-        return Err(MltError::Unsupported {
-            location: settings.location.clone(),
-            name: settings.name(),
-            message: "a sharded render cannot hold the direct component rendered apart \
-                      (direct_samples > 0): set direct_samples = -1 (the chains render direct \
-                      light too) for --shard"
-                .into(),
-        });
-    }
-    let Some(direct) = render_direct(scene, settings, opts, cancel) else {
-        return render_chains(scene, settings, opts, cont, cancel, progress);
+    // Of a sharded render, shard 0 renders the direct component (kept in its partial film for
+    // `merge`); the others' chains skip the short paths all the same.
+    let shard = cont.shard;
+    let renders_direct = shard.is_none_or(|(i, _)| i == 0);
+    let direct = renders_direct
+        .then(|| render_direct(scene, settings, opts, cancel))
+        .flatten();
+    let no_light = || MltError::NoLight {
+        location: settings.location.clone(),
+        name: settings.name(),
+        samples: 0,
+    };
+    let Some(direct) = direct else {
+        // A shard other than 0 of a render whose direct pass shard 0 holds: chains that find
+        // nothing leave it an empty part.
+        let other_shard = settings.direct_samples > 0 && !renders_direct;
+        if settings.max_depth < settings.chain_min_depth() {
+            // Every path is short: no chain has anything to render.
+            return if other_shard {
+                Ok(direct_only(scene, settings))
+            } else {
+                Err(no_light())
+            };
+        }
+        return match render_chains(scene, settings, opts, cont, cancel, progress) {
+            Err(MltError::NoLight { .. }) if other_shard => Ok(direct_only(scene, settings)),
+            r => r,
+        };
     };
     let spent = direct.stats.seconds;
     let chain_opts = RenderOptions {
@@ -86,7 +102,8 @@ pub fn render_mlt_resumable(
         let inner = inner.as_mut()?;
         let mut f = film.clone();
         direct.add_to(&mut f);
-        inner(&f, m, t + spent)
+        // The observer's clock includes the direct pass; the driver's starts after it.
+        inner(&f, m, t + spent).map(|next| next - spent)
     };
     let cont = MltContinuation {
         resume,
@@ -110,15 +127,12 @@ pub fn render_mlt_resumable(
             direct_only(scene, settings)
         }
         Err(Some(e)) => return Err(e),
-        Err(None) => {
-            return Err(MltError::NoLight {
-                location: settings.location.clone(),
-                name: settings.name(),
-                samples: direct.stats.samples,
-            })
-        }
+        Err(None) => return Err(no_light()),
     };
     add_direct(&mut run, &direct);
+    if shard.is_some() {
+        run.snapshot.direct = Some(direct);
+    }
     Ok(run)
 }
 

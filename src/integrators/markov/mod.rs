@@ -95,12 +95,6 @@ pub enum MltError {
         name: &'static str,
         what: &'static str,
     },
-    #[error("{location}: integrator '{name}': {message}")]
-    Unsupported {
-        location: Location,
-        name: &'static str,
-        message: String,
-    },
     #[error("{location}: integrator '{name}': the checkpoint's MLT state does not fit this render: {message}")]
     BadSnapshot {
         location: Location,
