@@ -23,15 +23,18 @@
 //! Differences from Mitsuba: Mitsuba renders the component with its `direct` integrator (or
 //! `volpath` at `maxDepth` 2 in scenes with media) and a low-discrepancy sampler; pathspace
 //! uses BDPT at `max_depth` 2, whose light-tracing technique also finds a tiny emitter seen
-//! directly or through a null interface (volumetric-caustic's 5 × 4 mm light, which camera
-//! rays hit about once in 10⁴ samples of its pixel) and whose MIS covers single scattering.
+//! directly or through a null interface (volumetric-caustic's 5 × 4 mm light, seen at a
+//! grazing angle through fog: about 3 % of its pixel, so that `volpath` at 256 spp lit only
+//! 3 pixels of it at 256²) and whose MIS covers single scattering.
 //! Its time counts in a `--time` budget (the chains get the rest); under `--spp` it comes on
 //! top. In a sharded render shard 0 renders it and keeps it in its partial film, which
 //! `merge` adds to the merged image (the other shards' chains still skip the short paths).
 //! It runs in [`BATCHES`] runs of passes (the sample ranges of a sharded pixel render,
-//! whose films add up to the whole render's), and the spread of their image means gives the
-//! standard error of the component's mean (`mlt.direct.mean_std_error`; the bootstrap's
-//! error covers only the chains' part). A resumed render renders it again (same seed, same
+//! whose films add up to the whole render's), and the spread of the batches gives the
+//! standard error of the component's image mean (`mlt.direct.mean_std_error`; the bootstrap's
+//! error covers only the chains' part) and each pixel's variance of the mean, added to the
+//! chains' batch-means variance in `--variance` (a pixel film's own sample variance would
+//! leave out the light-tracing splats). A resumed render renders it again (same seed, same
 //! bytes).
 
 use crate::film::Film;
@@ -123,8 +126,12 @@ pub fn render_direct(
     let pixels = cw as u64 * ch as u64;
     let mut film: Option<Film> = None;
     let mut batch_means = Vec::new();
-    // Per batch: its samples per pixel and its image (for the per-pixel variance).
-    let mut batch_images: Vec<(u32, Vec<[f64; 3]>)> = Vec::new();
+    // Σ_k n_k·x_k² per pixel and channel (n_k the batch's samples per pixel, x_k its image),
+    // for the per-pixel variance; one image, not one per batch, so the pass's memory is that
+    // of three films whatever the resolution.
+    let mut sum_sq_batches =
+        vec![[0.0f64; 3]; scene.film.width as usize * scene.film.height as usize];
+    let mut n_total = 0.0f64;
     let (mut seconds, mut samples, mut rays, mut shadow_rays, mut invalid) = (0.0, 0, 0, 0, 0);
     let mut partial = false;
     for k in 0..BATCHES {
@@ -159,7 +166,12 @@ pub fn render_direct(
                 .sum::<f64>()
                 / pixels.max(1) as f64,
         );
-        batch_images.push((batch_spp, img));
+        for (acc, x) in sum_sq_batches.iter_mut().zip(&img) {
+            for c in 0..3 {
+                acc[c] += batch_spp as f64 * x[c] * x[c];
+            }
+        }
+        n_total += batch_spp as f64;
         film = Some(match film {
             None => part,
             Some(mut f) => {
@@ -176,19 +188,13 @@ pub fn render_direct(
     // The variance of each pixel's mean from the batches' spread, weighted by their samples
     // as the chains' batch means are (Σ_k (n_k/n)(x_k − x)²/(K − 1)): the film's own
     // sample variance leaves out the light-tracing splats, which carry a light seen directly.
-    let var_of_mean = if batch_images.len() >= 2 && !partial {
-        let n: f64 = batch_images.iter().map(|(s, _)| *s as f64).sum();
-        let k1 = batch_images.len() as f64 - 1.0;
-        (0..image.len())
-            .map(|i| {
-                std::array::from_fn(|c| {
-                    batch_images
-                        .iter()
-                        .map(|(s, img)| *s as f64 / n * (img[i][c] - image[i][c]).powi(2))
-                        .sum::<f64>()
-                        / k1
-                })
-            })
+    // With x = Σ_k (n_k/n)·x_k, Σ_k (n_k/n)(x_k − x)² = Σ_k (n_k/n)·x_k² − x².
+    let var_of_mean = if batch_means.len() >= 2 && !partial {
+        let k1 = batch_means.len() as f64 - 1.0;
+        image
+            .iter()
+            .zip(&sum_sq_batches)
+            .map(|(x, s2)| std::array::from_fn(|c| ((s2[c] / n_total - x[c] * x[c]) / k1).max(0.0)))
             .collect()
     } else {
         film.variance_of_mean()
