@@ -163,23 +163,7 @@ pub fn combine(shards: &[(PathBuf, StateFile)]) -> Result<Film, String> {
                 });
             }
         }
-        for i in 0..film.sum.len() {
-            for c in 0..3 {
-                film.sum[i][c] += f.film.sum[i][c];
-                film.sum_sq[i][c] += f.film.sum_sq[i][c];
-            }
-            film.count[i] += f.film.count[i];
-        }
-        if !f.film.splat.is_empty() {
-            if film.splat.is_empty() {
-                film.splat = vec![[0.0; 3]; film.sum.len()];
-            }
-            for (a, s) in film.splat.iter_mut().zip(&f.film.splat) {
-                for c in 0..3 {
-                    a[c] += s[c];
-                }
-            }
-        }
+        film.add_sums(&f.film);
     }
     if let Some((b, m)) = mlt {
         let crop = first.header.crop;

@@ -90,6 +90,29 @@ impl Film {
         self.count[i] += 1;
     }
 
+    /// Adds the sums of `other`, a film of the same size (another shard or run of sample
+    /// indices of the same render): pixel sums, squared sums, counts and splats.
+    pub fn add_sums(&mut self, other: &Film) {
+        debug_assert_eq!((self.width, self.height), (other.width, other.height));
+        for i in 0..self.sum.len() {
+            for c in 0..3 {
+                self.sum[i][c] += other.sum[i][c];
+                self.sum_sq[i][c] += other.sum_sq[i][c];
+            }
+            self.count[i] += other.count[i];
+        }
+        if !other.splat.is_empty() {
+            if self.splat.is_empty() {
+                self.splat = vec![[0.0; 3]; self.sum.len()];
+            }
+            for (a, s) in self.splat.iter_mut().zip(&other.splat) {
+                for c in 0..3 {
+                    a[c] += s[c];
+                }
+            }
+        }
+    }
+
     /// Adds `tile` (a film of the tile's size) at offset (x0, y0).
     pub fn merge_tile(&mut self, x0: u32, y0: u32, tile: &Film) {
         for ty in 0..tile.height {

@@ -175,7 +175,7 @@ pub fn render_direct(
         film = Some(match film {
             None => part,
             Some(mut f) => {
-                add_film(&mut f, &part);
+                f.add_sums(&part);
                 f
             }
         });
@@ -247,27 +247,6 @@ fn image_of(film: &Film) -> Vec<[f64; 3]> {
             })
         })
         .collect()
-}
-
-/// Adds the sums of `b` (a film of another run of sample indices of the same render) to `a`.
-fn add_film(a: &mut Film, b: &Film) {
-    for i in 0..a.sum.len() {
-        for c in 0..3 {
-            a.sum[i][c] += b.sum[i][c];
-            a.sum_sq[i][c] += b.sum_sq[i][c];
-        }
-        a.count[i] += b.count[i];
-    }
-    if !b.splat.is_empty() {
-        if a.splat.is_empty() {
-            a.splat = vec![[0.0; 3]; a.sum.len()];
-        }
-        for (x, y) in a.splat.iter_mut().zip(&b.splat) {
-            for c in 0..3 {
-                x[c] += y[c];
-            }
-        }
-    }
 }
 
 impl DirectComponent {
