@@ -162,6 +162,16 @@ fn direct_samples_parameter() {
                 .to_string();
             assert!(e.contains("direct_samples must be -1"), "{name}: {e}");
         }
+        // Nothing would be rendered: every path is short and 0 leaves those out.
+        let none = spec(&scene, name, &[("direct_samples", "0"), ("max_depth", "2")]);
+        let e = Integrator::from_spec(&none)
+            .expect_err("nothing to render")
+            .to_string();
+        assert!(e.contains("nothing would be rendered"), "{name}: {e}");
+        assert!(
+            e.contains(".xml:"),
+            "{name}: the error names the file and line: {e}"
+        );
         let both = spec(
             &scene,
             name,

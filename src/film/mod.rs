@@ -131,6 +131,14 @@ impl Film {
     /// The image: mean radiance per pixel (zero where no sample landed) plus the scaled
     /// light-tracing splats, row-major RGB.
     pub fn image(&self) -> Vec<Rgb> {
+        self.image_f64()
+            .into_iter()
+            .map(|v| Rgb::new(v[0] as f32, v[1] as f32, v[2] as f32))
+            .collect()
+    }
+
+    /// [`Film::image`] in f64, before the rounding to f32.
+    pub fn image_f64(&self) -> Vec<[f64; 3]> {
         let scale = self.splat_scale();
         self.sum
             .iter()
@@ -149,7 +157,7 @@ impl Film {
                         v[c] += sp[c] * scale;
                     }
                 }
-                Rgb::new(v[0] as f32, v[1] as f32, v[2] as f32)
+                v
             })
             .collect()
     }

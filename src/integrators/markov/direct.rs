@@ -158,7 +158,7 @@ pub fn render_direct(
         shadow_rays += st.shadow_rays;
         invalid += st.invalid_samples;
         partial |= st.partial;
-        let img = image_of(&part);
+        let img = part.image_f64();
         batch_means.push(
             (cy..cy + ch)
                 .flat_map(|y| (cx..cx + cw).map(move |x| (y * part.width + x) as usize))
@@ -184,7 +184,7 @@ pub fn render_direct(
         }
     }
     let film = film?;
-    let image = image_of(&film);
+    let image = film.image_f64();
     // The variance of each pixel's mean from the batches' spread, weighted by their samples
     // as the chains' batch means are (Σ_k (n_k/n)(x_k − x)²/(K − 1)): the film's own
     // sample variance leaves out the light-tracing splats, which carry a light seen directly.
@@ -230,24 +230,6 @@ pub fn render_direct(
 
 /// Independent runs of passes the direct pass is rendered in ([`DirectStats::mean_std_error`]).
 pub const BATCHES: u32 = 8;
-
-/// A pixel film's image in f64: mean of the camera samples plus the scaled splats.
-fn image_of(film: &Film) -> Vec<[f64; 3]> {
-    let scale = film.splat_scale();
-    (0..film.sum.len())
-        .map(|i| {
-            let n = film.count[i];
-            std::array::from_fn(|c| {
-                let mean = if n > 0 {
-                    film.sum[i][c] / n as f64
-                } else {
-                    0.0
-                };
-                mean + film.splat.get(i).map_or(0.0, |s| s[c] * scale)
-            })
-        })
-        .collect()
-}
 
 impl DirectComponent {
     /// Adds the component to an MLT image film (one "sample" of weight 1 per pixel of the

@@ -57,10 +57,12 @@ pub fn render_mlt_resumable(
     let direct = renders_direct
         .then(|| render_direct(scene, settings, opts, cancel))
         .flatten();
-    let no_light = || MltError::NoLight {
+    // No light found: by the direct pass's `samples` where the chains had nothing to render
+    // (with direct_samples = 0 and max_depth < 3 the settings are a load error).
+    let no_light = |samples| MltError::NoLight {
         location: settings.location.clone(),
         name: settings.name(),
-        samples: 0,
+        samples,
     };
     let Some(direct) = direct else {
         // A shard other than 0 of a render whose direct pass shard 0 holds: chains that find
@@ -71,7 +73,7 @@ pub fn render_mlt_resumable(
             return if other_shard {
                 Ok(direct_only(scene, settings))
             } else {
-                Err(no_light())
+                Err(no_light(0))
             };
         }
         return match render_chains(scene, settings, opts, cont, cancel, progress) {
@@ -127,7 +129,7 @@ pub fn render_mlt_resumable(
             direct_only(scene, settings)
         }
         Err(Some(e)) => return Err(e),
-        Err(None) => return Err(no_light()),
+        Err(None) => return Err(no_light(direct.stats.samples)),
     };
     add_direct(&mut run, &direct);
     if shard.is_some() {

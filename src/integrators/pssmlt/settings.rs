@@ -139,7 +139,10 @@ fn stuck_rejections(spec: &IntegratorSpec) -> Result<u64, LoadError> {
 
 /// `direct_samples` (Mitsuba 0.6 `directSamples`; one of the two names): −1, or 0 to
 /// [`MAX_DIRECT_SAMPLES`]; default [`crate::integrators::markov::direct::DEFAULT_DIRECT_SAMPLES`].
-fn direct_samples(spec: &IntegratorSpec) -> Result<i32, LoadError> {
+///
+/// With `direct_samples` = 0 the chains render only paths of ≥ 3 segments and nothing renders
+/// the others, so a `max_depth` below 3 would render nothing: an error.
+fn direct_samples(spec: &IntegratorSpec, max_depth: u32) -> Result<i32, LoadError> {
     let err = |m: String| LoadError::at(&spec.location, format!("integrator '{}': {m}", spec.name));
     let (a, b) = ("direct_samples", "directSamples");
     if spec.params.contains_key(a) && spec.params.contains_key(b) {
@@ -151,6 +154,11 @@ fn direct_samples(spec: &IntegratorSpec) -> Result<i32, LoadError> {
     if !(-1..=MAX_DIRECT_SAMPLES as i64).contains(&n) {
         return Err(err(format!(
             "{name} must be -1 (the chains render direct light too), 0 (direct light left out) or a sample count up to {MAX_DIRECT_SAMPLES}, got {n}"
+        )));
+    }
+    if n == 0 && max_depth < 3 {
+        return Err(err(format!(
+            "with max_depth {max_depth} every path has fewer than 3 segments, which {name} = 0 leaves out of the image: nothing would be rendered (give {name} > 0 to render them apart, or -1 to give them to the chains)"
         )));
     }
     Ok(n as i32)
@@ -279,7 +287,7 @@ impl MltSettings {
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             first_stage_spp,
-            direct_samples: direct_samples(spec)?,
+            direct_samples: direct_samples(spec, max_depth)?,
             location: spec.location.clone(),
         })
     }
@@ -366,7 +374,7 @@ impl MltSettings {
             stuck_rejections: stuck_rejections(spec)?,
             media_loop: MediaLoop::from_force(spec_param(spec, "force_media_code", false)?),
             first_stage_spp: first_stage_spp(spec)?,
-            direct_samples: direct_samples(spec)?,
+            direct_samples: direct_samples(spec, max_depth)?,
             location: spec.location.clone(),
         })
     }
