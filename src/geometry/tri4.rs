@@ -31,6 +31,8 @@ pub struct WatertightRay4 {
     o: [Vec4; 3],
     s: [Vec4; 3],
     k: [usize; 3],
+    /// [`WatertightRay::d_kz_abs`], for the error bound's unscaled |q_z|.
+    d_kz_abs: Vec4,
 }
 
 impl WatertightRay4 {
@@ -41,6 +43,7 @@ impl WatertightRay4 {
             o: wr.k.map(|k| Vec4::splat(o[k])),
             s: wr.s.map(Vec4::splat),
             k: wr.k,
+            d_kz_abs: Vec4::splat(wr.d_kz_abs()),
         }
     }
 }
@@ -141,8 +144,10 @@ impl Tri4 {
         let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
         let max_yt = ay.abs().max(by.abs()).max(cy.abs());
         let g5 = Vec4::splat(gamma(5));
-        let delta_x = g5 * (max_xt + max_zt);
-        let delta_y = g5 * (max_yt + max_zt);
+        // Unscaled |q_z| for x' and y', as in the scalar test (see there).
+        let max_zu = max_zt * r.d_kz_abs;
+        let delta_x = g5 * (max_xt + max_zu);
+        let delta_y = g5 * (max_yt + max_zu);
         let delta_e = Vec4::splat(2.0)
             * (Vec4::splat(gamma(2)) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
         let max_e = u.abs().max(v.abs()).max(w.abs());

@@ -67,6 +67,13 @@ impl WatertightRay {
         }
     }
 
+    /// |d[kz]| = 1/|Sz|, rounded up, so that max|z'|·`d_kz_abs` bounds the unscaled |q_z| of
+    /// the error bound (a few ULPs of slack; the bound is a factor of 3 loose anyway).
+    #[inline(always)]
+    pub fn d_kz_abs(&self) -> f32 {
+        (1.0 / self.s[2].abs()) * (1.0 + 4.0 * f32::EPSILON)
+    }
+
     /// The sheared coordinates (x', y', z') of point `p` relative to the origin.
     #[inline(always)]
     fn shear(&self, p: Vec3) -> (f32, f32, f32) {
@@ -121,8 +128,15 @@ pub fn intersect_triangle(
     let delta_z = gamma(3) * max_zt;
     let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
     let max_yt = ay.abs().max(by.abs()).max(cy.abs());
-    let delta_x = gamma(5) * (max_xt + max_zt);
-    let delta_y = gamma(5) * (max_yt + max_zt);
+    // x' = q_x − Sx·q_z with |Sx| ≤ 1: its error is bounded through the *unscaled* |q_z|,
+    // as in the bound's derivation. pbrt-v3 and -v4 use the z' = Sz·q_z they have already
+    // formed, which is the same only for |d| ≈ 1: for a short unnormalised direction (a
+    // connection's last sub-segment, d = target − origin) |Sz| is large, δt grows as 1/|d|²
+    // against t's 1/|d|, and real hits near the origin were rejected (a null crossing
+    // 4.5·10⁻⁴ past another, on a 0.033-long remainder, was skipped).
+    let max_zu = max_zt * wr.d_kz_abs();
+    let delta_x = gamma(5) * (max_xt + max_zu);
+    let delta_y = gamma(5) * (max_yt + max_zu);
     let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
     let max_e = u.abs().max(v.abs()).max(w.abs());
     let delta_t =
@@ -195,5 +209,49 @@ mod tests {
             let h2 = intersect_triangle(&wr, 0.0, f32::INFINITY, a, c, d).is_some();
             assert!(h1 || h2, "ray {i} slipped through the shared edge");
         }
+    }
+
+    /// Scaling a direction by a power of two scales u·z', t and the error bound exactly, so
+    /// whether a triangle is hit must not depend on it. It did: the bound took x' and y''s error
+    /// from the scaled z', so for short directions it grew as 1/|d|² and rejected real hits
+    /// near the origin (a connection's remainder d = target − origin of length 0.033 skipped a
+    /// null face 4.5·10⁻⁴ ahead; rays of length ≈ 1 were unaffected).
+    #[test]
+    fn hit_decisions_do_not_depend_on_the_direction_length() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(5);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let mut v = || Vec3::new(rng.random::<f32>(), rng.random::<f32>(), 0.0) * 2.0 - 1.0;
+            let (p0, p1, p2) = (v(), v(), v());
+            // A target inside the triangle, an origin 10⁻⁴ … 1 off its plane.
+            let (b1, b2) = (rng.random::<f32>(), rng.random::<f32>());
+            let (b1, b2) = if b1 + b2 > 1.0 {
+                (1.0 - b1, 1.0 - b2)
+            } else {
+                (b1, b2)
+            };
+            let target = p0 + (p1 - p0) * b1 + (p2 - p0) * b2;
+            let h = 10f32.powf(-4.0 * rng.random::<f32>());
+            let o = target + Vec3::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5, h);
+            let d = (target - o).normalize() * 0.75;
+            let hit_at = |k: i32| {
+                let s = 2f32.powi(k);
+                let ray = Ray::new(o, d * s);
+                intersect_triangle(&WatertightRay::new(&ray), 0.0, f32::INFINITY, p0, p1, p2)
+                    .map(|(t, _)| t * s)
+            };
+            let reference = hit_at(0);
+            hits += reference.is_some() as u32;
+            for k in (-12..=12).step_by(3) {
+                assert_eq!(
+                    hit_at(k),
+                    reference,
+                    "direction scaled by 2^{k}: o {o:?} d {d:?} triangle {p0:?} {p1:?} {p2:?}"
+                );
+            }
+        }
+        // Nearly every target is inside its triangle (edges excepted).
+        assert!(hits > 19_000, "{hits} hits of 20 000");
     }
 }
