@@ -64,14 +64,23 @@ fn offset_bound(path: &[Vertex]) -> f32 {
     bound
 }
 
-/// One line per vertex (kind, position, geometric normal, Dirac flag), for failure messages.
-fn describe(path: &[Vertex]) -> String {
+/// One line per vertex (kind, position, geometric normal, medium, Dirac flag, and the stored
+/// and recomputed densities from either side), for failure messages.
+fn describe(path: &[Vertex], mis: &[MisVertex], d: &crate::path::measure::PathDensities) -> String {
     path.iter()
         .enumerate()
         .map(|(k, v)| {
             format!(
-                "  x{k}: {:?} p {:?} ng {:?} delta {}\n",
-                v.kind, v.p, v.ng, v.delta
+                "  x{k}: {:?} p {:?} ng {:?} medium {:?} delta {}; from light {} (recomputed {}), from camera {} (recomputed {})\n",
+                v.kind,
+                v.p,
+                v.ng,
+                v.medium,
+                v.delta,
+                mis.get(k).map_or(f32::NAN, |m| m.from_light),
+                d.from_light[k],
+                mis.get(k).map_or(f32::NAN, |m| m.from_camera),
+                d.from_camera[k],
             )
         })
         .collect()
@@ -101,18 +110,20 @@ pub fn check_technique(
     for k in 0..n - 1 {
         if !close(d.from_light[k], mis[k].from_light, REL_TOL) && k > 0 {
             return Err(format!(
-                "s={s} t={}: vertex {k} density from the light side: stored {} recomputed {}",
+                "s={s} t={}: vertex {k} density from the light side: stored {} recomputed {}\n{}",
                 n - s,
                 mis[k].from_light,
-                d.from_light[k]
+                d.from_light[k],
+                describe(path, mis, &d)
             ));
         }
         if k == 0 && !close(d.from_light[0], mis[0].from_light, REL_TOL) {
             return Err(format!(
-                "s={s} t={}: light origin density: stored {} recomputed {}",
+                "s={s} t={}: light origin density: stored {} recomputed {}\n{}",
                 n - s,
                 mis[0].from_light,
-                d.from_light[0]
+                d.from_light[0],
+                describe(path, mis, &d)
             ));
         }
         if !close(d.from_camera[k], mis[k].from_camera, REL_TOL) {
@@ -121,7 +132,7 @@ pub fn check_technique(
                 n - s,
                 mis[k].from_camera,
                 d.from_camera[k],
-                describe(path)
+                describe(path, mis, &d)
             ));
         }
     }
@@ -137,7 +148,7 @@ pub fn check_technique(
                 l[c],
                 expect[c],
                 f[c],
-                describe(path)
+                describe(path, mis, &d)
             ));
         }
     }
