@@ -190,8 +190,17 @@ mod tests {
         let o = Vec3::new(1.0 / 65536.0, 211.97559, 172.04932);
         for i in 0..1000 {
             let target = Vec3::new(213.0 + 0.13 * i as f32, 548.3, 227.0 + 0.105 * i as f32);
-            let ray = Ray::new(o, target - o);
-            assert!(intersect_triangle(&WatertightRay::new(&ray), 0.0, 1.0, p0, p1, p2).is_none());
+            // The bound must hold for any direction length: unnormalised (a shadow ray to a
+            // target, t ∈ (0, 1)), unit and very short.
+            for scale in [
+                1.0,
+                1.0 / (target - o).length(),
+                1e-3 / (target - o).length(),
+            ] {
+                let ray = Ray::new(o, (target - o) * scale);
+                let wr = WatertightRay::new(&ray);
+                assert!(intersect_triangle(&wr, 0.0, f32::INFINITY, p0, p1, p2).is_none());
+            }
         }
     }
 
