@@ -1,7 +1,12 @@
 <!-- The foggy variant of cornell-glass.xml: the room is filled with a thin homogeneous fog
-     (a null-BSDF cube just inside the walls bounds it), so the light's beam, the glass sphere's
+     (a null-BSDF cube just outside the walls bounds it), so the light's beam, the glass sphere's
      volumetric caustic and the mirror's reflection scatter in the air. Mitsuba 3 primitives and
-     plugins only, so it renders unmodified in Mitsuba 3. -->
+     plugins only, so it renders unmodified in Mitsuba 3.
+     The fog cube encloses every other shape, so no surface crosses the fog's boundary. (Until
+     2026-12-25 it was scaled 0.99, inside the walls: the sphere, resting on the floor, poked
+     1 cm through its bottom face, and with Mitsuba's medium rule, where the last interface
+     crossed decides, light inside the sphere's lowest centimetre was in fog or not depending
+     on the direction it was traced in; the light, 5 mm below the ceiling, was outside it.) -->
 <scene version="3.0.0">
     <default name="spp" value="64"/>
     <default name="res" value="256"/>
@@ -42,9 +47,10 @@
         <phase type="hg"><float name="g" value="0.5"/></phase>
     </medium>
 
-    <!-- the fog's boundary: an index-matched cube just inside the room -->
+    <!-- the fog's boundary: an index-matched cube 1 cm outside the walls (the room is open
+         towards the camera, so the fog ends 1 cm in front of the opening) -->
     <shape type="cube">
-        <transform name="to_world"><scale value="0.99"/></transform>
+        <transform name="to_world"><scale value="1.01"/></transform>
         <bsdf type="null"/>
         <ref name="interior" id="fog"/>
     </shape>

@@ -38,6 +38,11 @@
 //!   before the ceiling 5 mm above), against a committed Mitsuba 3.9.1 reference at 32².
 //!   This is the check that nothing else in the scene (fog boundary, NEE out of the fog,
 //!   refraction in fog, camera outside the fog, depth counting) differs from Mitsuba.
+//! * `cornell_fog_matches_mitsuba3`: the shipped `scenes/cornell-fog.xml` against a committed
+//!   Mitsuba 3.9.1 reference at 32². Its fog cube now lies 1 cm outside the walls and encloses
+//!   the light, so no shadow ray to the light crosses a null face and Mitsuba's error cannot
+//!   arise. The two files in `tests/data` keep the earlier layout (the cube at 0.99, inside
+//!   the walls, 5 mm below the light), which is what they test.
 //!
 //! Tolerances are k standard errors, σ from the renders' own per-pixel variance of the mean
 //! (and the reference's `.var.exr`), channels tested separately; k and its origin at each test.
@@ -144,19 +149,47 @@ fn cornell_fog_with_null_light_matches_mitsuba3() {
     //       tests/data/cornell-fog-null-light_32.exr --spp 16384 --pass-spp 256 \
     //       --variant llvm_ad_rgb -D res=32 -D max_depth=8
     let dir = common::repo_path("tests/data");
-    let (w, h, img) = read_exr(&dir.join("cornell-fog-null-light_32.exr")).expect("reference");
-    let (vw, vh, var) = read_exr(&dir.join("cornell-fog-null-light_32.var.exr")).expect("var");
+    matches_mitsuba3(
+        &dir.join("cornell-fog-null-light.xml"),
+        &dir.join("cornell-fog-null-light_32.exr"),
+        &dir.join("cornell-fog-null-light_32.var.exr"),
+    );
+}
+
+/// The shipped `scenes/cornell-fog.xml` itself, since its fog cube encloses the room (no
+/// surface crosses the fog's boundary, and shadow rays to the light cross no null face, so
+/// Mitsuba's error above does not arise).
+#[test]
+fn cornell_fog_matches_mitsuba3() {
+    // Reference: Mitsuba 3.9.1 `scalar_rgb` (this machine's LLVM 14 cannot run `llvm_ad_rgb`),
+    // 16384 spp in 64 passes of 256 spp (seeds 0..63), `.var.exr` as above:
+    //   ../shared/tools/mitsuba_ref.py scenes/cornell-fog.xml tests/data/cornell-fog_32.exr \
+    //       --spp 16384 --pass-spp 256 --variant scalar_rgb -D res=32 -D max_depth=8
+    let dir = common::repo_path("tests/data");
+    matches_mitsuba3(
+        &common::repo_path("scenes/cornell-fog.xml"),
+        &dir.join("cornell-fog_32.exr"),
+        &dir.join("cornell-fog_32.var.exr"),
+    );
+}
+
+/// Renders `scene` at 32², `max_depth` 8, [`SPP`] spp with its own integrator (`volpath`) and
+/// compares the image mean and the 16 px blocks with a Mitsuba 3 reference and its variance of
+/// the mean (k = [`K_MEAN`], [`K_BLOCK`]).
+fn matches_mitsuba3(scene: &std::path::Path, reference: &std::path::Path, var: &std::path::Path) {
+    let (w, h, img) = read_exr(reference).expect("reference");
+    let (vw, vh, var) = read_exr(var).expect("var");
     assert_eq!((vw, vh), (w, h), "variance image size");
     let reference = Image { w, h, img, var };
 
-    let scene = common::load(
-        &dir.join("cornell-fog-null-light.xml"),
-        &[("res", "32"), ("max_depth", "8")],
-    );
+    let label = scene
+        .file_stem()
+        .map_or(String::new(), |s| s.to_string_lossy().into_owned());
+    let scene = common::load(scene, &[("res", "32"), ("max_depth", "8")]);
     let t0 = std::time::Instant::now();
     let film = common::render_spp(&scene, SPP, 3, 0);
     println!(
-        "cornell-fog-null-light 32²: {SPP} spp in {:.1} s",
+        "{label} 32²: {SPP} spp in {:.1} s",
         t0.elapsed().as_secs_f64()
     );
     let ours = Image {
@@ -197,12 +230,13 @@ fn cornell_fog_with_null_light_matches_mitsuba3() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// Samples per pixel of our render in `cornell_fog_with_null_light_matches_mitsuba3`.
+/// Samples per pixel of our render in [`matches_mitsuba3`].
 const SPP: u32 = 2048;
 /// Image mean, 3 channels: Šidák at 1 % family-wise needs 2.93.
 const K_MEAN: f32 = 4.0;
 /// 4 blocks of 16×16 px × 3 channels: Šidák at 1 % family-wise needs 3.34. Smaller blocks are
-/// not honest against this reference: two independent 16384-spp Mitsuba renders differ by
+/// not honest against these references: two independent 16384-spp Mitsuba renders of the
+/// null-light scene differ by
 /// 5.1 σ at worst (rms 1.8 σ) in 8 px blocks (the glass sphere's caustic is heavy-tailed, its
 /// variance image understates the error), by 1.8 σ (rms 1.0) in 16 px blocks and 1.2 σ in
 /// the image mean (+0.07 … +0.11 %).
