@@ -407,13 +407,13 @@ impl Kernel<'_> {
     }
 }
 
-/// `verify`: the proposal's f recomputed from its vertices, and the vertices outside the
-/// changed range equal to the current path's (positions and kinds; the flags of the two kept
-/// neighbours of the range may change).
 #[cfg(test)]
 #[path = "toy_tests.rs"]
 mod toy_tests;
 
+/// `verify`: the proposal's f recomputed from its vertices, and the vertices outside the
+/// changed range equal to the current path's (positions and kinds; the flags of the two kept
+/// neighbours of the range may change).
 #[cfg(feature = "verify")]
 fn verify_proposal(
     ctx: &MutationContext,
