@@ -836,7 +836,10 @@ fn render_mlt_observed(
         Budget::Time(_) => 0,
     };
     let report = |p: &crate::integrators::markov::MltProgress| {
-        progress(p.mutations / area.max(1), target, p.elapsed)
+        // This observer counts mutations per pixel; the direct pass reports samples per pixel.
+        if p.phase == crate::integrators::markov::MltPhase::Chains {
+            progress(p.mutations / area.max(1), target, p.elapsed)
+        }
     };
     let mut on_round = on_pass.map(|on_pass| {
         move |film: &Film, mutations: u64, seconds: f64| {

@@ -26,6 +26,7 @@ use common::agreement::{agreement, blocks, mlt, runs, spec};
 use common::{load, shared_dir};
 use pathspace::integrators::bdpt::settings::BdptSettings;
 use pathspace::integrators::markov::direct::DIRECT_TAG;
+use pathspace::integrators::markov::{render_mlt, MltPhase, MltProgress};
 use pathspace::integrators::Integrator;
 use pathspace::render::{render, Budget, RenderOptions};
 use pathspace::samplers::derive_seed;
@@ -149,6 +150,44 @@ fn with_max_depth_2_the_image_is_the_direct_pass() {
         let bl = blocks(&img, w, h, 8);
         assert!(bl.iter().all(|b| b.max_element() > 0.0), "{name}: {bl:?}");
     }
+}
+
+/// The direct pass reports its progress (samples per pixel, [`MltPhase::Direct`]) before the
+/// chains report theirs: without it a large render was silent for the whole pass.
+#[test]
+fn the_direct_pass_reports_progress_before_the_chains() {
+    let Some(dir) = shared_dir() else { return };
+    let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "16")]);
+    let Integrator::Mlt(s) =
+        Integrator::from_spec(&spec(&scene, "mmlt", &[("direct_samples", "24")])).expect("spec")
+    else {
+        panic!("mmlt is not an MLT integrator");
+    };
+    let opts = RenderOptions {
+        budget: Budget::Spp(4),
+        seed: 3,
+        threads: 2,
+    };
+    let reports = std::sync::Mutex::new(Vec::new());
+    let record = |p: &MltProgress| reports.lock().unwrap().push(*p);
+    render_mlt(&scene, &s, &opts, &AtomicBool::new(false), &record).expect("render");
+    let reports = reports.into_inner().unwrap();
+    let split = reports
+        .iter()
+        .position(|p| p.phase == MltPhase::Chains)
+        .expect("the chains report");
+    let (direct, chains) = reports.split_at(split);
+    assert!(!direct.is_empty(), "no report from the direct pass");
+    assert!(
+        chains.iter().all(|p| p.phase == MltPhase::Chains),
+        "a direct-pass report after the chains started"
+    );
+    assert!(direct.iter().all(|p| p.target == 24 && p.mutations <= 24));
+    assert!(direct
+        .windows(2)
+        .all(|w| w[0].mutations <= w[1].mutations && w[0].elapsed <= w[1].elapsed));
+    assert_eq!(direct.last().map(|p| p.mutations), Some(24), "{direct:?}");
+    assert_eq!(chains.last().map(|p| p.mutations), Some(4 * 16 * 16));
 }
 
 #[test]

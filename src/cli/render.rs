@@ -19,7 +19,7 @@ use pathspace::integrators::bdpt::settings::BdptSettings;
 use pathspace::integrators::bdpt::techniques::{render_techniques, technique_list};
 use pathspace::integrators::markov::monitor::ChainStateSummary;
 use pathspace::integrators::markov::{
-    render_mlt_resumable, MltCheckpoint, MltContinuation, MltProgress, MltSnapshot,
+    render_mlt_resumable, MltCheckpoint, MltContinuation, MltPhase, MltProgress, MltSnapshot,
 };
 use pathspace::integrators::Integrator;
 use pathspace::math::Rgb;
@@ -585,6 +585,23 @@ pub fn render_job(
                 }
             }
             let mlt_progress = |p: &MltProgress| {
+                if p.phase == MltPhase::Direct {
+                    // Before the chains: the bar stays at 0 and says what runs.
+                    let what = format!(
+                        "direct light pass {}/{} spp, {:.1} s",
+                        p.mutations, p.target, p.elapsed
+                    );
+                    if let Some(pb) = &bar {
+                        pb.set_message(what);
+                    } else if !quiet {
+                        let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
+                        if last.elapsed().as_secs_f64() > 5.0 || p.mutations == p.target {
+                            *last = Instant::now();
+                            eprintln!("progress: {what}");
+                        }
+                    }
+                    return;
+                }
                 if let Some(pb) = &bar {
                     match budget {
                         Budget::Spp(_) => {

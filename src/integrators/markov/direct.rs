@@ -37,6 +37,7 @@
 //! leave out the light-tracing splats). A resumed render renders it again (same seed, same
 //! bytes).
 
+use super::stats::{MltPhase, MltProgress, MltProgressFn};
 use crate::film::Film;
 use crate::integrators::bdpt::settings::BdptSettings;
 use crate::integrators::pssmlt::settings::MltSettings;
@@ -100,12 +101,14 @@ pub fn direct_settings(settings: &MltSettings) -> BdptSettings {
 }
 
 /// Renders the direct component when `settings.direct_samples` > 0 (None otherwise), with the
-/// seed and threads of `opts` (its budget is replaced by `direct_samples` per pixel).
+/// seed and threads of `opts` (its budget is replaced by `direct_samples` per pixel). Reports
+/// its samples per pixel to `progress` after every pass, as [`MltPhase::Direct`].
 pub fn render_direct(
     scene: &Scene,
     settings: &MltSettings,
     opts: &RenderOptions,
     cancel: &AtomicBool,
+    progress: &MltProgressFn,
 ) -> Option<DirectComponent> {
     let spp = u32::try_from(settings.direct_samples)
         .ok()
@@ -149,7 +152,17 @@ pub fn render_direct(
                 ..Continuation::default()
             },
             cancel,
-            &|_, _, _| {},
+            // The batches are consecutive sample ranges, so a pass's end index is the samples
+            // per pixel done in the whole direct pass.
+            &|done, _, elapsed| {
+                progress(&MltProgress {
+                    phase: MltPhase::Direct,
+                    mutations: done,
+                    target: spp as u64,
+                    acceptance: 0.0,
+                    elapsed: seconds + elapsed,
+                })
+            },
             &mut |_, _, _| None,
         );
         seconds += st.seconds;

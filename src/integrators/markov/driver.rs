@@ -509,6 +509,7 @@ pub fn run<F: ChainFamily>(
         }
         done = total_stats.mutations();
         progress(&MltProgress {
+            phase: super::stats::MltPhase::Chains,
             mutations: done,
             target: match opts.budget {
                 Budget::Spp(_) => planned,

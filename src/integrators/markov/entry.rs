@@ -55,7 +55,7 @@ pub fn render_mlt_resumable(
     let shard = cont.shard;
     let renders_direct = shard.is_none_or(|(i, _)| i == 0);
     let direct = renders_direct
-        .then(|| render_direct(scene, settings, opts, cancel))
+        .then(|| render_direct(scene, settings, opts, cancel, progress))
         .flatten();
     // No light found: by the direct pass's `samples` where the chains had nothing to render
     // (with direct_samples = 0 and max_depth < 3 the settings are a load error).

@@ -63,7 +63,7 @@ pub use driver::run;
 pub use entry::{render_mlt, render_mlt_resumable};
 pub use family::{ChainFamily, PrimarySampleFamily};
 pub use stats::{
-    LengthStats, MltProgress, MltProgressFn, MltStats, MutationStats, MutationSwitch,
+    LengthStats, MltPhase, MltProgress, MltProgressFn, MltStats, MutationStats, MutationSwitch,
     ProposalLengthStats,
 };
 

@@ -134,13 +134,28 @@ pub struct MltStats {
     pub threads: usize,
 }
 
+/// Which part of an MLT render a [`MltProgress`] reports on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MltPhase {
+    /// The direct-light pass (`direct_samples` > 0, [`super::direct`]), before the chains:
+    /// `mutations` and `target` count its samples per pixel, `acceptance` is 0.
+    Direct,
+    /// The chains: `mutations` and `target` count mutations.
+    #[default]
+    Chains,
+}
+
 /// A progress report.
 #[derive(Clone, Copy, Debug)]
 pub struct MltProgress {
+    pub phase: MltPhase,
+    /// Mutations done (samples per pixel in [`MltPhase::Direct`]).
     pub mutations: u64,
-    /// Mutations asked for (0 under a time budget).
+    /// Mutations asked for (0 under a time budget; the pass's samples per pixel in
+    /// [`MltPhase::Direct`]).
     pub target: u64,
     pub acceptance: f64,
+    /// Seconds since the phase started.
     pub elapsed: f64,
 }
 
