@@ -153,15 +153,22 @@ fn with_max_depth_2_the_image_is_the_direct_pass() {
 }
 
 /// The direct pass reports its progress (samples per pixel, [`MltPhase::Direct`]) before the
-/// chains report theirs: without it a large render was silent for the whole pass.
+/// chains report theirs, and two-stage's first stage ([`MltPhase::FirstStage`], samples) after
+/// it: without them a large render was silent for both.
 #[test]
-fn the_direct_pass_reports_progress_before_the_chains() {
+fn the_direct_pass_and_the_first_stage_report_progress_before_the_chains() {
+    for name in ["mmlt", "mlt"] {
+        progress_phases(name);
+    }
+}
+
+fn progress_phases(name: &str) {
     let Some(dir) = shared_dir() else { return };
     let scene = load(&dir.join("scenes/cbox/cbox.xml"), &[("res", "16")]);
-    let Integrator::Mlt(s) =
-        Integrator::from_spec(&spec(&scene, "mmlt", &[("direct_samples", "24")])).expect("spec")
+    let params = [("direct_samples", "24"), ("two_stage", "true")];
+    let Integrator::Mlt(s) = Integrator::from_spec(&spec(&scene, name, &params)).expect("spec")
     else {
-        panic!("mmlt is not an MLT integrator");
+        panic!("{name} is not an MLT integrator");
     };
     let opts = RenderOptions {
         budget: Budget::Spp(4),
@@ -172,22 +179,35 @@ fn the_direct_pass_reports_progress_before_the_chains() {
     let record = |p: &MltProgress| reports.lock().unwrap().push(*p);
     render_mlt(&scene, &s, &opts, &AtomicBool::new(false), &record).expect("render");
     let reports = reports.into_inner().unwrap();
-    let split = reports
-        .iter()
-        .position(|p| p.phase == MltPhase::Chains)
-        .expect("the chains report");
-    let (direct, chains) = reports.split_at(split);
-    assert!(!direct.is_empty(), "no report from the direct pass");
-    assert!(
-        chains.iter().all(|p| p.phase == MltPhase::Chains),
-        "a direct-pass report after the chains started"
-    );
-    assert!(direct.iter().all(|p| p.target == 24 && p.mutations <= 24));
-    assert!(direct
-        .windows(2)
-        .all(|w| w[0].mutations <= w[1].mutations && w[0].elapsed <= w[1].elapsed));
-    assert_eq!(direct.last().map(|p| p.mutations), Some(24), "{direct:?}");
-    assert_eq!(chains.last().map(|p| p.mutations), Some(4 * 16 * 16));
+    // The phases in order, each a run of reports counting up to its target.
+    let mut rest = &reports[..];
+    for phase in [MltPhase::Direct, MltPhase::FirstStage, MltPhase::Chains] {
+        let n = rest.iter().take_while(|p| p.phase == phase).count();
+        let (run, tail) = rest.split_at(n);
+        rest = tail;
+        assert!(
+            !run.is_empty(),
+            "{name}: no {phase:?} report (or out of order): {reports:?}"
+        );
+        assert!(
+            run.windows(2)
+                .all(|w| w[0].mutations <= w[1].mutations && w[0].elapsed <= w[1].elapsed),
+            "{name}: {phase:?} counts down"
+        );
+        let last = run[run.len() - 1];
+        assert_eq!(last.mutations, last.target, "{name}: {phase:?} ends short");
+        match phase {
+            MltPhase::Direct => assert_eq!(last.target, 24, "{name}: direct_samples"),
+            // first_stage_spp (2) samples for each of the 16² pixels, in every chain class.
+            MltPhase::FirstStage => assert!(
+                last.target > 0 && last.target % (2 * 16 * 16) == 0,
+                "{name}: first-stage samples {}",
+                last.target
+            ),
+            MltPhase::Chains => assert_eq!(last.target, 4 * 16 * 16, "{name}: mutations"),
+        }
+    }
+    assert!(rest.is_empty(), "{name}: reports after the chains' last");
 }
 
 #[test]

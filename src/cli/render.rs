@@ -585,12 +585,18 @@ pub fn render_job(
                 }
             }
             let mlt_progress = |p: &MltProgress| {
-                if p.phase == MltPhase::Direct {
+                if p.phase != MltPhase::Chains {
                     // Before the chains: the bar stays at 0 and says what runs.
-                    let what = format!(
-                        "direct light pass {}/{} spp, {:.1} s",
-                        p.mutations, p.target, p.elapsed
-                    );
+                    let what = match p.phase {
+                        MltPhase::FirstStage => format!(
+                            "two-stage first stage {}/{} samples, {:.1} s",
+                            p.mutations, p.target, p.elapsed
+                        ),
+                        _ => format!(
+                            "direct light pass {}/{} spp, {:.1} s",
+                            p.mutations, p.target, p.elapsed
+                        ),
+                    };
                     if let Some(pb) = &bar {
                         pb.set_message(what);
                     } else if !quiet {

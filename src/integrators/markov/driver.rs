@@ -165,7 +165,7 @@ pub fn run<F: ChainFamily>(
     let (w, h) = (scene.film.width, scene.film.height);
     // Two-stage MLT's map, before the bootstrap: b is the integral of the chains' target.
     // Its time counts in the render's (and a resumed render's) clock.
-    let first_stage = family.first_stage(opts.seed, w, h, scene.film.crop, cancel);
+    let first_stage = family.first_stage(opts.seed, w, h, scene.film.crop, cancel, progress);
     let boot_start = Instant::now();
     // The snapshot's fields are the driver's state: from the bootstrap and a fresh chain plan,
     // or from a checkpoint.

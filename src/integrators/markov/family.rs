@@ -12,7 +12,7 @@ use super::continuation::{ChainSaver, SerdeChains};
 use super::importance::{self, FirstStageStats, ImportanceTarget, RestoringSink};
 use super::monitor::{self, ChainStateSummary, SplatSummary};
 use super::quarantine::{FaultyTarget, InvalidProposal};
-use super::stats::{MltStats, ProposalLengthStats};
+use super::stats::{MltProgressFn, MltStats, ProposalLengthStats};
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::MltSettings;
 use crate::samplers::primary_sample::{SmallStep, STREAMS};
@@ -103,8 +103,9 @@ pub trait ChainFamily: Sync {
         height: u32,
         crop: (u32, u32, u32, u32),
         cancel: &AtomicBool,
+        progress: &MltProgressFn,
     ) -> Option<FirstStageStats> {
-        let _ = (seed, width, height, crop, cancel);
+        let _ = (seed, width, height, crop, cancel, progress);
         None
     }
 }
@@ -123,8 +124,9 @@ pub struct PrimarySampleFamily<'a, T: MltTarget> {
     first_stage_sampler: Option<Box<FirstStageFn<'a>>>,
 }
 
-/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop, cancel) → the
-/// luminance image per film pixel and the stage's counts ([`importance::first_stage`]).
+/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop, cancel,
+/// progress) → the luminance image per film pixel and the stage's counts
+/// ([`importance::first_stage`]).
 pub type FirstStageFn<'a> = dyn Fn(
         u64,
         u32,
@@ -133,6 +135,7 @@ pub type FirstStageFn<'a> = dyn Fn(
         u32,
         (u32, u32, u32, u32),
         &AtomicBool,
+        &MltProgressFn,
     ) -> (Vec<f64>, FirstStageStats)
     + Sync
     + 'a;
@@ -159,9 +162,11 @@ impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
     /// pixel (measured on volumetric-caustic, 256², 38 s: relMSE of the brightest 5 % of the
     /// pixels 5.1× the luminance target's with its own first stage).
     pub fn with_first_stage<P: MltTarget>(mut self, sampler: &'a P) -> Self {
-        self.first_stage_sampler = Some(Box::new(move |seed, spp, kernel, w, h, crop, cancel| {
-            importance::first_stage(sampler, spp, seed, kernel, w, h, crop, cancel)
-        }));
+        self.first_stage_sampler = Some(Box::new(
+            move |seed, spp, kernel, w, h, crop, cancel, progress| {
+                importance::first_stage(sampler, spp, seed, kernel, w, h, crop, cancel, progress)
+            },
+        ));
         self
     }
 }
@@ -219,6 +224,7 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
         height: u32,
         crop: (u32, u32, u32, u32),
         cancel: &AtomicBool,
+        progress: &MltProgressFn,
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
         Some(importance::first_stage_into(
@@ -227,7 +233,16 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
             height,
             crop,
             || match &self.first_stage_sampler {
-                Some(run) => run(seed, spp, self.kernel, width, height, crop, cancel),
+                Some(run) => run(
+                    seed,
+                    spp,
+                    self.kernel,
+                    width,
+                    height,
+                    crop,
+                    cancel,
+                    progress,
+                ),
                 None => importance::first_stage(
                     &self.target.inner,
                     spp,
@@ -237,6 +252,7 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
                     height,
                     crop,
                     cancel,
+                    progress,
                 ),
             },
         ))

@@ -32,6 +32,7 @@
 
 use super::bootstrap::bootstrap_seeds;
 use super::chain::{MltTarget, SplatSink};
+use super::stats::{MltPhase, MltProgress, MltProgressFn};
 use crate::integrators::bdpt::tracer::Splat;
 use crate::integrators::path::tracer::PathCounters;
 use crate::math::{luminance, Rgb};
@@ -169,7 +170,9 @@ pub fn first_stage<T: MltTarget>(
     height: u32,
     crop: (u32, u32, u32, u32),
     cancel: &AtomicBool,
+    progress: &MltProgressFn,
 ) -> (Vec<f64>, FirstStageStats) {
+    let start = std::time::Instant::now();
     let n = spp as u64 * crop.2 as u64 * crop.3 as u64;
     let total = n * target.classes() as u64;
     let pixel = |r: Vec2| -> Option<usize> {
@@ -224,6 +227,13 @@ pub fn first_stage<T: MltTarget>(
                 image[j as usize] += v;
             }
         }
+        progress(&MltProgress {
+            phase: MltPhase::FirstStage,
+            mutations: stats.samples,
+            target: total,
+            acceptance: 0.0,
+            elapsed: start.elapsed().as_secs_f64(),
+        });
     }
     // Every class estimates its own share of the image from n samples.
     let inv_n = 1.0 / n.max(1) as f64;
@@ -420,10 +430,12 @@ mod tests {
         }
         let crop = (0, 0, 4, 4);
         let k = SmallStep::default();
-        let (image, stats) = first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(true));
+        let (image, stats) =
+            first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(true), &|_| {});
         assert_eq!(stats.samples, 0);
         assert!(ImportanceMap::from_first_stage(&image, 4, 4, crop).is_none());
-        let (image, stats) = first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(false));
+        let (image, stats) =
+            first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(false), &|_| {});
         assert_eq!(stats.samples, 3 * 16 * 2);
         // Two classes, each an estimate of the flat image, summed: every splat lands on the
         // film, so the mean is exactly 2.

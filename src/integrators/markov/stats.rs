@@ -140,6 +140,9 @@ pub enum MltPhase {
     /// The direct-light pass (`direct_samples` > 0, [`super::direct`]), before the chains:
     /// `mutations` and `target` count its samples per pixel, `acceptance` is 0.
     Direct,
+    /// Two-stage MLT's first stage ([`super::importance`]), before the bootstrap: `mutations`
+    /// and `target` count its samples (of the whole film), `acceptance` is 0.
+    FirstStage,
     /// The chains: `mutations` and `target` count mutations.
     #[default]
     Chains,

@@ -63,7 +63,7 @@ use crate::integrators::markov::monitor::{ChainStateSummary, MAX_SUMMARY_VERTICE
 use crate::integrators::markov::quarantine::{vertex_summary, InvalidProposal};
 use crate::integrators::markov::uniform_from;
 use crate::integrators::markov::{
-    ChainFamily, ChainSaver, MltStats, MutationStats, MutationSwitch,
+    ChainFamily, ChainSaver, MltProgressFn, MltStats, MutationStats, MutationSwitch,
 };
 use crate::integrators::path::tracer::PathCounters;
 use crate::integrators::pssmlt::settings::{MltKind, MltSettings, PATH_MUTATION_NAMES};
@@ -481,6 +481,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
         height: u32,
         crop: (u32, u32, u32, u32),
         cancel: &AtomicBool,
+        progress: &MltProgressFn,
     ) -> Option<FirstStageStats> {
         let spp = self.first_stage_spp?;
         // The whole image's brightness, the camera walks' and the direct pass's paths
@@ -500,6 +501,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
                     height,
                     crop,
                     cancel,
+                    progress,
                 )
             },
         ))
