@@ -43,7 +43,7 @@ impl WatertightRay4 {
             o: wr.k.map(|k| Vec4::splat(o[k])),
             s: wr.s.map(Vec4::splat),
             k: wr.k,
-            d_kz_abs: Vec4::splat(wr.d_kz_abs()),
+            d_kz_abs: Vec4::splat(wr.d_kz_abs),
         }
     }
 }

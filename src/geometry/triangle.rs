@@ -26,6 +26,9 @@ pub struct WatertightRay {
     /// of a vertex v relative to the origin are (v[kx] − Sx v[kz], v[ky] − Sy v[kz], Sz v[kz]),
     /// so a shared vertex transforms identically in every triangle.
     pub s: [f32; 3],
+    /// |d[kz]| rounded up by a few ULPs: max|z'|·`d_kz_abs` bounds the unscaled |q_z| that the
+    /// error bound on t needs (the bound is a factor of 3 loose anyway).
+    pub d_kz_abs: f32,
 }
 
 impl WatertightRay {
@@ -64,14 +67,8 @@ impl WatertightRay {
             o_mag: ray.o.abs().max_element(),
             k: [kx, ky, kz],
             s: [d[kx] * inv, d[ky] * inv, inv],
+            d_kz_abs: ad[kz] * (1.0 + 4.0 * f32::EPSILON),
         }
-    }
-
-    /// |d[kz]| = 1/|Sz|, rounded up, so that max|z'|·`d_kz_abs` bounds the unscaled |q_z| of
-    /// the error bound (a few ULPs of slack; the bound is a factor of 3 loose anyway).
-    #[inline(always)]
-    pub fn d_kz_abs(&self) -> f32 {
-        (1.0 / self.s[2].abs()) * (1.0 + 4.0 * f32::EPSILON)
     }
 
     /// The sheared coordinates (x', y', z') of point `p` relative to the origin.
@@ -134,7 +131,7 @@ pub fn intersect_triangle(
     // connection's last sub-segment, d = target − origin) |Sz| is large, δt grows as 1/|d|²
     // against t's 1/|d|, and real hits near the origin were rejected (a null crossing
     // 4.5·10⁻⁴ past another, on a 0.033-long remainder, was skipped).
-    let max_zu = max_zt * wr.d_kz_abs();
+    let max_zu = max_zt * wr.d_kz_abs;
     let delta_x = gamma(5) * (max_xt + max_zu);
     let delta_y = gamma(5) * (max_yt + max_zu);
     let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
