@@ -9,7 +9,7 @@ use super::bootstrap::Bootstrap;
 use super::chain::{self, ChainStats, MltTarget, SplatSink};
 use super::chain_seeds;
 use super::continuation::{ChainSaver, SerdeChains};
-use super::importance::{self, FirstStageStats, ImportanceTarget, RestoringSink};
+use super::importance::{self, FirstStageJob, FirstStageStats, ImportanceTarget, RestoringSink};
 use super::monitor::{self, ChainStateSummary, SplatSummary};
 use super::quarantine::{FaultyTarget, InvalidProposal};
 use super::stats::{MltProgressFn, MltStats, ProposalLengthStats};
@@ -124,21 +124,9 @@ pub struct PrimarySampleFamily<'a, T: MltTarget> {
     first_stage_sampler: Option<Box<FirstStageFn<'a>>>,
 }
 
-/// Runs a first stage: (seed, samples per pixel, kernel, width, height, crop, cancel,
-/// progress) → the luminance image per film pixel and the stage's counts
+/// Runs a first stage: the job → the luminance image per film pixel and the stage's counts
 /// ([`importance::first_stage`]).
-pub type FirstStageFn<'a> = dyn Fn(
-        u64,
-        u32,
-        SmallStep,
-        u32,
-        u32,
-        (u32, u32, u32, u32),
-        &AtomicBool,
-        &MltProgressFn,
-    ) -> (Vec<f64>, FirstStageStats)
-    + Sync
-    + 'a;
+pub type FirstStageFn<'a> = dyn Fn(&FirstStageJob) -> (Vec<f64>, FirstStageStats) + Sync + 'a;
 
 impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
     /// The family over `target`; `fault` is the fault-injection threshold
@@ -162,11 +150,7 @@ impl<'a, T: MltTarget> PrimarySampleFamily<'a, T> {
     /// pixel (measured on volumetric-caustic, 256², 38 s: relMSE of the brightest 5 % of the
     /// pixels 5.1× the luminance target's with its own first stage).
     pub fn with_first_stage<P: MltTarget>(mut self, sampler: &'a P) -> Self {
-        self.first_stage_sampler = Some(Box::new(
-            move |seed, spp, kernel, w, h, crop, cancel, progress| {
-                importance::first_stage(sampler, spp, seed, kernel, w, h, crop, cancel, progress)
-            },
-        ));
+        self.first_stage_sampler = Some(Box::new(move |job| importance::first_stage(sampler, job)));
         self
     }
 }
@@ -226,34 +210,24 @@ impl<'a, T: MltTarget> ChainFamily for PrimarySampleFamily<'a, T> {
         cancel: &AtomicBool,
         progress: &MltProgressFn,
     ) -> Option<FirstStageStats> {
-        let spp = self.first_stage_spp?;
+        let job = FirstStageJob {
+            spp: self.first_stage_spp?,
+            seed,
+            kernel: self.kernel,
+            width,
+            height,
+            crop,
+            cancel,
+            progress,
+        };
         Some(importance::first_stage_into(
             &self.target.map,
             width,
             height,
             crop,
             || match &self.first_stage_sampler {
-                Some(run) => run(
-                    seed,
-                    spp,
-                    self.kernel,
-                    width,
-                    height,
-                    crop,
-                    cancel,
-                    progress,
-                ),
-                None => importance::first_stage(
-                    &self.target.inner,
-                    spp,
-                    seed,
-                    self.kernel,
-                    width,
-                    height,
-                    crop,
-                    cancel,
-                    progress,
-                ),
+                Some(run) => run(&job),
+                None => importance::first_stage(&self.target.inner, &job),
             },
         ))
     }

@@ -154,24 +154,41 @@ pub struct FirstStageStats {
     pub dynamic_range: f64,
 }
 
-/// Runs `spp` independent samples per pixel of the crop window and per class of `target`
-/// (seeds from (`seed`, sample index), so the result does not depend on the thread count) and
-/// returns the luminance image they estimate, per film pixel (box-binned), with the counts.
-/// `cancel` (Ctrl-C) is read between batches of [`BATCH`] work items: a cancelled stage
-/// returns what it has (`samples` says how many ran; the render stops at the driver's next
-/// check).
-#[allow(clippy::too_many_arguments)]
-pub fn first_stage<T: MltTarget>(
-    target: &T,
-    spp: u32,
-    seed: u64,
-    kernel: SmallStep,
-    width: u32,
-    height: u32,
-    crop: (u32, u32, u32, u32),
-    cancel: &AtomicBool,
-    progress: &MltProgressFn,
-) -> (Vec<f64>, FirstStageStats) {
+/// What a first stage renders and where it reports ([`first_stage`]).
+#[derive(Clone, Copy)]
+pub struct FirstStageJob<'r> {
+    /// Samples per pixel of the crop window, per class of the target.
+    pub spp: u32,
+    /// The render's seed (the stage's streams derive from it and the sample index).
+    pub seed: u64,
+    pub kernel: SmallStep,
+    /// Film size (pixels) and crop window (x, y, w, h).
+    pub width: u32,
+    pub height: u32,
+    pub crop: (u32, u32, u32, u32),
+    /// Ctrl-C, read between batches.
+    pub cancel: &'r AtomicBool,
+    /// Receives [`MltPhase::FirstStage`] reports after every batch.
+    pub progress: &'r MltProgressFn<'r>,
+}
+
+/// Runs `job.spp` independent samples per pixel of the crop window and per class of `target`
+/// (seeds from (`job.seed`, sample index), so the result does not depend on the thread count)
+/// and returns the luminance image they estimate, per film pixel (box-binned), with the
+/// counts. `job.cancel` (Ctrl-C) is read between batches of [`BATCH`] work items: a cancelled
+/// stage returns what it has (`samples` says how many ran; the render stops at the driver's
+/// next check).
+pub fn first_stage<T: MltTarget>(target: &T, job: &FirstStageJob) -> (Vec<f64>, FirstStageStats) {
+    let FirstStageJob {
+        spp,
+        seed,
+        kernel,
+        width,
+        height,
+        crop,
+        cancel,
+        progress,
+    } = *job;
     let start = std::time::Instant::now();
     let n = spp as u64 * crop.2 as u64 * crop.3 as u64;
     let total = n * target.classes() as u64;
@@ -430,12 +447,21 @@ mod tests {
         }
         let crop = (0, 0, 4, 4);
         let k = SmallStep::default();
-        let (image, stats) =
-            first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(true), &|_| {});
+        let job = |cancel| FirstStageJob {
+            spp: 3,
+            seed: 1,
+            kernel: k,
+            width: 4,
+            height: 4,
+            crop,
+            cancel,
+            progress: &|_| {},
+        };
+        let (cancelled, running) = (AtomicBool::new(true), AtomicBool::new(false));
+        let (image, stats) = first_stage(&Flat, &job(&cancelled));
         assert_eq!(stats.samples, 0);
         assert!(ImportanceMap::from_first_stage(&image, 4, 4, crop).is_none());
-        let (image, stats) =
-            first_stage(&Flat, 3, 1, k, 4, 4, crop, &AtomicBool::new(false), &|_| {});
+        let (image, stats) = first_stage(&Flat, &job(&running));
         assert_eq!(stats.samples, 3 * 16 * 2);
         // Two classes, each an estimate of the flat image, summed: every splat lands on the
         // film, so the mean is exactly 2.

@@ -483,7 +483,16 @@ impl<'a> ChainFamily for PathFamily<'a> {
         cancel: &AtomicBool,
         progress: &MltProgressFn,
     ) -> Option<FirstStageStats> {
-        let spp = self.first_stage_spp?;
+        let job = importance::FirstStageJob {
+            spp: self.first_stage_spp?,
+            seed,
+            kernel: SmallStep::default(),
+            width,
+            height,
+            crop,
+            cancel,
+            progress,
+        };
         // The whole image's brightness, the camera walks' and the direct pass's paths
         // included.
         Some(importance::first_stage_into(
@@ -491,19 +500,7 @@ impl<'a> ChainFamily for PathFamily<'a> {
             width,
             height,
             crop,
-            || {
-                importance::first_stage(
-                    &self.first_stage_target,
-                    spp,
-                    seed,
-                    SmallStep::default(),
-                    width,
-                    height,
-                    crop,
-                    cancel,
-                    progress,
-                )
-            },
+            || importance::first_stage(&self.first_stage_target, &job),
         ))
     }
     fn describe(&self, chain: &PathChain) -> ChainStateSummary {
