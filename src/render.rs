@@ -836,7 +836,8 @@ fn render_mlt_observed(
         Budget::Time(_) => 0,
     };
     let report = |p: &crate::integrators::markov::MltProgress| {
-        // This observer counts mutations per pixel; the direct pass reports samples per pixel.
+        // This observer counts mutations per pixel: the direct pass and the first stage, which
+        // run before the chains, count samples.
         if p.phase == crate::integrators::markov::MltPhase::Chains {
             progress(p.mutations / area.max(1), target, p.elapsed)
         }

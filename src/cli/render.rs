@@ -585,36 +585,48 @@ pub fn render_job(
                 }
             }
             let mlt_progress = |p: &MltProgress| {
-                if p.phase != MltPhase::Chains {
-                    // Before the chains: the bar stays at 0 and says what runs.
-                    let what = match p.phase {
-                        MltPhase::FirstStage => format!(
-                            "two-stage first stage {}/{} samples, {:.1} s",
-                            p.mutations, p.target, p.elapsed
-                        ),
-                        _ => format!(
-                            "direct light pass {}/{} spp, {:.1} s",
-                            p.mutations, p.target, p.elapsed
-                        ),
-                    };
-                    if let Some(pb) = &bar {
-                        pb.set_message(what);
-                    } else if !quiet {
-                        let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
-                        if last.elapsed().as_secs_f64() > 5.0 || p.mutations == p.target {
-                            *last = Instant::now();
-                            eprintln!("progress: {what}");
-                        }
+                // What runs, as a progress line (or, before the chains, the bar's message).
+                let line = || match p.phase {
+                    MltPhase::Direct => format!(
+                        "direct light pass {}/{} spp, {:.1} s",
+                        p.mutations, p.target, p.elapsed
+                    ),
+                    MltPhase::FirstStage => format!(
+                        "two-stage first stage {}/{} samples, {:.1} s",
+                        p.mutations, p.target, p.elapsed
+                    ),
+                    MltPhase::Chains => {
+                        let eta = if p.target > 0 && p.mutations > 0 {
+                            format!(
+                                ", eta {:.0} s",
+                                p.elapsed * (p.target - p.mutations.min(p.target)) as f64
+                                    / p.mutations as f64
+                            )
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "{}{} mutations, acceptance {:.3}, {:.1} s{eta}",
+                            p.mutations,
+                            if p.target > 0 {
+                                format!("/{}", p.target)
+                            } else {
+                                String::new()
+                            },
+                            p.acceptance,
+                            p.elapsed
+                        )
                     }
-                    return;
-                }
+                };
                 if let Some(pb) = &bar {
-                    match budget {
-                        Budget::Spp(_) => {
+                    match (p.phase, budget) {
+                        // Before the chains the bar stays at 0 and says what runs.
+                        (MltPhase::Direct | MltPhase::FirstStage, _) => pb.set_message(line()),
+                        (MltPhase::Chains, Budget::Spp(_)) => {
                             pb.set_position(p.mutations);
                             pb.set_message(format!("acceptance {:.3}", p.acceptance));
                         }
-                        Budget::Time(_) => {
+                        (MltPhase::Chains, Budget::Time(_)) => {
                             pb.set_position((p.elapsed * 1000.0) as u64);
                             pb.set_message(format!(
                                 "{} mutations ({:.1}/px), acceptance {:.3}",
@@ -628,26 +640,7 @@ pub fn render_job(
                     let mut last = last_line.lock().unwrap_or_else(|e| e.into_inner());
                     if last.elapsed().as_secs_f64() > 5.0 || p.mutations == p.target {
                         *last = Instant::now();
-                        let eta = if p.target > 0 && p.mutations > 0 {
-                            format!(
-                                ", eta {:.0} s",
-                                p.elapsed * (p.target - p.mutations.min(p.target)) as f64
-                                    / p.mutations as f64
-                            )
-                        } else {
-                            String::new()
-                        };
-                        eprintln!(
-                            "progress: {}{} mutations, acceptance {:.3}, {:.1} s{eta}",
-                            p.mutations,
-                            if p.target > 0 {
-                                format!("/{}", p.target)
-                            } else {
-                                String::new()
-                            },
-                            p.acceptance,
-                            p.elapsed
-                        );
+                        eprintln!("progress: {}", line());
                     }
                 }
             };

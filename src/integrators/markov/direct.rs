@@ -202,7 +202,9 @@ pub fn render_direct(
     // as the chains' batch means are (Σ_k (n_k/n)(x_k − x)²/(K − 1)): the film's own
     // sample variance leaves out the light-tracing splats, which carry a light seen directly.
     // With x = Σ_k (n_k/n)·x_k, Σ_k (n_k/n)(x_k − x)² = Σ_k (n_k/n)·x_k² − x².
-    let var_of_mean = if batch_means.len() >= 2 && !partial {
+    // Two or more batches, all complete: their spread gives the errors.
+    let spread = batch_means.len() >= 2 && !partial;
+    let var_of_mean = if spread {
         let k1 = batch_means.len() as f64 - 1.0;
         image
             .iter()
@@ -216,7 +218,7 @@ pub fn render_direct(
             .collect()
     };
     let k = batch_means.len() as f64;
-    let mean_std_error = (batch_means.len() >= 2 && !partial).then(|| {
+    let mean_std_error = spread.then(|| {
         let m = batch_means.iter().sum::<f64>() / k;
         let s2 = batch_means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1.0);
         (s2 / k).sqrt()
