@@ -169,13 +169,8 @@ fn mlt_falls_back_to_its_chains_when_every_path_is_the_walks() {
         assert!(s.mutations_detail.iter().all(|m| m.name != "camera_walks"));
     }
     let pt = reference(&scene, "path", &[], 256);
-    let a = agreement("walks-mirror mlt (fallback) vs path", &scene, &rs, &pt, 8);
-    assert!(a.mean_z < 3.0, "image mean {:.2} σ", a.mean_z);
-    assert!(
-        a.worst_block_z < 6.0,
-        "worst block {:.2} σ",
-        a.worst_block_z
-    );
+    let label = "walks-mirror mlt (fallback) vs path";
+    agreement(label, &scene, &rs, &pt, 8).assert_within(label, 3.0, 6.0);
 }
 
 /// Counts the splats of the chain's steps (nothing is kept).
@@ -228,11 +223,6 @@ fn mlt_with_walks_agrees_with_bdpt_where_a_mirror_shows_the_light() {
         assert_eq!(walks.non_finite, 0);
     }
     let bdpt = reference(&scene, "bdpt", &[], 512);
-    let a = agreement("perturb-arealight mlt vs bdpt", &scene, &rs, &bdpt, 8);
-    assert!(a.mean_z < 3.0, "image mean {:.2} σ", a.mean_z);
-    assert!(
-        a.worst_block_z < 6.0,
-        "worst block {:.2} σ",
-        a.worst_block_z
-    );
+    let label = "perturb-arealight mlt vs bdpt";
+    agreement(label, &scene, &rs, &bdpt, 8).assert_within(label, 3.0, 6.0);
 }

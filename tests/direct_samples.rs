@@ -102,13 +102,7 @@ fn chains_part_agrees_with_bdpt_of_the_longer_paths_on_cbox() {
             }
         }
         let label = format!("cbox {name} {extra:?} direct_samples=0 vs bdpt of ≥ 3 segments");
-        let a = agreement(&label, &scene, &rs, &long, 16);
-        assert!(a.mean_z < 3.0, "{label}: image mean {} σ off", a.mean_z);
-        assert!(
-            a.worst_block_z < 6.0,
-            "{label}: block {} σ off",
-            a.worst_block_z
-        );
+        agreement(&label, &scene, &rs, &long, 16).assert_within(&label, 3.0, 6.0);
     }
 }
 
@@ -120,9 +114,8 @@ fn mmlt_with_direct_in_the_chains_agrees_with_bdpt_on_cbox() {
     let params = [("luminance_samples", "20000"), ("direct_samples", "-1")];
     let rs = runs(&scene, "mmlt", &params, 64, 8);
     assert!(rs.iter().all(|(_, s)| s.direct.is_none()));
-    let a = agreement("cbox mmlt direct_samples=-1 vs bdpt", &scene, &rs, &all, 16);
-    assert!(a.mean_z < 3.0, "image mean {} σ off", a.mean_z);
-    assert!(a.worst_block_z < 6.0, "block {} σ off", a.worst_block_z);
+    let label = "cbox mmlt direct_samples=-1 vs bdpt";
+    agreement(label, &scene, &rs, &all, 16).assert_within(label, 3.0, 6.0);
 }
 
 #[test]

@@ -74,13 +74,8 @@ fn pssmlt_and_mmlt_agree_with_bdpt_on_cbox() {
             );
             assert_eq!(s.mutations, 64 * 32 * 32);
         }
-        let a = agreement(&format!("cbox {name} vs bdpt"), &scene, &rs, &bdpt, 16);
-        assert!(a.mean_z < 3.0, "{name}: image mean {} σ off", a.mean_z);
-        assert!(
-            a.worst_block_z < 6.0,
-            "{name}: a block is {} σ off",
-            a.worst_block_z
-        );
+        let label = format!("cbox {name} vs bdpt");
+        agreement(&label, &scene, &rs, &bdpt, 16).assert_within(&label, 3.0, 6.0);
     }
 }
 

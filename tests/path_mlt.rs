@@ -102,13 +102,8 @@ fn mlt_agrees_with_bdpt_on_cbox() {
             .collect();
         assert_eq!(on, ["large_step", "bidirectional_mutation"]);
     }
-    let a = agreement("cbox mlt vs bdpt", &scene, &rs, &bdpt, 16);
-    assert!(a.mean_z < 3.0, "image mean {} σ off", a.mean_z);
-    assert!(
-        a.worst_block_z < 6.0,
-        "a block is {} σ off",
-        a.worst_block_z
-    );
+    let label = "cbox mlt vs bdpt";
+    agreement(label, &scene, &rs, &bdpt, 16).assert_within(label, 3.0, 6.0);
 }
 
 #[test]

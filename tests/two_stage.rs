@@ -58,12 +58,7 @@ fn two_stage_pssmlt_and_mmlt_agree_with_bdpt_on_cbox() {
         );
         // The mean's σ comes from the 8 runs' spread (two-stage splats do not sum to b per
         // step): |t₇| > 4.5 has P ≈ 3·10⁻³.
-        assert!(a.mean_z < 4.5, "{name}: image mean {} σ off", a.mean_z);
-        assert!(
-            a.worst_block_z < 6.0,
-            "{name}: a block is {} σ off",
-            a.worst_block_z
-        );
+        a.assert_within(name, 4.5, 6.0);
     }
 }
 

@@ -83,6 +83,23 @@ pub struct Agreement {
     pub mean_ratio: f64,
 }
 
+impl Agreement {
+    /// Asserts the image mean within `k_mean` σ and every block within `k_block` σ (each test
+    /// states where its k come from).
+    pub fn assert_within(&self, label: &str, k_mean: f64, k_block: f64) {
+        assert!(
+            self.mean_z < k_mean,
+            "{label}: image mean {:.2} σ off (k = {k_mean})",
+            self.mean_z
+        );
+        assert!(
+            self.worst_block_z < k_block,
+            "{label}: a block is {:.2} σ off (k = {k_block})",
+            self.worst_block_z
+        );
+    }
+}
+
 pub fn agreement(
     label: &str,
     scene: &Scene,
